@@ -1,0 +1,38 @@
+# rlpomcp: every target creates the virtual environment when it is missing.
+PY      ?= python3.11
+VENV    ?= .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+NAME    ?= quickstart
+PYTEST_ARGS ?=
+
+.PHONY: setup test test-slow lint bench experiment mlflow-ui clean
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+setup: $(STAMP) ## create .venv and install rlpomcp with its pinned dependencies
+
+test: $(STAMP) ## the test suite (slow tests deselected)
+	RAY_AUTH_MODE=disabled $(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+test-slow: $(STAMP) ## only the slow tests
+	RAY_AUTH_MODE=disabled $(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
+
+lint: $(STAMP) ## ruff
+	$(BIN)/ruff check rlpomcp tests
+
+bench: $(STAMP) ## benchmark figures as JSON
+	$(BIN)/rlpomcp bench planner --json
+
+experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml
+	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp experiment $(NAME)
+
+mlflow-ui: $(STAMP) ## the MLflow dashboard on 127.0.0.1:5000
+	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlruns/mlflow.db --host 127.0.0.1 --port 5000
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache

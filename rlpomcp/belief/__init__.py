@@ -1,0 +1,5 @@
+"""Gaussian-process beliefs."""
+
+from rlpomcp.belief.gp import GPBelief, SEKernel
+
+__all__ = ["GPBelief", "SEKernel"]

@@ -1,0 +1,60 @@
+"""The ``rlpomcp`` command line.
+
+Each area registers its own subcommands through a ``register(subparsers)`` function in the modules of
+:data:`COMMAND_MODULES`; those modules import nothing heavy at import time. A user-facing error
+(:class:`~rlpomcp.errors.RlpomcpError`) is printed as one line and the process exits with its code
+(2 for usage errors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from rlpomcp import __version__
+from rlpomcp.errors import RlpomcpError
+
+#: Modules that add subcommands, in the order ``rlpomcp --help`` lists them.
+COMMAND_MODULES = (
+    "rlpomcp.simulate",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line with exit code 2 (argparse's own code for usage errors)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser with every registered subcommand."""
+    parser = _Parser(prog="rlpomcp", description="Learned parameter selection for POMCP informative path planning.")
+    parser.add_argument("--version", action="version", version=f"rlpomcp {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except RlpomcpError as err:
+        print(f"rlpomcp: error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("rlpomcp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

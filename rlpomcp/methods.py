@@ -1,0 +1,38 @@
+"""Registry of the methods a user can run: name -> factory of a :class:`~rlpomcp.ipp.MovePolicy`.
+
+Factories take a :class:`MethodOptions` and are imported lazily, so listing methods imports no torch.
+The paper's Table I methods map onto (env, encoder, module) triples in :mod:`rlpomcp.rl.methods`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from rlpomcp.ipp import MovePolicy
+from rlpomcp.planner.params import PlannerParams
+from rlpomcp.registry import Registry
+
+
+@dataclass(frozen=True)
+class MethodOptions:
+    """Options a method may use.
+
+    Attributes:
+        checkpoint: a trained checkpoint (learned methods need one).
+        params: fixed planner parameters overriding a planner method's defaults.
+    """
+
+    checkpoint: Path | None = None
+    params: PlannerParams | None = None
+
+
+METHODS: Registry = Registry("method")
+METHODS.register("lawnmower", "rlpomcp.baselines:make_lawnmower", "boustrophedon survey: what field teams run")
+METHODS.register("random", "rlpomcp.baselines:make_random", "uniform random legal moves")
+METHODS.register("greedy", "rlpomcp.baselines:make_greedy", "best one-step move by the objective")
+
+
+def make_policy(name: str, options: MethodOptions | None = None) -> MovePolicy:
+    """Build the move policy registered as ``name``."""
+    return METHODS.get(name)(options or MethodOptions())

@@ -1,0 +1,84 @@
+"""The scenario families of the paper, built by name and seed.
+
+A scenario spec is ``family`` or ``family:variant`` (``bay-camera:topobathy``). Each family declares its
+variants statically so that ``rlpomcp scenarios`` lists them without loading data; its builder is
+imported only when a world is built.
+
+Builders have the signature ``build(variant: str | None, seed: int, split: str) -> World`` where
+``split`` is ``"train"`` or ``"test"`` (held-out) and ``variant=None`` lets the family draw one per seed.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+from rlpomcp.errors import UsageError
+from rlpomcp.registry import Registry, choose
+from rlpomcp.world.base import World
+
+SPLITS = ("train", "test")
+
+
+@dataclass(frozen=True)
+class ScenarioFamily:
+    """One family: a name, what it is, its variants and where its builder lives (``module:function``)."""
+
+    name: str
+    description: str
+    variants: tuple[str, ...]
+    builder: str
+
+    def build(self, variant: str | None, seed: int, split: str) -> World:
+        """Build one world of this family."""
+        if variant is not None and variant not in self.variants:
+            raise UsageError(
+                f"scenario {self.name!r} has no variant {variant!r}; variants: {', '.join(self.variants)}"
+            )
+        choose("split", split, SPLITS)
+        module, _, attr = self.builder.partition(":")
+        return getattr(importlib.import_module(module), attr)(variant, int(seed), split)
+
+
+SCENARIOS: Registry[ScenarioFamily] = Registry("scenario")
+for _family in (
+    ScenarioFamily(
+        "ocean-ctd",
+        "real glider CTD windows (~1 km, 25 m lattice, 6 moves in 3-D, along-path sensing); the sensor "
+        "is drawn per episode",
+        ("temperature", "salinity", "conductivity"),
+        "rlpomcp.scenarios.ocean:build_ocean_ctd",
+    ),
+    ScenarioFamily(
+        "lake-chlorophyll",
+        "chlorophyll fluorescence from Seaglider SG542 dives (a sensor never used in training), 3 m lattice, "
+        "along-path sensing",
+        ("chlorophyll",),
+        "rlpomcp.scenarios.lake:build_lake_chlorophyll",
+    ),
+    ScenarioFamily(
+        "bay-camera",
+        "2-D raster with non-water masked, 4 moves, camera-footprint sensing at discrete poses",
+        ("srtm", "topobathy"),
+        "rlpomcp.scenarios.bay:build_bay_camera",
+    ),
+    ScenarioFamily(
+        "light-field",
+        "the paper's field trial simulated: 15 x 15 grid 0.5 m apart, two 1440-lumen lights, reflecting walls",
+        ("two-lights",),
+        "rlpomcp.scenarios.light:build_light_field",
+    ),
+):
+    SCENARIOS.register(_family.name, _family, _family.description)
+
+
+def parse_spec(spec: str) -> tuple[ScenarioFamily, str | None]:
+    """Split ``family[:variant]`` and look the family up (UsageError naming the families if unknown)."""
+    name, _, variant = spec.partition(":")
+    return SCENARIOS.get(name), (variant or None)
+
+
+def make_world(spec: str, seed: int, split: str = "test") -> World:
+    """Build the world named by ``spec`` for ``seed`` (held-out split by default)."""
+    family, variant = parse_spec(spec)
+    return family.build(variant, seed, split)
