@@ -19,7 +19,10 @@ from rlpomcp.errors import RlpomcpError
 
 #: Modules that add subcommands, in the order ``rlpomcp --help`` lists them.
 COMMAND_MODULES = (
+    "rlpomcp.data.cli",
     "rlpomcp.simulate",
+    "rlpomcp.bench",
+    "rlpomcp.experiments.cli",
 )
 
 

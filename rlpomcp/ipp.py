@@ -9,13 +9,14 @@ step at a time.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from rlpomcp.belief.gp import GPBelief, SEKernel
+from rlpomcp.belief.hyper import RefitSchedule
 from rlpomcp.objectives import Objective
 from rlpomcp.records import Decision, EpisodeTrace, StepRecord
 from rlpomcp.world.base import World
@@ -65,13 +66,24 @@ def default_kernel(world: World) -> SEKernel:
 class Episode:
     """State of one IPP episode: pose, belief, samples, budgets and the executed moves."""
 
-    def __init__(self, world: World, config: EpisodeConfig, seed: int, belief: GPBelief | None = None):
+    def __init__(
+        self,
+        world: World,
+        config: EpisodeConfig,
+        seed: int,
+        belief: GPBelief | None = None,
+        belief_factory: Callable[[World], GPBelief] | None = None,
+    ):
         self.world = world
         self.config = config
         self.seed = int(seed)
         self.objective = Objective(config.objective, config.zscore)
         self.rng = np.random.default_rng(self.seed)
-        self.belief = belief if belief is not None else GPBelief(default_kernel(world), world.ndim, 0.5)
+        if belief is None and belief_factory is not None:
+            belief = belief_factory(world)
+        if belief is None:
+            belief = GPBelief(default_kernel(world), world.ndim, 0.5, refit=RefitSchedule())
+        self.belief = belief
         self.pose = world.start
         self.records: list[StepRecord] = []
         self.decisions: list[Decision] = []
@@ -157,6 +169,7 @@ class Episode:
             self.pose = nxt
             self.records.append(StepRecord(len(self.records), nxt, int(move), locs, values, reward, plan))
             total += reward
+        self.belief.maybe_refit()
         return total
 
     def rmse(self) -> float:

@@ -31,6 +31,23 @@ METHODS: Registry = Registry("method")
 METHODS.register("lawnmower", "rlpomcp.baselines:make_lawnmower", "boustrophedon survey: what field teams run")
 METHODS.register("random", "rlpomcp.baselines:make_random", "uniform random legal moves")
 METHODS.register("greedy", "rlpomcp.baselines:make_greedy", "best one-step move by the objective")
+METHODS.register(
+    "naive-pomcp", "rlpomcp.planner.methods:make_naive_pomcp", "POMCP with fixed conservative parameters + t-test"
+)
+METHODS.register(
+    "tuned-pomcp",
+    "rlpomcp.planner.methods:make_tuned_pomcp",
+    "POMCP with Beta(6,1) rollout allocation, t-test 0.05, best-arm early stop",
+)
+for _name, _help in (
+    ("gnn-rl-pomcp", "GNN RL-POMCP: a trained GNN sets the planner's parameters (needs --checkpoint)"),
+    ("lstm-rl-pomcp", "LSTM RL-POMCP: a trained LSTM sets the planner's parameters (needs --checkpoint)"),
+    ("metadata-rl-pomcp", "Metadata RL-POMCP: parameters from the metadata only (needs --checkpoint)"),
+    ("fixed-length-rl-pomcp", "Fixed-Length RL-POMCP: parameters from the last 10 samples (needs --checkpoint)"),
+    ("gnn-rl", "GNN RL: a trained GNN picks the moves, no planner (needs --checkpoint)"),
+    ("lstm-rl", "LSTM RL: a trained LSTM picks the moves, no planner (needs --checkpoint)"),
+):
+    METHODS.register(_name, f"rlpomcp.rl.inference:make_{_name.replace('-', '_')}", _help)
 
 
 def make_policy(name: str, options: MethodOptions | None = None) -> MovePolicy:

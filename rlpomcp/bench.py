@@ -1,0 +1,183 @@
+"""``rlpomcp bench planner``: how fast the planner plans, against the reference path, in one run.
+
+On an ``ocean-ctd`` world (along-path sensing) with a fixed-hyperparameter belief of 200 samples:
+
+Times are the thread's CPU time (one core; the machine is shared, so wall time overstates), with the
+wall-clock medians beside them (``*_wall``).
+
+* ``plan_s_p50`` -- median time of one plan of 300 rollouts at depth 15 (plans in sequence, the
+  first committed move executed between them, as in an episode; the first, cold plan is excluded and
+  reported as ``plan_s_cold``);
+* ``gen_calls_per_s`` -- generator calls per second of those plans (median), on one core;
+* ``speedup`` -- per generator call, the reference path (a fresh GP per call, :mod:`.planner.reference`)
+  replaying the first ``reference_sims`` simulations of the same plans, over the fast path; the replay
+  must give the same rewards to 1e-8 (``max_abs_reward_diff``);
+* ``episode_s`` -- a 50-step ``naive-pomcp`` episode; ``peak_rss_mb`` -- the process's peak RSS.
+
+Imports nothing heavy until the command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import resource
+import sys
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class PlannerBench:
+    """The benchmark's figures (see the module docstring); ``to_dict`` is what ``--json`` prints."""
+
+    world: str
+    samples: int
+    rollouts: int
+    depth: int
+    plans: int
+    plan_s_p50: float
+    plan_s_p50_wall: float
+    plan_s_cold: float
+    gen_calls_per_s: float
+    gen_calls_per_s_wall: float
+    reference_calls: int
+    reference_calls_per_s: float
+    speedup: float
+    max_abs_reward_diff: float
+    episode_s: float
+    episode_generator_calls: int
+    peak_rss_mb: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return asdict(self)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``bench planner``."""
+    p = sub.add_parser("bench", help="benchmarks")
+    bsub = p.add_subparsers(dest="bench", required=True)
+    q = bsub.add_parser("planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)")
+    q.add_argument("--scenario", default="ocean-ctd", help="world to plan in (default ocean-ctd)")
+    q.add_argument("--seed", type=int, default=0, help="world and belief seed")
+    q.add_argument("--samples", type=int, default=200, help="samples in the belief (default 200)")
+    q.add_argument("--plans", type=int, default=7, help="timed plans after the cold one (default 7)")
+    q.add_argument("--reference-sims", type=int, default=20, help="simulations per plan the reference replays")
+    q.add_argument("--json", action="store_true", help="print JSON")
+    q.set_defaults(func=cmd_bench_planner)
+
+
+def _world(scenario: str, seed: int):  # noqa: ANN202 (World, imported lazily)
+    from rlpomcp.scenarios import make_world
+
+    return make_world(scenario, seed)
+
+
+def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
+    """An episode whose belief holds ``samples`` samples sensed along a random walk from the start."""
+    import numpy as np
+
+    from rlpomcp.belief.gp import GPBelief
+    from rlpomcp.ipp import Episode, EpisodeConfig, default_kernel
+
+    config = EpisodeConfig(steps=50, seed_samples=1, rollout_budget=budget)
+    belief = GPBelief(default_kernel(world), world.ndim, 0.5)
+    episode = Episode(world, config, seed, belief=belief)
+    rng = np.random.default_rng(seed + 1)
+    pose = episode.pose
+    while belief.n < samples:
+        move = int(rng.choice(world.lattice.legal_moves(pose)))
+        locs = world.move_locations(pose, move)
+        belief.add(locs, world.sense(locs))
+        pose = world.lattice.step(pose, move)
+    return episode
+
+
+def run_planner_bench(
+    scenario: str = "ocean-ctd", seed: int = 0, samples: int = 200, plans: int = 7, reference_sims: int = 20
+) -> PlannerBench:
+    """Run the benchmark (module docstring) and return its figures."""
+    import numpy as np
+
+    from rlpomcp.ipp import EpisodeConfig, run_episode
+    from rlpomcp.methods import make_policy
+    from rlpomcp.planner.params import PlannerParams
+    from rlpomcp.planner.pomcp import POMCPPlanner
+    from rlpomcp.planner.reference import replay
+
+    world = _world(scenario, seed)
+    params = PlannerParams(rollouts=300, gamma=0.9, ttest_p=0.05, max_depth=15)
+    planner = POMCPPlanner()
+    # Compile (cached on disk after the first run) on a throwaway episode.
+    planner.plan(_belief_episode(world, 20, seed + 7, 10**9), PlannerParams(10, 0.9, 0.05, 3))
+    episode = _belief_episode(world, samples, seed, 10**9)
+    times, walls, n_calls, ref_calls, ref_time, diff = [], [], [], 0, 0.0, 0.0
+    for i in range(plans + 1):
+        belief_before = episode.belief.copy_fixed()
+        w0, t0 = time.perf_counter(), time.thread_time()
+        decision = planner.plan(episode, params)
+        dt, wall = time.thread_time() - t0, time.perf_counter() - w0
+        trace = planner.last
+        assert trace is not None
+        if i > 0:
+            times.append(dt)
+            walls.append(wall)
+            n_calls.append(decision.generator_calls)
+            t0 = time.thread_time()
+            ref = replay(trace, belief_before, world, episode.objective, simulations=reference_sims)
+            ref_time += time.thread_time() - t0
+            ref_calls += int(trace.lengths[: len(ref)].sum())
+            diff = max(diff, float(np.max(np.abs(ref - trace.rewards[: len(ref)]))))
+        else:
+            cold = dt
+        episode.execute(decision.moves[:1])
+    fast_per_call = float(np.median(np.array(times) / np.array(n_calls)))
+    wall_per_call = float(np.median(np.array(walls) / np.array(n_calls)))
+    ref_per_call = ref_time / max(ref_calls, 1)
+    t0 = time.thread_time()
+    trace = run_episode(world, make_policy("naive-pomcp"), EpisodeConfig(steps=50), seed)
+    episode_s = time.thread_time() - t0
+    return PlannerBench(
+        world=world.name,
+        samples=samples,
+        rollouts=params.rollouts,
+        depth=params.max_depth,
+        plans=plans,
+        plan_s_p50=round(float(np.median(times)), 5),
+        plan_s_p50_wall=round(float(np.median(walls)), 5),
+        plan_s_cold=round(cold, 5),
+        gen_calls_per_s=round(1.0 / fast_per_call, 1),
+        gen_calls_per_s_wall=round(1.0 / wall_per_call, 1),
+        reference_calls=ref_calls,
+        reference_calls_per_s=round(1.0 / ref_per_call, 1),
+        speedup=round(ref_per_call / fast_per_call, 1),
+        max_abs_reward_diff=diff,
+        episode_s=round(episode_s, 4),
+        episode_generator_calls=int(trace.generator_calls),
+        peak_rss_mb=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
+    )
+
+
+def cmd_bench_planner(args: argparse.Namespace) -> int:
+    """Run the planner benchmark on one core and print its figures."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn
+        threadpool_limits = None
+    if threadpool_limits is not None:
+        with threadpool_limits(1):
+            result = run_planner_bench(args.scenario, args.seed, args.samples, args.plans, args.reference_sims)
+    else:
+        result = run_planner_bench(args.scenario, args.seed, args.samples, args.plans, args.reference_sims)
+    if args.json:
+        json.dump(result.to_dict(), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for key, value in result.to_dict().items():
+            print(f"{key:<24} {value}")
+    return 0

@@ -1,0 +1,250 @@
+"""``rlpomcp data fetch|ingest|list|stats|verify|review``: build, inspect and check the glider corpus.
+
+Every subcommand takes ``--store DIR`` (default ``$RLPOMCP_STORE``, else ``<checkout>/corpus``, else a
+user data directory). Nothing heavy is imported until a subcommand runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from rlpomcp.errors import FetchError, UsageError
+
+SERVER_NAMES = ("ioos-gliders", "secoora", "cencoos")
+
+
+def _store_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--store", type=Path, default=None,
+                   help="corpus store directory (default $RLPOMCP_STORE, else <checkout>/corpus)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``data`` and its subcommands."""
+    data = sub.add_parser("data", help="fetch, ingest, list, check and review the glider corpus")
+    dsub = data.add_subparsers(dest="data_command", required=True, parser_class=type(data))
+
+    p = dsub.add_parser("fetch", help="pull glider datasets from an ERDDAP server into the store")
+    p.add_argument("--server", required=True, help=f"{', '.join(SERVER_NAMES)} or an ERDDAP URL")
+    p.add_argument("--start", default=None, help="first day (default the paper's 2005-01-01)")
+    p.add_argument("--end", default=None, help="last day (default the paper's 2020-07-25)")
+    p.add_argument("--bbox", default=None, help="WEST,SOUTH,EAST,NORTH in degrees")
+    p.add_argument("--variables", default="temperature,salinity,conductivity",
+                   help="sensor variables wanted (time, position and depth or pressure always come)")
+    p.add_argument("--dataset", action="append", default=None, help="fetch this dataset id (repeatable)")
+    p.add_argument("--search", default=None, help="full-text catalogue search (presets choose one)")
+    p.add_argument("--workers", type=int, default=4, help="datasets fetched at once (default 4)")
+    p.add_argument("--timeout", type=float, default=120.0, help="read timeout per request, s (default 120)")
+    p.add_argument("--connect-timeout", type=float, default=10.0, help="connect timeout, s (default 10)")
+    p.add_argument("--retries", type=int, default=3, help="retries on 5xx/connection errors (default 3)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _store_arg(p)
+    p.set_defaults(func=cmd_fetch)
+
+    p = dsub.add_parser("ingest", help="add local files (ERDDAP .csvp, Seaglider .nc, netCDF4) to the store")
+    p.add_argument("paths", nargs="+", type=Path, help="files, or folders of Seaglider dives")
+    _store_arg(p)
+    p.set_defaults(func=cmd_ingest)
+
+    listings = (("list", cmd_list, "print every dataset of the corpus"),
+                ("stats", cmd_stats, "print corpus totals: datasets, rows, sensors, dates, split"))
+    for name, func, what in listings:
+        p = dsub.add_parser(name, help=what)
+        p.add_argument("--json", action="store_true", help="print JSON")
+        _store_arg(p)
+        p.set_defaults(func=func)
+
+    p = dsub.add_parser("verify", help="re-hash the files against the manifest (exit 1 if any differ)")
+    _store_arg(p)
+    p.set_defaults(func=cmd_verify)
+
+    p = dsub.add_parser("review", help="re-judge the corpus and draw a contact sheet of kept/rejected tracks")
+    p.add_argument("--out", type=Path, default=Path("sheet.png"), help="PNG to write (default sheet.png)")
+    p.add_argument("--reject", action="append", default=[], metavar="ID[:REASON]",
+                   help="add a dataset to the reject list (repeatable)")
+    p.add_argument("--accept", action="append", default=[], metavar="ID", help="take an id off the list")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change a quality threshold (e.g. max_time_gap_h=6); recorded in the manifest")
+    _store_arg(p)
+    p.set_defaults(func=cmd_review)
+
+
+def _open(args: argparse.Namespace, *, embedded: bool = True):  # noqa: ANN202 - lazy types
+    from rlpomcp.data.corpus import ensure_default_corpus
+    from rlpomcp.data.store import CorpusStore, default_store_path
+
+    store = CorpusStore(args.store or default_store_path())
+    if embedded:
+        ensure_default_corpus(store)
+    return store
+
+
+def _bbox(text: str | None):  # noqa: ANN202
+    from rlpomcp.data.erddap import BBox
+
+    if text is None:
+        return None
+    try:
+        w, s, e, n = (float(v) for v in text.split(","))
+    except ValueError as err:
+        raise UsageError(f"--bbox wants WEST,SOUTH,EAST,NORTH in degrees, got {text!r}") from err
+    if not (-180 <= w <= 180 and -180 <= e <= 180 and -90 <= s < n <= 90):
+        raise UsageError(f"--bbox {text!r}: want longitudes in [-180, 180], latitudes in [-90, 90], S < N")
+    return BBox(w, s, e, n)
+
+
+def cmd_fetch(args: argparse.Namespace) -> int:
+    """Fetch a server's glider datasets; print what landed and every failure."""
+    from rlpomcp.data.corpus import record_split
+    from rlpomcp.data.erddap import PAPER_END, PAPER_START, SERVER_SEARCH, FetchConfig, fetch_corpus
+
+    cfg = FetchConfig(connect_timeout_s=args.connect_timeout, read_timeout_s=args.timeout,
+                      retries=args.retries, workers=args.workers, progress=not args.no_progress)
+    store = _open(args, embedded=False)
+    sensors = tuple(v.strip() for v in args.variables.split(",") if v.strip())
+    report = fetch_corpus(args.server, store, start=args.start or PAPER_START, end=args.end or PAPER_END,
+                          bbox=_bbox(args.bbox), sensors=sensors, datasets=args.dataset,
+                          search=args.search or SERVER_SEARCH.get(args.server), config=cfg)
+    print(f"{report.server}: {report.found} datasets found, {len(report.fetched)} fetched "
+          f"({report.rows} rows), {len(report.skipped)} already whole, {len(report.failed)} failed")
+    if report.fetched:
+        record_split(store)
+    for failure in report.failed:
+        print(f"  failed {failure.dataset_id}: {failure.reason}")
+    if report.failed and not report.fetched and not report.skipped:
+        raise FetchError(f"no dataset of {report.server} could be fetched; nothing was written")
+    if report.failed:
+        print("re-run the same command to retry the failed datasets (what is whole is skipped)")
+        return 1
+    return 0
+
+
+def cmd_ingest(args: argparse.Namespace) -> int:
+    """Add local files to the store."""
+    from rlpomcp.data.corpus import ingest_paths
+
+    store = _open(args)
+    for entry in ingest_paths(store, args.paths):
+        q = entry.quality
+        verdict = "kept" if q.get("kept") else "rejected: " + "; ".join(q.get("reasons", []))
+        print(f"{entry.dataset_id}: {entry.rows} rows, {', '.join(entry.variables)}; {verdict}")
+    return 0
+
+
+def _rows(store) -> list[dict[str, Any]]:  # noqa: ANN001
+    from rlpomcp.data.corpus import dataset_split
+    from rlpomcp.data.review import current_verdict
+
+    split = dataset_split(store)
+    out = []
+    for e in store.entries():
+        v = current_verdict(store, e)
+        out.append({"dataset_id": e.dataset_id, "server": e.server, "rows": e.rows, "variables": e.variables,
+                    "time_start": e.time_start, "time_end": e.time_end, "bbox": e.bbox, "kept": v.kept,
+                    "reasons": v.reasons, "split": split.get(e.dataset_id, "-") if v.kept else "-"})
+    return out
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """One line per dataset."""
+    store = _open(args)
+    rows = _rows(store)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    print(f"{'dataset':<34} {'rows':>8} {'from':<10} {'to':<10} {'split':<5} {'verdict':<8} sensors / server")
+    for r in rows:
+        verdict = "kept" if r["kept"] else "rejected"
+        print(f"{r['dataset_id']:<34} {r['rows']:>8} {r['time_start'][:10]:<10} {r['time_end'][:10]:<10} "
+              f"{r['split']:<5} {verdict:<8} {','.join(r['variables'])} / {r['server']}")
+    print(f"{len(rows)} datasets in {store.root}")
+    return 0
+
+
+def cmd_stats(args: argparse.Namespace) -> int:
+    """Corpus totals."""
+    store = _open(args)
+    rows = _rows(store)
+    kept = [r for r in rows if r["kept"]]
+    stats = {
+        "store": str(store.root), "datasets": len(rows), "kept": len(kept), "rejected": len(rows) - len(kept),
+        "rows": sum(r["rows"] for r in rows), "rows_kept": sum(r["rows"] for r in kept),
+        "sensors": dict(Counter(v for r in kept for v in r["variables"])),
+        "servers": dict(Counter(r["server"] for r in rows)),
+        "first": min((r["time_start"] for r in rows), default=""),
+        "last": max((r["time_end"] for r in rows), default=""),
+        "split": dict(Counter(r["split"] for r in kept)),
+        "split_seed": store.load_manifest().split.get("seed"),
+    }
+    if args.json:
+        print(json.dumps(stats, indent=1))
+        return 0
+    for key, value in stats.items():
+        print(f"{key:<11} {value}")
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    """Re-hash; name each file that differs."""
+    from rlpomcp.data.store import CorpusStore, default_store_path
+
+    store = CorpusStore(args.store or default_store_path())
+    if not store.exists():
+        raise UsageError(f"{store.root} has no manifest.json; nothing to verify")
+    problems = store.verify()
+    for p in problems:
+        print(f"{p.dataset_id}: {p.problem}")
+    n = len(store.load_manifest().datasets)
+    if problems:
+        print(f"{len(problems)} of {n} datasets do not match the manifest; re-fetch or re-ingest them",
+              file=sys.stderr)
+        return 1
+    print(f"{n} datasets verified in {store.root}")
+    return 0
+
+
+def _quality_config(store, settings: list[str]):  # noqa: ANN001, ANN202
+    from rlpomcp.data.quality import QualityConfig
+
+    values = dict(store.load_manifest().quality_config)
+    known = {f.name: f.type for f in fields(QualityConfig)}
+    for item in settings:
+        key, sep, raw = item.partition("=")
+        if not sep or key not in known:
+            raise UsageError(f"--set wants KEY=VALUE with KEY one of {', '.join(known)}, got {item!r}")
+        try:
+            values[key] = int(raw) if key == "min_rows" else float(raw)
+        except ValueError as err:
+            raise UsageError(f"--set {key} wants a number, got {raw!r}") from err
+    try:
+        return QualityConfig(**values)
+    except ValueError as err:
+        raise UsageError(str(err)) from err
+
+
+def cmd_review(args: argparse.Namespace) -> int:
+    """Edit the reject list, re-judge every dataset, draw the contact sheet."""
+    from rlpomcp.data.corpus import record_split
+    from rlpomcp.data.review import contact_sheet, edit_reject_list, rejudge
+
+    store = _open(args)
+    known = set(store.load_manifest().datasets)
+    reject = {}
+    for item in args.reject:
+        ds, _, why = item.partition(":")
+        if ds not in known:
+            raise UsageError(f"--reject {ds!r}: no such dataset in {store.root} (see `rlpomcp data list`)")
+        reject[ds] = why.strip()
+    edit_reject_list(store, reject, args.accept)
+    manifest = rejudge(store, _quality_config(store, args.set))
+    record_split(store)
+    contact_sheet(store, args.out)
+    kept = sum(bool(e.quality.get("kept")) for e in manifest.datasets.values())
+    print(f"{kept} kept, {len(manifest.datasets) - kept} rejected; sheet {args.out}; "
+          f"reject list {store.reject_path}")
+    return 0

@@ -1,0 +1,179 @@
+"""Quality filtering of trajectories: the automated form of the paper's manual review.
+
+A trajectory is kept when it is big enough (rows, duration, spatial extent) and continuous enough
+(largest time gap, largest distance gap between consecutive samples). Every threshold lives in
+:class:`QualityConfig`; every measured value and every reason for a rejection is reported in a
+:class:`QualityVerdict`. A person can overrule the filter with a reject list (one dataset id a line,
+``#`` starts a comment), which :func:`assess` honours.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+log = logging.getLogger(__name__)
+
+#: Mean Earth radius used for great-circle distances, km.
+EARTH_RADIUS_KM = 6371.0088
+
+REJECT_LIST_HEADER = (
+    "# Datasets rejected by a person after `rlpomcp data review`; the quality filter honours this list.\n"
+    "# One dataset id a line; text after '#' is a comment (say why).\n"
+)
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """Thresholds a trajectory must meet to enter the training corpus."""
+
+    min_rows: int = 500
+    """Fewest valid samples (rows with time, position and at least one variable)."""
+    min_duration_h: float = 2.0
+    """Shortest span from first to last sample, hours."""
+    min_extent_km: float = 1.0
+    """Smallest diagonal of the track's latitude/longitude bounding box, km (a window is about 1 km)."""
+    max_time_gap_h: float = 12.0
+    """Longest allowed time between consecutive samples, hours (a glider surfaces every few hours)."""
+    max_distance_gap_km: float = 10.0
+    """Longest allowed great-circle jump between consecutive samples, km."""
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if value < 0:
+                raise ValueError(f"quality threshold {name} must be >= 0, got {value}")
+
+
+@dataclass
+class QualityVerdict:
+    """The filter's decision on one trajectory, with what it measured."""
+
+    kept: bool
+    """True when every threshold is met and no person rejected the dataset."""
+    reasons: list[str] = field(default_factory=list)
+    """Why it was rejected (empty when kept), one short phrase per failed check."""
+    metrics: dict[str, float] = field(default_factory=dict)
+    """rows, duration_h, extent_km, max_time_gap_h, max_distance_gap_km."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (as stored in the manifest)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> QualityVerdict:
+        """Inverse of :meth:`to_dict`."""
+        return cls(kept=bool(d["kept"]), reasons=list(d.get("reasons", [])),
+                   metrics=dict(d.get("metrics", {})))
+
+
+def haversine_km(lat1: np.ndarray, lon1: np.ndarray, lat2: np.ndarray, lon2: np.ndarray) -> np.ndarray:
+    """Great-circle distance between point pairs, km.
+
+    Shapes:
+        lat1, lon1, lat2, lon2: ``(n,)`` degrees (broadcastable); returns ``(n,)``.
+    """
+    p1, p2 = np.radians(lat1), np.radians(lat2)
+    dphi, dlam = p2 - p1, np.radians(np.asarray(lon2) - np.asarray(lon1))
+    a = np.sin(dphi / 2) ** 2 + np.cos(p1) * np.cos(p2) * np.sin(dlam / 2) ** 2
+    return 2 * EARTH_RADIUS_KM * np.arcsin(np.sqrt(np.clip(a, 0.0, 1.0)))
+
+
+def track_metrics(table: pd.DataFrame) -> dict[str, float]:
+    """Measure the size and continuity of one trajectory table.
+
+    Rows lacking time or position are ignored; the rest are ordered by time.
+
+    Shapes:
+        table: ``(n, k)`` with columns ``time`` (UTC), ``latitude``, ``longitude``.
+    """
+    t = table.dropna(subset=["time", "latitude", "longitude"]).sort_values("time", kind="stable")
+    n = len(t)
+    if n < 2:
+        return {"rows": float(n), "duration_h": 0.0, "extent_km": 0.0, "max_time_gap_h": 0.0,
+                "max_distance_gap_km": 0.0}
+    times = pd.to_datetime(t["time"], utc=True)
+    secs = (times - times.iloc[0]).dt.total_seconds().to_numpy()
+    lat, lon = t["latitude"].to_numpy(float), t["longitude"].to_numpy(float)
+    steps = haversine_km(lat[:-1], lon[:-1], lat[1:], lon[1:])
+    extent = haversine_km(np.array([lat.min()]), np.array([lon.min()]),
+                          np.array([lat.max()]), np.array([lon.max()]))
+    return {
+        "rows": float(n),
+        "duration_h": float((secs[-1] - secs[0]) / 3600.0),
+        "extent_km": float(extent[0]),
+        "max_time_gap_h": float(np.max(np.diff(secs)) / 3600.0),
+        "max_distance_gap_km": float(np.max(steps)),
+    }
+
+
+def assess(
+    table: pd.DataFrame,
+    config: QualityConfig | None = None,
+    *,
+    dataset_id: str | None = None,
+    reject_list: dict[str, str] | None = None,
+) -> QualityVerdict:
+    """Apply the thresholds of ``config`` (and the person's reject list) to one trajectory table.
+
+    Shapes:
+        table: ``(n, k)`` with columns ``time``, ``latitude``, ``longitude``.
+    """
+    cfg = config or QualityConfig()
+    m = track_metrics(table)
+    reasons: list[str] = []
+    if m["rows"] < cfg.min_rows:
+        reasons.append(f"rows {m['rows']:.0f} < {cfg.min_rows}")
+    if m["duration_h"] < cfg.min_duration_h:
+        reasons.append(f"duration {m['duration_h']:.2f} h < {cfg.min_duration_h:g} h")
+    if m["extent_km"] < cfg.min_extent_km:
+        reasons.append(f"extent {m['extent_km']:.2f} km < {cfg.min_extent_km:g} km")
+    if m["max_time_gap_h"] > cfg.max_time_gap_h:
+        reasons.append(f"time gap {m['max_time_gap_h']:.2f} h > {cfg.max_time_gap_h:g} h")
+    if m["max_distance_gap_km"] > cfg.max_distance_gap_km:
+        reasons.append(f"distance gap {m['max_distance_gap_km']:.2f} km > {cfg.max_distance_gap_km:g} km")
+    if dataset_id is not None and reject_list and dataset_id in reject_list:
+        why = reject_list[dataset_id]
+        reasons.append(f"on the reject list{': ' + why if why else ''}")
+    return QualityVerdict(kept=not reasons, reasons=reasons, metrics=m)
+
+
+def honour_reject_list(
+    verdict: QualityVerdict, dataset_id: str, reject_list: dict[str, str]
+) -> QualityVerdict:
+    """Re-decide a stored verdict against the current reject list (metrics and thresholds unchanged)."""
+    reasons = [r for r in verdict.reasons if not r.startswith("on the reject list")]
+    if dataset_id in reject_list:
+        why = reject_list[dataset_id]
+        reasons.append(f"on the reject list{': ' + why if why else ''}")
+    return QualityVerdict(kept=not reasons, reasons=reasons, metrics=dict(verdict.metrics))
+
+
+def read_reject_list(path: Path) -> dict[str, str]:
+    """Parse a reject list file into ``{dataset_id: reason}``; a missing file is an empty list."""
+    if not path.exists():
+        return {}
+    out: dict[str, str] = {}
+    for lineno, raw in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        body, _, comment = raw.partition("#")
+        words = body.split()
+        if not words:
+            continue
+        if len(words) > 1:
+            log.warning("%s:%d: more than one word before '#', taking %r as the dataset id",
+                        path, lineno, words[0])
+        out[words[0]] = comment.strip()
+    return out
+
+
+def write_reject_list(path: Path, entries: dict[str, str]) -> None:
+    """Write ``{dataset_id: reason}`` as a reject list (header comment first), atomically."""
+    lines = [REJECT_LIST_HEADER]
+    lines += [f"{ds}  # {why}\n" if why else f"{ds}\n" for ds, why in sorted(entries.items())]
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(lines), encoding="utf-8")
+    tmp.replace(path)

@@ -1,0 +1,337 @@
+"""The corpus store: one parquet file per dataset plus a manifest, built so that nothing is lost.
+
+Layout of a store directory::
+
+    manifest.json          every whole dataset: id, server, rows, variables, time range, bbox, sha256, ...
+    datasets/<id>.parquet  one cleaned trajectory table per dataset
+    reject.txt             the person's reject list (see :mod:`rlpomcp.data.quality`)
+    .tmp/                  downloads and parquet files being written
+
+A parquet file is written under ``.tmp/`` and renamed into ``datasets/`` only when whole; the manifest is
+rewritten to a temporary file and moved over the old one with :func:`os.replace`. A dataset counts as
+whole only when the manifest names it and its file's size and hash match, so a run killed at any point
+leaves nothing half-written counted as whole, and a re-run re-fetches exactly what is not whole.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import re
+import threading
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass, field, fields
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NamedTuple
+
+import pandas as pd
+
+from rlpomcp.data.quality import QualityConfig, assess, read_reject_list
+
+if TYPE_CHECKING:
+    from rlpomcp.data.readers import Trajectory
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX
+    fcntl = None  # type: ignore[assignment]
+
+MANIFEST_VERSION = 1
+ENV_STORE = "RLPOMCP_STORE"
+
+
+def default_store_path() -> Path:
+    """Where the store lives: ``$RLPOMCP_STORE``, else ``<checkout>/corpus``, else a user data directory."""
+    env = os.environ.get(ENV_STORE)
+    if env:
+        return Path(env).expanduser()
+    repo = Path(__file__).resolve().parents[2]
+    if (repo / "pyproject.toml").is_file() and (repo / "rlpomcp").is_dir():
+        return repo / "corpus"
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "rlpomcp" / "corpus"
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with path.open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def safe_name(dataset_id: str) -> str:
+    """A file name for ``dataset_id`` (unsafe characters replaced, a short hash added if any were)."""
+    clean = re.sub(r"[^A-Za-z0-9._-]", "_", dataset_id).strip(".") or "dataset"
+    if clean != dataset_id:
+        clean += "-" + hashlib.sha256(dataset_id.encode()).hexdigest()[:8]
+    return clean
+
+
+@dataclass
+class ManifestEntry:
+    """What the manifest says about one whole dataset."""
+
+    dataset_id: str
+    """Dataset id (the ERDDAP datasetID, or the file stem of an ingested file)."""
+    server: str
+    """ERDDAP server URL it came from, or ``local`` / ``embedded``."""
+    source: str
+    """The request URL or file it was read from."""
+    file: str
+    """Parquet file, relative to the store root."""
+    rows: int
+    """Rows in the parquet file (after cleaning)."""
+    variables: list[str]
+    """Variable columns beyond time, latitude, longitude, depth."""
+    units: dict[str, str]
+    """Units of each column."""
+    time_start: str
+    """First sample time, ISO 8601 UTC."""
+    time_end: str
+    """Last sample time, ISO 8601 UTC."""
+    bbox: list[float]
+    """``[west, south, east, north]`` in degrees."""
+    sha256: str
+    """Hex SHA-256 of the parquet file."""
+    size: int
+    """Size of the parquet file, bytes."""
+    fetched_at: str
+    """When it was written, ISO 8601 UTC."""
+    quality: dict[str, Any] = field(default_factory=dict)
+    """The quality verdict (:class:`~rlpomcp.data.quality.QualityVerdict` as a dict)."""
+    cleaning: dict[str, Any] = field(default_factory=dict)
+    """What the reader's cleaning dropped, as the reader reported it."""
+    attrs: dict[str, str] = field(default_factory=dict)
+    """Descriptive attributes the reader kept (title, platform...)."""
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ManifestEntry:
+        """Build from a manifest dict, ignoring keys this version does not know."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+class VerifyProblem(NamedTuple):
+    """A dataset whose file does not match the manifest."""
+
+    dataset_id: str
+    problem: str
+
+
+@dataclass
+class Manifest:
+    """The whole manifest: datasets by id and the recorded train/held-out split."""
+
+    datasets: dict[str, ManifestEntry] = field(default_factory=dict)
+    split: dict[str, Any] = field(default_factory=dict)
+    """The train/held-out split by dataset: seed, held-out fraction and the ids of each side."""
+    quality_config: dict[str, Any] = field(default_factory=dict)
+    """The :class:`~rlpomcp.data.quality.QualityConfig` of the last ``data review`` (empty: defaults)."""
+    version: int = MANIFEST_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict."""
+        return {"version": self.version, "split": self.split, "quality_config": self.quality_config,
+                "datasets": {k: asdict(v) for k, v in sorted(self.datasets.items())}}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Manifest:
+        """Inverse of :meth:`to_dict`."""
+        return cls(datasets={k: ManifestEntry.from_dict(v) for k, v in d.get("datasets", {}).items()},
+                   split=dict(d.get("split", {})), quality_config=dict(d.get("quality_config", {})),
+                   version=int(d.get("version", MANIFEST_VERSION)))
+
+
+def _fsync_write(path: Path, data: bytes) -> None:
+    with path.open("wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+class CorpusStore:
+    """A directory of per-dataset parquet files and their manifest (see the module docstring)."""
+
+    _locks: dict[Path, threading.RLock] = {}
+
+    def __init__(self, root: Path | str) -> None:
+        self.root = Path(root).expanduser()
+        self.manifest_path = self.root / "manifest.json"
+        self.data_dir = self.root / "datasets"
+        self.tmp_dir = self.root / ".tmp"
+        self.reject_path = self.root / "reject.txt"
+        self._lock = self._locks.setdefault(self.root.resolve(), threading.RLock())
+
+    def exists(self) -> bool:
+        """True when the store has a manifest."""
+        return self.manifest_path.is_file()
+
+    def _ensure_dirs(self) -> None:
+        for d in (self.root, self.data_dir, self.tmp_dir):
+            d.mkdir(parents=True, exist_ok=True)
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold the store's lock (threads of this process and, on POSIX, other processes)."""
+        self._ensure_dirs()
+        with self._lock, (self.root / ".lock").open("a") as fh:
+            if fcntl is not None:
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                if fcntl is not None:
+                    fcntl.flock(fh, fcntl.LOCK_UN)
+
+    def load_manifest(self) -> Manifest:
+        """The manifest on disk (empty when there is none yet)."""
+        if not self.manifest_path.is_file():
+            return Manifest()
+        return Manifest.from_dict(json.loads(self.manifest_path.read_text(encoding="utf-8")))
+
+    def _save_manifest(self, manifest: Manifest) -> None:
+        tmp = self.tmp_dir / f"manifest.{os.getpid()}.{threading.get_ident()}.json"
+        _fsync_write(tmp, (json.dumps(manifest.to_dict(), indent=1) + "\n").encode())
+        os.replace(tmp, self.manifest_path)
+
+    def update_manifest(self, change: Callable[[Manifest], None]) -> Manifest:
+        """Load, apply ``change`` in place and save atomically, under the lock."""
+        with self.locked():
+            manifest = self.load_manifest()
+            change(manifest)
+            self._save_manifest(manifest)
+            return manifest
+
+    def tmp_path(self, dataset_id: str, suffix: str) -> Path:
+        """A private temporary path for ``dataset_id`` inside the store (same filesystem as the data)."""
+        self._ensure_dirs()
+        return self.tmp_dir / f"{safe_name(dataset_id)}.{os.getpid()}.{threading.get_ident()}{suffix}.part"
+
+    def clean_tmp(self) -> int:
+        """Delete leftovers of interrupted runs; returns how many files went."""
+        if not self.tmp_dir.is_dir():
+            return 0
+        n = 0
+        with self.locked():
+            for p in self.tmp_dir.iterdir():
+                if p.is_file():
+                    p.unlink(missing_ok=True)
+                    n += 1
+        return n
+
+    def entry_problem(self, entry: ManifestEntry, *, rehash: bool = True) -> str | None:
+        """Why ``entry``'s file is not whole (``None`` when it is)."""
+        path = self.root / entry.file
+        if not path.is_file():
+            return "file missing"
+        if path.stat().st_size != entry.size:
+            return f"size {path.stat().st_size} != manifest {entry.size}"
+        if rehash and file_sha256(path) != entry.sha256:
+            return "sha256 differs from the manifest"
+        return None
+
+    def is_whole(self, dataset_id: str) -> bool:
+        """True when the manifest names ``dataset_id`` and its file matches size and hash."""
+        entry = self.load_manifest().datasets.get(dataset_id)
+        return entry is not None and self.entry_problem(entry) is None
+
+    def put(
+        self,
+        dataset_id: str,
+        table: pd.DataFrame,
+        *,
+        server: str,
+        source: str,
+        units: dict[str, str],
+        quality: dict[str, Any],
+        cleaning: dict[str, Any] | None = None,
+        attrs: dict[str, str] | None = None,
+    ) -> ManifestEntry:
+        """Write one dataset (temp file, fsync, rename) and record it in the manifest.
+
+        Shapes:
+            table: ``(rows, k)`` with ``time`` (UTC), ``latitude``, ``longitude`` and variable columns.
+        """
+        self._ensure_dirs()
+        rel = f"datasets/{safe_name(dataset_id)}.parquet"
+        tmp = self.tmp_path(dataset_id, ".parquet")
+        table.reset_index(drop=True).to_parquet(tmp, index=False)
+        with tmp.open("rb") as f:
+            os.fsync(f.fileno())
+        times = pd.to_datetime(table["time"], utc=True)
+        base = {"time", "latitude", "longitude", "depth"}
+        entry = ManifestEntry(
+            dataset_id=dataset_id, server=server, source=source, file=rel, rows=len(table),
+            variables=[c for c in table.columns if c not in base and table[c].notna().any()],
+            units={k: str(v) for k, v in units.items()},
+            time_start=times.min().isoformat(timespec="seconds") if len(table) else "",
+            time_end=times.max().isoformat(timespec="seconds") if len(table) else "",
+            bbox=[float(table["longitude"].min()), float(table["latitude"].min()),
+                  float(table["longitude"].max()), float(table["latitude"].max())],
+            sha256=file_sha256(tmp), size=tmp.stat().st_size,
+            fetched_at=datetime.now(UTC).isoformat(timespec="seconds"),
+            quality=dict(quality), cleaning=dict(cleaning or {}), attrs=dict(attrs or {}),
+        )
+
+        def add(manifest: Manifest) -> None:
+            os.replace(tmp, self.root / rel)
+            manifest.datasets[dataset_id] = entry
+
+        self.update_manifest(add)
+        return entry
+
+    def entries(self) -> list[ManifestEntry]:
+        """Every dataset of the manifest, sorted by id."""
+        return [e for _, e in sorted(self.load_manifest().datasets.items())]
+
+    def read_table(self, dataset_id: str) -> pd.DataFrame:
+        """The stored table of ``dataset_id`` (KeyError if the manifest does not name it)."""
+        entry = self.load_manifest().datasets[dataset_id]
+        return pd.read_parquet(self.root / entry.file)
+
+    def verify(self) -> list[VerifyProblem]:
+        """Re-hash every file against the manifest; also name parquet files the manifest does not list."""
+        manifest = self.load_manifest()
+        problems = [VerifyProblem(ds, why) for ds, e in sorted(manifest.datasets.items())
+                    if (why := self.entry_problem(e)) is not None]
+        listed = {e.file for e in manifest.datasets.values()}
+        if self.data_dir.is_dir():
+            for p in sorted(self.data_dir.glob("*.parquet")):
+                rel = f"datasets/{p.name}"
+                if rel not in listed:
+                    problems.append(VerifyProblem(p.stem, "file not in the manifest (an unfinished write?)"))
+        return problems
+
+    def read(self, dataset_id: str) -> Trajectory:
+        """The stored dataset as a :class:`~rlpomcp.data.readers.Trajectory` (KeyError if unknown)."""
+        from rlpomcp.data.clean import CleaningReport
+        from rlpomcp.data.readers import Trajectory
+
+        entry = self.load_manifest().datasets[dataset_id]
+        table = pd.read_parquet(self.root / entry.file)
+        c = dict(entry.cleaning)
+        c["blanked"] = tuple((str(v), int(n)) for v, n in c.get("blanked", ()))
+        report = CleaningReport(**c) if c.get("rows_in") is not None else CleaningReport(
+            len(table), 0, 0, 0, len(table))
+        return Trajectory(dataset_id, table, dict(entry.units), entry.source, report, dict(entry.attrs))
+
+
+def land_trajectory(
+    store: CorpusStore, traj: Trajectory, *, server: str, source: str | None = None,
+    dataset_id: str | None = None, config: QualityConfig | None = None,
+) -> ManifestEntry:
+    """Judge ``traj`` with the quality filter (and the store's reject list) and write it to ``store``.
+
+    Without ``config`` the thresholds are those recorded in the manifest by ``data review`` (else defaults).
+    """
+    ds = dataset_id or traj.id
+    if config is None:
+        config = QualityConfig(**store.load_manifest().quality_config)
+    verdict = assess(traj.table, config, dataset_id=ds, reject_list=read_reject_list(store.reject_path))
+    return store.put(ds, traj.table, server=server, source=source or traj.source, units=traj.units,
+                     quality=verdict.to_dict(), cleaning=asdict(traj.cleaning), attrs=dict(traj.attrs))

@@ -1,0 +1,226 @@
+"""Windows: a trajectory cut into contiguous, non-overlapping sub-trajectories at one spatial scale.
+
+The paper's pipeline, as done here for one variable of one trajectory (rows sorted by time):
+
+1. keep the rows with a valid reading of the variable and, if ``max_depth`` is set, no deeper than it
+   (optionally only rows ``[start, stop)`` of the table, so that a train/held-out split can cut its
+   own blocks);
+2. project latitude/longitude to metres in the UTM zone of the data (``pyproj``);
+3. cut the rows into contiguous time blocks by along-track horizontal distance: block ``k`` holds the
+   samples whose distance travelled ``s`` (from the first row) satisfies
+   ``floor((s + phase) / extent) == k``. ``phase`` is drawn uniformly in ``[0, extent)`` from the seed,
+   so a seed moves every window boundary and the same seed always gives the same windows. A block's
+   straight-line horizontal size can never exceed its path length, so it fits the extent;
+4. rotate each block to its minimum-area bounding box (scipy ``ConvexHull`` + rotating calipers: the
+   best box has a side on a hull edge), long side along ``x``, origin at the box corner; keep the
+   points inside ``[0, extent] x [0, extent]`` (a guard: with step 3 it keeps every point);
+5. reject a block with fewer than ``min_points`` samples, a long side under ``min_span`` metres
+   (one profile has no horizontal structure to plan over) or a constant value;
+6. rescale the value to [0, 1] within the window (the original range and units are kept).
+
+Depth stays depth below the surface in metres (positive down): it is physically meaningful and the
+lattice spans the window's own depth range.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import pandas as pd
+from pyproj import Transformer
+from scipy.spatial import ConvexHull, QhullError
+
+from rlpomcp.data.readers import Trajectory
+from rlpomcp.errors import UsageError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class WindowConfig:
+    """How a trajectory is cut into windows."""
+
+    extent: float = 1000.0
+    """Horizontal size of a window in metres (the paper: about 1 km for Ocean-CTD)."""
+    min_points: int = 200
+    """Fewest valid samples a window must hold."""
+    min_span: float = 250.0
+    """Shortest long side of a window's bounding box, metres."""
+    max_depth: float | None = None
+    """Samples deeper than this (metres) are left out before cutting; None keeps every depth."""
+
+    def __post_init__(self) -> None:
+        if self.extent <= 0 or self.min_points < 2 or self.min_span < 0 or self.min_span > self.extent:
+            raise UsageError(
+                f"window config {self}: need extent > 0, min_points >= 2 and 0 <= min_span <= extent"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class Window:
+    """One sub-trajectory of one variable, in a local metric frame.
+
+    Attributes:
+        trajectory_id: the deployment it was cut from.
+        variable: ``temperature``, ``salinity``, ``conductivity`` or ``chlorophyll``.
+        units: units of the original values.
+        index: position of this window in its cut (0, 1, ...).
+        points: ``(n, 3)`` x, y along and across the rotated box (origin at its corner) and depth, metres.
+        values: ``(n,)`` the variable rescaled to [0, 1] in this window.
+        value_range: ``(lo, hi)`` original values mapped to 0 and 1.
+        time_range: first and last sample times.
+        rows: ``(first, last + 1)`` row numbers of the window in the trajectory table.
+        crs: the UTM projection used (``EPSG:326xx``).
+        angle: rotation from UTM east to the box's ``x`` axis, radians.
+        corner: UTM easting/northing of the box corner (the local origin).
+    """
+
+    trajectory_id: str
+    variable: str
+    units: str
+    index: int
+    points: np.ndarray
+    values: np.ndarray
+    value_range: tuple[float, float]
+    time_range: tuple[pd.Timestamp, pd.Timestamp]
+    rows: tuple[int, int]
+    crs: str
+    angle: float
+    corner: tuple[float, float]
+
+    @property
+    def size(self) -> np.ndarray:
+        """Extent of the points along x, y and the deepest depth, metres. Shape ``(3,)``."""
+        return self.points.max(axis=0)
+
+    def to_original(self, values: np.ndarray) -> np.ndarray:
+        """Rescaled values back in the original units. Shapes: ``(m,) -> (m,)``."""
+        lo, hi = self.value_range
+        return lo + np.asarray(values, dtype=np.float64) * (hi - lo)
+
+
+def utm_crs(latitude: float, longitude: float) -> str:
+    """EPSG code of the UTM zone holding a point (``EPSG:326zz`` north, ``EPSG:327zz`` south)."""
+    zone = int(np.clip((longitude + 180.0) // 6.0 + 1, 1, 60))
+    return f"EPSG:{32600 + zone if latitude >= 0 else 32700 + zone}"
+
+
+@lru_cache(maxsize=16)
+def _transformer(crs: str) -> Transformer:
+    return Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+
+
+def min_area_box(xy: np.ndarray) -> float:
+    """Angle (radians) that turns ``xy`` into its minimum-area bounding box, long side along x.
+
+    Rotating calipers over the convex hull edges; collinear or single-point sets fall back to the
+    principal direction. Shapes: ``xy`` ``(n, 2)``.
+    """
+    centred = xy - xy.mean(axis=0)
+    try:
+        hull = centred[ConvexHull(centred).vertices]
+    except (QhullError, ValueError):
+        if len(centred) < 2 or not np.any(centred):
+            return 0.0
+        _, _, vt = np.linalg.svd(centred, full_matrices=False)
+        return float(np.arctan2(vt[0, 1], vt[0, 0]))
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    best, best_area, best_dims = 0.0, np.inf, (0.0, 0.0)
+    for a in angles:
+        r = _rotate(hull, a)
+        dims = np.ptp(r, axis=0)
+        if dims[0] * dims[1] < best_area - 1e-9:
+            best, best_area, best_dims = float(a), float(dims[0] * dims[1]), (dims[0], dims[1])
+    return best + np.pi / 2 if best_dims[1] > best_dims[0] else best
+
+
+def _rotate(xy: np.ndarray, angle: float) -> np.ndarray:
+    """Coordinates of ``xy`` in axes turned by ``angle``. Shapes: ``(n, 2) -> (n, 2)``."""
+    c, s = np.cos(angle), np.sin(angle)
+    return xy @ np.array([[c, -s], [s, c]])
+
+
+def cut_windows(
+    trajectory: Trajectory,
+    variable: str,
+    config: WindowConfig = WindowConfig(),  # noqa: B008 (frozen, immutable)
+    seed: int = 0,
+    rows: tuple[int, int] | None = None,
+) -> list[Window]:
+    """Cut one variable of ``trajectory`` (rows ``[start, stop)`` when given) into windows.
+
+    Deterministic per ``seed`` (it sets the phase of the window boundaries); see the module docstring.
+    """
+    table = trajectory.table
+    if variable not in table.columns:
+        raise UsageError(
+            f"trajectory {trajectory.id} has no {variable!r}; it has {', '.join(trajectory.variables)}"
+        )
+    start, stop = rows if rows is not None else (0, len(table))
+    part = table.iloc[start:stop]
+    ok = part[variable].notna().to_numpy().copy()
+    if config.max_depth is not None:
+        ok &= part["depth"].to_numpy() <= config.max_depth
+    valid = np.flatnonzero(ok)
+    if len(valid) < config.min_points:
+        return []
+    row_ids = start + valid
+    sub = part.iloc[valid]
+    lat, lon = sub["latitude"].to_numpy(), sub["longitude"].to_numpy()
+    crs = utm_crs(float(np.median(lat)), float(np.median(lon)))
+    east, north = _transformer(crs).transform(lon, lat)
+    xy = np.stack([east, north], axis=1)
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    phase = np.random.default_rng(seed).uniform(0.0, config.extent)
+    labels = np.floor((s + phase) / config.extent).astype(np.int64)
+    bounds = np.flatnonzero(np.diff(labels)) + 1
+    depth, value, times = sub["depth"].to_numpy(), sub[variable].to_numpy(), sub["time"]
+    windows: list[Window] = []
+    rejected = {"points": 0, "span": 0, "constant": 0}
+    for lo, hi in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [len(s)]]), strict=True):
+        if hi - lo < config.min_points:
+            rejected["points"] += 1
+            continue
+        angle = min_area_box(xy[lo:hi])
+        local = _rotate(xy[lo:hi], angle)
+        corner = local.min(axis=0)
+        local = local - corner
+        keep = np.all(local <= config.extent + 1e-6, axis=1)
+        if keep.sum() < config.min_points:
+            rejected["points"] += 1
+            continue
+        if np.ptp(local[keep, 0]) < config.min_span:
+            rejected["span"] += 1
+            continue
+        v = value[lo:hi][keep]
+        vlo, vhi = float(v.min()), float(v.max())
+        if vhi - vlo <= 1e-12 * max(1.0, abs(vhi)):
+            rejected["constant"] += 1
+            continue
+        idx = np.flatnonzero(keep) + lo
+        origin = _rotate(corner[None, :], -angle)[0]
+        windows.append(
+            Window(
+                trajectory_id=trajectory.id,
+                variable=variable,
+                units=trajectory.units.get(variable, "1"),
+                index=len(windows),
+                points=np.column_stack([local[keep], depth[lo:hi][keep]]),
+                values=(v - vlo) / (vhi - vlo),
+                value_range=(vlo, vhi),
+                time_range=(times.iloc[idx[0]], times.iloc[idx[-1]]),
+                rows=(int(row_ids[idx[0]]), int(row_ids[idx[-1]]) + 1),
+                crs=crs,
+                angle=float(angle),
+                corner=(float(origin[0]), float(origin[1])),
+            )
+        )
+    log.info(
+        "%s/%s rows %d-%d: %d windows of %.0f m, rejected %s",
+        trajectory.id, variable, start, stop, len(windows), config.extent, rejected,
+    )  # fmt: skip
+    return windows

@@ -1,0 +1,113 @@
+"""Commands ``rlpomcp experiment``, ``rlpomcp bench train`` and ``rlpomcp rl reward-stats``.
+
+Nothing heavy is imported here: Ray and torch load when a command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _bench_subparsers(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
+    """The ``bench`` command's subcommands, creating ``bench`` if no earlier module did."""
+    bench = sub.choices.get("bench")
+    if bench is None:
+        bench = sub.add_parser("bench", help="benchmark figures")
+        return bench.add_subparsers(dest="bench_command", required=True)
+    for action in bench._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action
+    return bench.add_subparsers(dest="bench_command", required=True)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``experiment``, ``bench train`` and ``rl reward-stats``."""
+    p = sub.add_parser("experiment", help="train tune_configs/NAME.yaml with Ray Tune, then evaluate it")
+    p.add_argument("name", help="experiment name (tune_configs/NAME.yaml) or a path to a YAML file")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted experiment")
+    p.add_argument("--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: current dir)")
+    p.add_argument("--check", action="store_true", help="only validate the YAML and print it")
+    p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=cmd_experiment)
+
+    bench = _bench_subparsers(sub)
+    p = bench.add_parser("train", help="env steps/s with 2 env runners on quickstart settings, projected wall time")
+    p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
+    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
+    p.add_argument("--iterations", type=int, default=3, help="measured PPO updates (after one warm-up)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_bench_train)
+
+    rl = sub.add_parser("rl", help="RL utilities")
+    rl_sub = rl.add_subparsers(dest="rl_command", required=True)
+    p = rl_sub.add_parser("reward-stats", help="measure mu_obj, sigma_obj on the training windows")
+    p.add_argument("--scenario", default="ocean-ctd", help="scenario of the training windows")
+    p.add_argument("--windows", type=int, default=20, help="training windows to measure on")
+    p.add_argument("--steps", type=int, default=50, help="moves per episode")
+    p.add_argument("--out", type=Path, default=None, help="file to write (default: the shipped one)")
+    p.set_defaults(func=cmd_reward_stats)
+
+
+def cmd_experiment(args: argparse.Namespace) -> int:
+    """Validate, train, evaluate, print the table."""
+    from rlpomcp.experiments.config import load_experiment
+
+    exp = load_experiment(args.name)
+    if args.check:
+        json.dump(exp.to_dict(), sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    from rlpomcp.experiments.runner import run_experiment
+
+    report = run_experiment(exp, args.root, resume=args.resume, progress=not args.quiet)
+    if args.json:
+        out = {
+            "name": report.name,
+            "trials": [t._asdict() | {"checkpoint": str(t.checkpoint) if t.checkpoint else None} for t in report.trials],
+            "summary": [s._asdict() for s in report.summary],
+            "experiment_dir": str(report.experiment_dir),
+            "tracking_uri": report.tracking_uri,
+            "mlflow_experiment": report.mlflow_experiment,
+            "wall_s": round(report.wall_s, 1),
+        }
+        json.dump(out, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(report.table)
+        print()
+        for t in report.trials:
+            state = f"checkpoint {t.checkpoint}" if t.checkpoint else f"FAILED: {t.error}"
+            print(f"{t.method} seed={t.seed}: {state}")
+        print(f"Tune runs:   {report.experiment_dir}")
+        print(f"MLflow runs: {report.tracking_uri} (experiment {report.mlflow_experiment}); browse with `make mlflow-ui`")
+        print(f"wall time:   {report.wall_s:.0f} s")
+    return 0 if all(t.error is None for t in report.trials) else 1
+
+
+def cmd_bench_train(args: argparse.Namespace) -> int:
+    """Measure training throughput and project the paper's run."""
+    from rlpomcp.experiments.bench import bench_train
+
+    figures = bench_train(args.config, args.method, args.iterations)
+    if args.json:
+        json.dump(figures, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for key, value in figures.items():
+            print(f"{key:<36} {value}")
+    return 0
+
+
+def cmd_reward_stats(args: argparse.Namespace) -> int:
+    """Measure and write the reward statistics file."""
+    from rlpomcp.rl.reward import DEFAULT_STATS_PATH, measure_reward_stats
+
+    stats = measure_reward_stats(args.scenario, windows=args.windows, steps=args.steps)
+    out = args.out or DEFAULT_STATS_PATH
+    Path(out).write_text(stats.to_json())
+    print(f"wrote {out}")
+    return 0

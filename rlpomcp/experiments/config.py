@@ -1,0 +1,229 @@
+"""The experiment file (``tune_configs/NAME.yaml``): typed, validated before Ray starts.
+
+Every error names the offending key (``scale.num_env_runners=-1 must be >= 0``). See
+``tune_configs/quickstart.yaml`` for a commented example of every section.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rlpomcp.errors import UsageError
+from rlpomcp.objectives import OBJECTIVES
+from rlpomcp.rl.methods import LEARNING_METHODS
+
+#: Where ``rlpomcp experiment NAME`` looks for ``NAME.yaml``.
+CONFIG_DIR = Path(__file__).resolve().parent.parent.parent / "tune_configs"
+
+
+@dataclass(frozen=True)
+class ScaleConfig:
+    """How much compute a trial uses.
+
+    Attributes:
+        num_env_runners: remote env runners per trial (0 samples in the trial's own process).
+        num_envs_per_env_runner: environments per runner.
+        num_cpus_per_env_runner: CPUs reserved per runner (below 1 to fit 2 runners on 2 cores).
+        num_cpus_for_main_process: CPUs reserved for the trial's driver and learner.
+        rollout_fragment_length: env steps each runner samples per update (the paper's 50).
+        train_batch_size: env steps per update (the paper's 32 x 50 = 1,600).
+        minibatch_size: SGD minibatch (RLlib's default 128).
+        num_epochs: SGD passes over each batch (RLlib's default 30).
+        max_concurrent_trials: trials run at once (0: as many as the CPUs allow).
+    """
+
+    num_env_runners: int = 2
+    num_envs_per_env_runner: int = 1
+    num_cpus_per_env_runner: float = 0.5
+    num_cpus_for_main_process: float = 1.0
+    rollout_fragment_length: int = 50
+    train_batch_size: int = 100
+    minibatch_size: int = 128
+    num_epochs: int = 30
+    max_concurrent_trials: int = 1
+
+
+@dataclass(frozen=True)
+class RunConfigSpec:
+    """Stopping, checkpoints and fault tolerance.
+
+    Attributes:
+        iterations: PPO updates per trial (the paper's 250).
+        checkpoint_every: checkpoint every N updates (0: only at the end).
+        max_failures: Tune retries of a failed trial (FailureConfig).
+        restart_failed_env_runners: RLlib restarts env runners that crash.
+        max_num_env_runner_restarts: restarts allowed per runner.
+    """
+
+    iterations: int = 4
+    checkpoint_every: int = 2
+    max_failures: int = 1
+    restart_failed_env_runners: bool = True
+    max_num_env_runner_restarts: int = 10
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The short evaluation protocol after training.
+
+    Attributes:
+        scenario: scenario spec of the held-out windows.
+        windows: held-out windows (seeds 0 .. windows-1 of the test split).
+        objectives: objectives evaluated on every window.
+        steps: move budget per episode.
+        baseline: the method every trained policy is compared with.
+        enabled: run the evaluation at all.
+    """
+
+    scenario: str = "ocean-ctd"
+    windows: int = 3
+    objectives: tuple[str, ...] = ("entropy", "ei", "pi")
+    steps: int = 50
+    baseline: str = "naive-pomcp"
+    enabled: bool = True
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One experiment: methods x seeds trained with PPO, then evaluated.
+
+    Attributes:
+        name: experiment name (the MLflow experiment is ``rlpomcp/<name>``).
+        description: one line for humans.
+        methods: Table I methods to train (the trainable ones).
+        seeds: training seeds (the Tune grid is methods x seeds).
+        env: overrides of :class:`~rlpomcp.rl.envs.EnvConfig` (``method`` and ``encoder`` come from the method).
+        model: per-method overrides of the RLModule's ``model_config``.
+        ppo: extra ``PPOConfig.training`` keyword arguments (RLlib's defaults otherwise).
+        scale: compute per trial.
+        run: stopping, checkpoints, fault tolerance.
+        evaluation: the short evaluation protocol.
+    """
+
+    name: str
+    description: str = ""
+    methods: tuple[str, ...] = ("gnn-rl-pomcp",)
+    seeds: tuple[int, ...] = (0,)
+    env: dict[str, Any] = field(default_factory=dict)
+    model: dict[str, dict[str, Any]] = field(default_factory=dict)
+    ppo: dict[str, Any] = field(default_factory=dict)
+    scale: ScaleConfig = field(default_factory=ScaleConfig)
+    run: RunConfigSpec = field(default_factory=RunConfigSpec)
+    evaluation: EvalConfig = field(default_factory=EvalConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (what MLflow logs as parameters)."""
+        return asdict(self)
+
+
+_SECTIONS = {"scale": ScaleConfig, "run": RunConfigSpec, "evaluation": EvalConfig}
+_NON_NEGATIVE = {"num_env_runners", "max_failures", "checkpoint_every", "max_concurrent_trials",
+                 "max_num_env_runner_restarts", "num_cpus_per_env_runner", "num_cpus_for_main_process"}
+_POSITIVE = {"num_envs_per_env_runner", "rollout_fragment_length", "train_batch_size", "minibatch_size",
+             "num_epochs", "iterations", "windows", "steps"}
+
+
+def _typed(cls: type, raw: Any, where: str) -> Any:
+    """Build dataclass ``cls`` from ``raw``, naming ``where.key`` in every error."""
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise UsageError(f"{where}: expected a mapping, got {type(raw).__name__}")
+    known = {f.name: f for f in fields(cls)}
+    for key in raw:
+        if key not in known:
+            raise UsageError(f"unknown key {where}.{key}; known keys of {where}: {', '.join(known)}")
+    values: dict[str, Any] = {}
+    for key, value in raw.items():
+        default = getattr(cls(), key) if key != "name" else ""
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise UsageError(f"{where}.{key}={value!r} must be true or false")
+        elif isinstance(default, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise UsageError(f"{where}.{key}={value!r} must be a number")
+            if isinstance(default, int) and not isinstance(default, bool) and int(value) != value:
+                raise UsageError(f"{where}.{key}={value!r} must be an integer")
+            if key in _NON_NEGATIVE and value < 0:
+                raise UsageError(f"{where}.{key}={value} must be >= 0")
+            if key in _POSITIVE and value < 1:
+                raise UsageError(f"{where}.{key}={value} must be >= 1")
+        elif isinstance(default, tuple):
+            value = tuple(value) if isinstance(value, (list, tuple)) else (value,)
+        values[key] = value
+    return cls(**values)
+
+
+def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
+    """Validate a loaded YAML document into an :class:`ExperimentConfig` (UsageError naming the key)."""
+    if not isinstance(raw, dict):
+        raise UsageError(f"{name}: the file must be a mapping of sections")
+    known = {f.name for f in fields(ExperimentConfig)}
+    for key in raw:
+        if key not in known:
+            raise UsageError(f"unknown key {key!r} in {name}; known keys: {', '.join(sorted(known))}")
+    raw = dict(raw)
+    raw.setdefault("name", name)
+    sections = {k: _typed(cls, raw.pop(k, None), k) for k, cls in _SECTIONS.items()}
+    methods = tuple(raw.pop("methods", ("gnn-rl-pomcp",)) or ())
+    if not methods:
+        raise UsageError("methods: give at least one method")
+    for m in methods:
+        if m not in LEARNING_METHODS:
+            raise UsageError(f"methods: unknown method {m!r}; known methods: {', '.join(LEARNING_METHODS.names())}")
+        if not LEARNING_METHODS.get(m).trainable:
+            raise UsageError(f"methods: {m!r} has nothing to train (it is evaluated as the baseline)")
+    seeds = raw.pop("seeds", (0,))
+    seeds = tuple(seeds) if isinstance(seeds, (list, tuple)) else (seeds,)
+    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        raise UsageError(f"seeds={list(seeds)!r} must be a non-empty list of integers")
+    for key in ("env", "model", "ppo"):
+        if not isinstance(raw.get(key, {}) or {}, dict):
+            raise UsageError(f"{key}: expected a mapping")
+    model = raw.pop("model", {}) or {}
+    for m in model:
+        if m not in methods:
+            raise UsageError(f"model.{m}: not one of this experiment's methods ({', '.join(methods)})")
+    exp = ExperimentConfig(methods=methods, seeds=seeds, model=model, **sections, **raw)
+    _check_consistency(exp)
+    return exp
+
+
+def _check_consistency(exp: ExperimentConfig) -> None:
+    from rlpomcp.methods import METHODS
+    from rlpomcp.rl.envs import EnvConfig
+
+    for key in ("method", "encoder"):
+        if key in exp.env:
+            raise UsageError(f"env.{key}: set by the method; remove it")
+    EnvConfig.from_dict(dict(exp.env))
+    for o in exp.evaluation.objectives:
+        if o not in OBJECTIVES:
+            raise UsageError(f"evaluation.objectives: unknown objective {o!r}; known: {', '.join(OBJECTIVES.names())}")
+    if exp.evaluation.baseline not in METHODS:
+        raise UsageError(
+            f"evaluation.baseline: unknown method {exp.evaluation.baseline!r}; known: {', '.join(METHODS.names())}"
+        )
+    if exp.scale.minibatch_size > exp.scale.train_batch_size:
+        raise UsageError(
+            f"scale.minibatch_size={exp.scale.minibatch_size} exceeds scale.train_batch_size={exp.scale.train_batch_size}"
+        )
+
+
+def load_experiment(name_or_path: str | Path) -> ExperimentConfig:
+    """Read ``tune_configs/<name>.yaml`` (or a path to a YAML file) and validate it."""
+    path = Path(name_or_path)
+    if path.suffix not in (".yaml", ".yml"):
+        path = CONFIG_DIR / f"{name_or_path}.yaml"
+    if not path.exists():
+        names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+        raise UsageError(f"no experiment {str(name_or_path)!r} ({path}); known experiments: {', '.join(names)}")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise UsageError(f"{path}: not valid YAML: {err}") from err
+    return parse_experiment(raw, path.stem)

@@ -1,0 +1,209 @@
+"""PPO on the new API stack, run by Ray Tune over a grid of methods x seeds, logged to MLflow.
+
+One Tune grid covers the whole experiment: the grid value is each trial's ``env_config`` (which names
+its Table I method); the env name and the RLModule spec are derived from it with ``tune.sample_from``,
+so methods with different environments and modules share one Tuner, one experiment directory and one
+MLflow experiment. Checkpoints every ``run.checkpoint_every`` updates and at the end; ``resume=True``
+continues an interrupted experiment from its directory; failed env runners are restarted by RLlib and a
+failed trial is retried ``run.max_failures`` times by Tune.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from rlpomcp.experiments.config import ExperimentConfig
+from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod, module_class
+
+logger = logging.getLogger(__name__)
+
+
+class TrialOutcome(NamedTuple):
+    """What one finished trial left behind.
+
+    Attributes:
+        method: Table I method.
+        seed: training seed.
+        trial: Tune's trial name (also the MLflow run name).
+        checkpoint: the last checkpoint directory (None if the trial failed before one).
+        metrics: the last reported result's headline metrics.
+        error: the error text if the trial failed.
+    """
+
+    method: str
+    seed: int
+    trial: str
+    checkpoint: Path | None
+    metrics: dict[str, float]
+    error: str | None = None
+
+
+def default_tracking_uri(root: Path) -> str:
+    """``MLFLOW_TRACKING_URI`` if set, else a SQLite store at ``<root>/mlruns/mlflow.db``."""
+    if os.environ.get("MLFLOW_TRACKING_URI"):
+        return os.environ["MLFLOW_TRACKING_URI"]
+    (root / "mlruns").mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
+
+
+def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
+    """The trial's ``env_config``: the experiment's env overrides plus the method's encoder."""
+    from rlpomcp.rl.envs import EnvConfig
+
+    return EnvConfig.from_dict(dict(exp.env) | {"encoder": method.encoder, "method": method.name}).to_dict()
+
+
+def module_spec_for(exp: ExperimentConfig, method: LearningMethod):
+    """The method's RLModuleSpec with the experiment's model overrides."""
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    model_config = dict(method.model_config) | dict(exp.model.get(method.name, {}))
+    return RLModuleSpec(module_class=module_class(method), model_config=model_config)
+
+
+def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
+    """The PPOConfig of one (method, seed) trial (used directly by tests and the benchmark)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+
+    from rlpomcp.experiments.callbacks import RLPOMCPCallbacks
+
+    method = LEARNING_METHODS.get(method_name)
+    s, r = exp.scale, exp.run
+    config = (
+        PPOConfig()
+        .environment(method.env, env_config=env_config_for(exp, method))
+        .env_runners(
+            num_env_runners=s.num_env_runners,
+            num_envs_per_env_runner=s.num_envs_per_env_runner,
+            num_cpus_per_env_runner=s.num_cpus_per_env_runner,
+            rollout_fragment_length=s.rollout_fragment_length,
+        )
+        .resources(num_cpus_for_main_process=s.num_cpus_for_main_process)
+        .training(
+            train_batch_size_per_learner=s.train_batch_size,
+            minibatch_size=s.minibatch_size,
+            num_epochs=s.num_epochs,
+            **dict(exp.ppo),
+        )
+        .rl_module(rl_module_spec=module_spec_for(exp, method))
+        .fault_tolerance(
+            restart_failed_env_runners=r.restart_failed_env_runners,
+            max_num_env_runner_restarts=r.max_num_env_runner_restarts,
+        )
+        .callbacks(RLPOMCPCallbacks)
+        .debugging(seed=seed)
+    )
+    return config
+
+
+def _param_space(exp: ExperimentConfig) -> dict[str, Any]:
+    """Tune's search space: a grid over the methods' env configs and the seeds."""
+    from ray import tune
+
+    base = ppo_config(exp, exp.methods[0], exp.seeds[0]).to_dict()
+    env_configs = [env_config_for(exp, LEARNING_METHODS.get(m)) for m in exp.methods]
+    specs = {m: module_spec_for(exp, LEARNING_METHODS.get(m)) for m in exp.methods}
+    envs = {m: LEARNING_METHODS.get(m).env for m in exp.methods}
+    base["env_config"] = tune.grid_search(env_configs)
+    base["seed"] = tune.grid_search(list(exp.seeds))
+    base["env"] = tune.sample_from(lambda config: envs[config["env_config"]["method"]])
+    base["_rl_module_spec"] = tune.sample_from(lambda config: specs[config["env_config"]["method"]])
+    return base
+
+
+def trial_name(trial: Any) -> str:
+    """``<method>-seed<seed>-<trial id>``: the Tune trial's name, directory and MLflow run name."""
+    method = trial.config.get("env_config", {}).get("method", "trial")
+    return f"{method}-seed{trial.config.get('seed')}-{trial.trial_id}"
+
+
+def train(
+    exp: ExperimentConfig,
+    root: Path,
+    *,
+    resume: bool = False,
+    tracking_uri: str | None = None,
+    progress: bool = True,
+) -> tuple[list[TrialOutcome], Path]:
+    """Run the experiment's Tune grid; returns the trials' outcomes and the experiment directory.
+
+    Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
+    """
+    from ray import tune
+    from ray.air.integrations.mlflow import MLflowLoggerCallback
+    from ray.rllib.algorithms.ppo import PPO
+
+    from rlpomcp.experiments.progress import ProgressCallback
+    from rlpomcp.rl.envs import register_envs
+
+    register_envs()
+    storage = (root / "runs").resolve()
+    exp_dir = storage / exp.name
+    uri = tracking_uri or default_tracking_uri(root)
+    callbacks: list[Any] = [
+        MLflowLoggerCallback(tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", save_artifact=False),
+    ]
+    if progress:
+        callbacks.append(ProgressCallback(exp.run.iterations))
+    run_config = tune.RunConfig(
+        name=exp.name,
+        storage_path=str(storage),
+        stop={"training_iteration": exp.run.iterations},
+        checkpoint_config=tune.CheckpointConfig(
+            checkpoint_frequency=exp.run.checkpoint_every, checkpoint_at_end=True, num_to_keep=None
+        ),
+        failure_config=tune.FailureConfig(max_failures=exp.run.max_failures),
+        callbacks=callbacks,
+        verbose=0,
+    )
+    if resume and tune.Tuner.can_restore(str(exp_dir)):
+        logger.info("resuming %s", exp_dir)
+        tuner = tune.Tuner.restore(str(exp_dir), trainable=PPO, resume_errored=True, param_space=_param_space(exp))
+    else:
+        if resume:
+            logger.warning("nothing to resume at %s; starting afresh", exp_dir)
+        tuner = tune.Tuner(
+            PPO,
+            param_space=_param_space(exp),
+            tune_config=tune.TuneConfig(
+                max_concurrent_trials=exp.scale.max_concurrent_trials or None,
+                trial_name_creator=trial_name,
+                trial_dirname_creator=trial_name,
+            ),
+            run_config=run_config,
+        )
+    results = tuner.fit()
+    outcomes = []
+    for result in results:
+        cfg = result.config or {}
+        method = str(cfg.get("env_config", {}).get("method", "?"))
+        metrics = result.metrics or {}
+        ckpt = Path(result.checkpoint.path) if result.checkpoint is not None else None
+        outcomes.append(
+            TrialOutcome(
+                method=method,
+                seed=int(cfg.get("seed") or 0),
+                trial=str(metrics.get("trial_id", Path(result.path).name)),
+                checkpoint=ckpt,
+                metrics=headline(metrics),
+                error=str(result.error) if result.error is not None else None,
+            )
+        )
+        if result.error is not None:
+            logger.warning("trial %s (%s) failed: %s", result.path, method, result.error)
+    return outcomes, exp_dir
+
+
+def headline(result: dict[str, Any]) -> dict[str, float]:
+    """The few numbers worth printing from an RLlib result dict."""
+    env = result.get("env_runners", {}) or {}
+    out = {
+        "iterations": result.get("training_iteration"),
+        "env_steps": result.get("num_env_steps_sampled_lifetime"),
+        "episode_return_mean": env.get("episode_return_mean"),
+        "time_total_s": result.get("time_total_s"),
+    }
+    return {k: float(v) for k, v in out.items() if isinstance(v, (int, float))}

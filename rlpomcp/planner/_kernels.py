@@ -1,0 +1,291 @@
+"""Compiled inner loop of the POMCP planner (numba): cached kernel rows, fantasy updates, the tree search.
+
+Why compiled: one plan is up to 300 simulations x 15 generator calls, each a GP update; in Python the
+interpreter alone costs more than the arithmetic (DESIGN.md, "How fast the peers plan"). numba keeps
+the whole simulation loop in machine code.
+
+The GP work per generator call is a small update against cached rows, never a factorisation:
+
+* every sensed location ``u`` the planner touches gets a cached row ``v_u = L^-1 k(X, u)`` (``L`` the
+  belief's Cholesky factor). Rows are extended lazily when the belief grows (its old rows never change),
+  so a row costs ``O(n)`` per new sample instead of ``O(n^2)``;
+* from them, ``mu(u) = m + v_u . beta`` and the posterior covariance ``k_D(u, u') = k(u, u') - v_u . v_u'``;
+* inside a simulation the fantasised points ``F`` get their own Cholesky factor ``L_F`` of
+  ``k_D(F, F) + noise I``; a move's ``k`` new points need ``W = L_F^-1 k_D(F, U)`` (``O(k m n)``), their
+  variance ``k_D(U, U) - W^T W``, and ``L_F`` is extended by ``k`` rows. Undo is resetting ``m`` to 0.
+
+Arrays: ``V`` ``(slots, n_cap)`` rows, ``V_len`` ``(slots,)`` valid entries, ``slot_of`` ``(U,)`` the slot of
+each location (-1 if none), ``pmu``/``pvar``/``pstamp`` ``(slots,)`` the per-plan mean and variance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_LOG_2PIE = math.log(2.0 * math.pi * math.e)
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+_SQRT2 = math.sqrt(2.0)
+VAR_FLOOR = 1e-12
+
+
+@njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+def _dot(a: np.ndarray, b: np.ndarray, n: int) -> float:
+    s = 0.0
+    for i in range(n):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True, inline="always")
+def _kern(x: np.ndarray, z: np.ndarray, inv_ls: np.ndarray, s2: float) -> float:
+    d2 = 0.0
+    for i in range(x.shape[0]):
+        t = (x[i] - z[i]) * inv_ls[i]
+        d2 += t * t
+    return s2 * math.exp(-0.5 * d2)
+
+
+@njit(cache=True)
+def objective_value(code: int, zcode: int, y: float, var: float, best: float) -> float:
+    """One location's reward: 0 entropy, 1 EI, 2 PI; ``zcode`` 0 textbook ``I/sigma``, 1 paper ``I/sigma^2``."""
+    v = max(var, VAR_FLOOR)
+    if code == 0:
+        return 0.5 * (_LOG_2PIE + math.log(v))
+    imp = y - best
+    sd = math.sqrt(v)
+    z = imp / v if zcode == 1 else imp / sd
+    phi_cdf = 0.5 * math.erfc(-z / _SQRT2)
+    if code == 2:
+        return phi_cdf
+    return imp * phi_cdf + sd * _INV_SQRT_2PI * math.exp(-0.5 * z * z)
+
+
+@njit(cache=True)
+def ensure_row(u, X, L, beta, theta, inv_ls, loc_xyz, slot_of, V, V_len, pmu, pvar, pstamp, ctr):
+    """Slot of location ``u`` with its row extended to the belief's ``n`` and its mean/variance current."""
+    n = X.shape[0]
+    s = slot_of[u]
+    if s < 0:
+        s = ctr[0]
+        ctr[0] += 1
+        slot_of[u] = s
+        V_len[s] = 0
+        pstamp[s] = -1
+    row = V[s]
+    if V_len[s] < n:
+        xu = loc_xyz[u]
+        for i in range(V_len[s], n):
+            acc = _kern(X[i], xu, inv_ls, theta[0]) - _dot(L[i], row, i)
+            row[i] = acc / L[i, i]
+        V_len[s] = n
+    if pstamp[s] != ctr[1]:
+        pmu[s] = theta[2] + _dot(row, beta, n)
+        pvar[s] = theta[0] - _dot(row, row, n)
+        pstamp[s] = ctr[1]
+    return s
+
+
+@njit(cache=True)
+def generate(e, m, best, xi, sampling, objective, zcode, edge_loc, loc_xyz, X, L, beta, theta, inv_ls,
+             slot_of, V, V_len, pmu, pvar, pstamp, ctr, f_slot, f_loc, LF, betaF, C, S, yv, varv):
+    """One generator call: reward of the move ``e`` given the fantasies ``F[:m]``; appends its points to F.
+
+    Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
+    """
+    k = edge_loc.shape[1]
+    n = X.shape[0]
+    s2, noise = theta[0], theta[1]
+    for j in range(k):
+        u = edge_loc[e, j]
+        sj = ensure_row(u, X, L, beta, theta, inv_ls, loc_xyz, slot_of, V, V_len, pmu, pvar, pstamp, ctr)
+        f_slot[m + j] = sj
+        f_loc[m + j] = u
+    # Posterior covariance of the new points given D, and against the fantasies (C[j, i] = k_D(u_j, f_i)).
+    # Fantasy-major order: each fantasy row is read from memory once for all k new points.
+    for j in range(k):
+        sj = f_slot[m + j]
+        S[j, j] = pvar[sj]
+        for j2 in range(j):
+            s_2 = f_slot[m + j2]
+            val = _kern(loc_xyz[f_loc[m + j]], loc_xyz[f_loc[m + j2]], inv_ls, s2) - _dot(V[sj], V[s_2], n)
+            S[j, j2] = val
+            S[j2, j] = val
+    for i in range(m):
+        vf = V[f_slot[i]]
+        xf = loc_xyz[f_loc[i]]
+        for j in range(k):
+            C[j, i] = _kern(xf, loc_xyz[f_loc[m + j]], inv_ls, s2) - _dot(vf, V[f_slot[m + j]], n)
+    # W = L_F^-1 C^T, in place in C (row j of C becomes column j of W).
+    for j in range(k):
+        cj = C[j]
+        for i in range(m):
+            cj[i] = (cj[i] - _dot(LF[i], cj, i)) / LF[i, i]
+    for j in range(k):
+        varv[j] = S[j, j] - _dot(C[j], C[j], m)
+    # Extend L_F: rows m..m+k-1 are [W^T, chol(S + noise I - W^T W)].
+    for j in range(k):
+        for i in range(m):
+            LF[m + j, i] = C[j, i]
+    for j in range(k):
+        for j2 in range(j + 1):
+            acc = S[j, j2] + (noise if j == j2 else 0.0) - _dot(C[j], C[j2], m)
+            for q in range(j2):
+                acc -= LF[m + j, m + q] * LF[m + j2, m + q]
+            if j == j2:
+                LF[m + j, m + j] = math.sqrt(max(acc, 1e-300))
+            else:
+                LF[m + j, m + j2] = acc / LF[m + j2, m + j2]
+    # Simulated observations: the posterior mean, or a draw from the predictive (beta_F extends by xi).
+    for j in range(k):
+        mu = pmu[f_slot[m + j]]
+        if sampling:
+            mu += _dot(C[j], betaF, m)
+            for q in range(j + 1):
+                mu += LF[m + j, m + q] * xi[q]
+            betaF[m + j] = xi[j]
+        yv[j] = mu
+    reward = 0.0
+    for j in range(k):
+        reward += objective_value(objective, zcode, yv[j], varv[j], best)
+    if objective != 0:
+        for j in range(k):
+            best = max(best, yv[j])
+    return reward, best
+
+
+@njit(cache=True)
+def search(root, depth, sims, gamma, explore, objective, zcode, sampling, best0, early_stop,
+           transitions, edge_loc, loc_xyz, X, L, beta, theta, inv_ls,
+           slot_of, V, V_len, pmu, pvar, pstamp, ctr, u_roll, xi,
+           child, npose, nvis, nW, expanded, ret_node, ret_val, path_act, path_rew, path_len):
+    """Run up to ``sims`` POMCP simulations of ``depth`` generator calls from ``root``.
+
+    Returns ``(simulations run, generator calls, tree nodes, stored returns)``.
+    """
+    A = transitions.shape[1]
+    k = edge_loc.shape[1]
+    mmax = depth * k
+    f_slot = np.empty(mmax, np.int64)
+    f_loc = np.empty(mmax, np.int64)
+    LF = np.zeros((mmax, mmax))
+    betaF = np.zeros(mmax)
+    C = np.empty((k, mmax))
+    S = np.empty((k, k))
+    yv = np.empty(k)
+    varv = np.empty(k)
+    legal = np.empty(A, np.int64)
+    nodes_on_path = np.empty(depth, np.int64)
+    n_nodes = 1
+    npose[0] = root
+    nvis[0] = 0
+    nW[0] = 0.0
+    expanded[0] = True
+    for a in range(A):
+        child[0, a] = -1
+    n_ret = 0
+    calls = 0
+    rmin = np.inf
+    rmax = -np.inf
+    done = 0
+    for sim in range(sims):
+        node = 0
+        pose = root
+        m = 0
+        best = best0
+        t = 0
+        n_tree = 0
+        c_eff = explore * (rmax - rmin) if rmax > rmin else 0.0
+        while t < depth:
+            if not expanded[node]:
+                expanded[node] = True
+                break
+            log_n = math.log(max(nvis[node], 1))
+            ba = -1
+            bq = -np.inf
+            for a in range(A):
+                if transitions[pose, a] < 0:
+                    continue
+                ch = child[node, a]
+                if ch < 0 or nvis[ch] == 0:
+                    ba = a
+                    break
+                q = nW[ch] / nvis[ch] + c_eff * math.sqrt(log_n / nvis[ch])
+                if q > bq:
+                    bq = q
+                    ba = a
+            if ba < 0:
+                break
+            r, best = generate(pose * A + ba, m, best, xi[sim, t], sampling, objective, zcode, edge_loc, loc_xyz,
+                               X, L, beta, theta, inv_ls, slot_of, V, V_len, pmu, pvar, pstamp, ctr,
+                               f_slot, f_loc, LF, betaF, C, S, yv, varv)
+            m += k
+            ch = child[node, ba]
+            if ch < 0:
+                ch = n_nodes
+                n_nodes += 1
+                child[node, ba] = ch
+                npose[ch] = transitions[pose, ba]
+                nvis[ch] = 0
+                nW[ch] = 0.0
+                expanded[ch] = False
+                for a in range(A):
+                    child[ch, a] = -1
+            path_act[sim, t] = ba
+            path_rew[sim, t] = r
+            nodes_on_path[t] = ch
+            n_tree += 1
+            node = ch
+            pose = npose[ch]
+            t += 1
+        while t < depth:
+            nl = 0
+            for a in range(A):
+                if transitions[pose, a] >= 0:
+                    legal[nl] = a
+                    nl += 1
+            if nl == 0:
+                break
+            a = legal[min(int(u_roll[sim, t] * nl), nl - 1)]
+            r, best = generate(pose * A + a, m, best, xi[sim, t], sampling, objective, zcode, edge_loc, loc_xyz,
+                               X, L, beta, theta, inv_ls, slot_of, V, V_len, pmu, pvar, pstamp, ctr,
+                               f_slot, f_loc, LF, betaF, C, S, yv, varv)
+            m += k
+            path_act[sim, t] = a
+            path_rew[sim, t] = r
+            pose = transitions[pose, a]
+            t += 1
+        path_len[sim] = t
+        calls += t
+        g = 0.0
+        for q in range(t - 1, -1, -1):
+            g = path_rew[sim, q] + gamma * g
+            if q < n_tree:
+                nd = nodes_on_path[q]
+                nvis[nd] += 1
+                nW[nd] += g
+                ret_node[n_ret] = nd
+                ret_val[n_ret] = g
+                n_ret += 1
+        nvis[0] += 1
+        if t > 0:
+            rmin = min(rmin, g)
+            rmax = max(rmax, g)
+        done = sim + 1
+        if early_stop and done < sims:
+            n1 = 0
+            n2 = 0
+            for a in range(A):
+                ch = child[0, a]
+                if ch >= 0:
+                    v = nvis[ch]
+                    if v > n1:
+                        n2 = n1
+                        n1 = v
+                    elif v > n2:
+                        n2 = v
+            if n1 - n2 > sims - done:
+                break
+    return done, calls, n_nodes, n_ret

@@ -1,0 +1,188 @@
+"""POMCP over the GP belief: UCB1 tree search with fantasy conditioning, then t-test plan commitment.
+
+Silver & Veness, "Monte-Carlo Planning in Large POMDPs", NeurIPS 2010 (POMCP); plan commitment by
+Welch's t-test from Denniston et al., ICRA 2021 (see :mod:`rlpomcp.planner.ttest`).
+
+The state is the pose plus the belief; a simulated move senses the edge's locations, its reward is the
+objective at those locations under the belief conditioned on the simulation's earlier fantasised
+observations, and its observations are the posterior mean there (the paper's choice, the default) or
+a draw from the posterior predictive (``observations="sample"``). Observations are continuous, so the
+tree branches on moves only (with mean observations it is exactly the POMCP history tree).
+
+One simulation: from the root, UCB1 over the legal moves (unvisited moves first, in move order) down the
+tree; the first time a node is reached it is expanded and a uniformly random legal rollout runs to the
+depth limit ``min(max_depth, remaining steps)``. Every simulated move is one generator call. Each tree
+node stores the discounted returns from its move onward (for the t-test). The UCB1 constant is
+``exploration`` times the spread of the returns seen so far in this plan (as the predecessor scaled it
+by the range of root returns), so one setting suits entropy, EI and PI alike.
+
+Differences from the predecessor's code, all deliberate: the root starts expanded (its first simulation
+is not spent on an unattributed rollout); rollouts and UCB only consider legal moves; the horizon is a
+depth in generator calls, not a discount cutoff. The planner reads only the belief, the pose, the
+lattice, ``world.move_locations``, the objective, the budgets and the episode's RNG -- never the truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from rlpomcp.errors import UsageError
+from rlpomcp.planner import _kernels
+from rlpomcp.planner.params import PlannerParams
+from rlpomcp.planner.rows import EdgeTable, RowCache
+from rlpomcp.planner.ttest import Commitment, SearchTree, commit_moves
+from rlpomcp.records import Decision
+from rlpomcp.registry import choose
+
+if TYPE_CHECKING:
+    from rlpomcp.ipp import Episode
+    from rlpomcp.world.base import World
+
+OBSERVATIONS = ("mean", "sample")
+_OBJECTIVE_CODES = {"entropy": 0, "ei": 1, "pi": 2}
+_ZSCORE_CODES = {"textbook": 0, "paper": 1}
+
+
+@dataclass(frozen=True)
+class POMCPConfig:
+    """Planner settings that are not among the four learned parameters.
+
+    Attributes:
+        exploration: UCB1 constant, in units of the spread of returns seen so far in the plan.
+        observations: ``mean`` (simulated observations are the posterior mean, the paper's choice) or
+            ``sample`` (drawn from the posterior predictive).
+        early_stop: stop simulating once the most-visited root move can no longer be overtaken in visits
+            (the best-arm early stop of ``tuned-pomcp``); unused rollouts stay in the episode budget.
+    """
+
+    exploration: float = 1.0
+    observations: str = "mean"
+    early_stop: bool = False
+
+    def __post_init__(self) -> None:
+        choose("observation model", self.observations, OBSERVATIONS)
+        if not np.isfinite(self.exploration) or self.exploration < 0:
+            raise UsageError(f"exploration={self.exploration} must be a finite number >= 0")
+
+
+class PlanTrace(NamedTuple):
+    """Everything one plan did, for the t-test, the reference path and the benchmark.
+
+    Attributes:
+        root: pose planned from.
+        depth: generator calls per simulation at most.
+        simulations: simulations run (0 counted as rollouts when the budget was spent, see ``plan``).
+        generator_calls: simulated moves made.
+        tree: the search tree.
+        actions: move of each simulation's step. Shape ``(S, depth)``, valid up to ``lengths``.
+        rewards: reward of each simulated move. Shape ``(S, depth)``.
+        lengths: moves per simulation. Shape ``(S,)``.
+        noise: standard normals of the sampled observations (zeros for mean observations). Shape ``(S, depth, k)``.
+        best: ``max mu(X#)`` at the root (0 for entropy).
+        commitment: committed moves and the p-values behind them.
+    """
+
+    root: int
+    depth: int
+    simulations: int
+    generator_calls: int
+    tree: SearchTree
+    actions: np.ndarray
+    rewards: np.ndarray
+    lengths: np.ndarray
+    noise: np.ndarray
+    best: float
+    commitment: Commitment
+
+
+class POMCPPlanner:
+    """POMCP with fantasy-conditioned GP rewards and t-test commitment; ``plan`` is one planning call."""
+
+    def __init__(self, config: POMCPConfig = POMCPConfig()) -> None:  # noqa: B008 (frozen dataclass)
+        self.config = config
+        self.last: PlanTrace | None = None
+        self._world: World | None = None
+        self._table: EdgeTable | None = None
+        self._cache: RowCache | None = None
+
+    def edge_table(self, world: World) -> EdgeTable:
+        """The world's edge table (built once per world object)."""
+        if world is not self._world or self._table is None:
+            self._table = EdgeTable.build(world)
+            self._cache = RowCache(len(self._table.loc_xyz))
+            self._world = world
+        return self._table
+
+    @property
+    def cache_bytes(self) -> int:
+        """Bytes held by the kernel-row cache."""
+        return 0 if self._cache is None else self._cache.nbytes
+
+    def plan(self, episode: Episode, params: PlannerParams) -> Decision:
+        """Search from the episode's pose and return the committed moves.
+
+        Runs ``min(params.rollouts, episode.remaining_rollouts)`` simulations. With no rollouts left it
+        evaluates each legal move once (depth 1: those generator calls are counted, no rollouts are) and
+        takes the best.
+        """
+        if not isinstance(params, PlannerParams):
+            raise UsageError(f"planner parameters must be a PlannerParams, got {type(params).__name__}")
+        if episode.remaining_steps <= 0:
+            raise ValueError("the episode's move budget is spent: nothing to plan")
+        table = self.edge_table(episode.world)
+        assert self._cache is not None
+        legal = episode.world.lattice.legal_moves(episode.pose)
+        if len(legal) == 0:
+            raise ValueError(f"pose {episode.pose} has no legal move")
+        sims = min(params.rollouts, episode.remaining_rollouts)
+        depth = min(params.max_depth, episode.remaining_steps)
+        counted = sims
+        if sims == 0:
+            sims, depth = len(legal), 1
+        trace = self._search(episode, table, sims, depth, params)
+        commitment = commit_moves(trace.tree, table.transitions.shape[1], params.ttest_p, depth)
+        self.last = trace._replace(commitment=commitment)
+        return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
+
+    def _search(self, episode: Episode, table: EdgeTable, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
+        belief = episode.belief
+        cache = self._cache
+        assert cache is not None
+        k = table.k
+        cache.prepare(belief, sims * depth * k)
+        objective = episode.objective
+        sampling = self.config.observations == "sample"
+        u_roll = episode.rng.random((sims, depth))
+        xi = episode.rng.standard_normal((sims, depth, k)) if sampling else np.zeros((sims, depth, k))
+        best = belief.best_mean() if objective.uses_best else 0.0
+        kern = belief.kernel
+        theta = np.array([kern.signal_var, kern.noise_var, belief.prior_mean], dtype=np.float64)
+        inv_ls = 1.0 / kern.scales(belief.dim)
+        A = table.transitions.shape[1]
+        cap = sims + 1
+        child = np.empty((cap, A), np.int64)
+        npose = np.empty(cap, np.int64)
+        nvis = np.empty(cap, np.int64)
+        nW = np.empty(cap, np.float64)
+        expanded = np.empty(cap, np.bool_)
+        ret_node = np.empty(sims * depth, np.int64)
+        ret_val = np.empty(sims * depth, np.float64)
+        path_act = np.full((sims, depth), -1, np.int64)
+        path_rew = np.zeros((sims, depth))
+        path_len = np.zeros(sims, np.int64)
+        done, calls, n_nodes, n_ret = _kernels.search(
+            int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration),
+            _OBJECTIVE_CODES[objective.name], _ZSCORE_CODES[objective.zscore], sampling, float(best),
+            self.config.early_stop, table.transitions, table.edge_loc, table.loc_xyz,
+            np.ascontiguousarray(belief.X), np.ascontiguousarray(belief.L), np.ascontiguousarray(belief.beta),
+            theta, inv_ls, cache.slot_of, cache.V, cache.V_len, cache.pmu, cache.pvar, cache.pstamp, cache.ctr,
+            u_roll, xi, child, npose, nvis, nW, expanded, ret_node, ret_val, path_act, path_rew, path_len,
+        )
+        tree = SearchTree(child[:n_nodes], nvis[:n_nodes], nW[:n_nodes], ret_node[:n_ret], ret_val[:n_ret])
+        return PlanTrace(
+            int(episode.pose), depth, int(done), int(calls), tree, path_act[:done], path_rew[:done],
+            path_len[:done], xi[:done], float(best), Commitment((), ()),
+        )

@@ -1,0 +1,157 @@
+"""What the planner caches between generator calls: the sensed locations of every edge, and kernel rows.
+
+* :class:`EdgeTable` -- the locations sensed by each legal ``(pose, move)`` edge of a world, deduplicated
+  (with along-path sensing, neighbouring edges share points), built once per world from
+  ``world.move_locations``. Translation-invariant sensors (all of :mod:`rlpomcp.world.sensors`) are
+  detected and built vectorised; any other sensor is asked edge by edge.
+* :class:`RowCache` -- for each location the planner has touched, the row ``L^-1 k(X, u)`` against the
+  belief's samples, extended lazily as the belief grows (the compiled loop does the arithmetic, see
+  :mod:`rlpomcp.planner._kernels`). It is tied to one belief object and its ``generation``; a new belief
+  or a refit starts it afresh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlpomcp.belief.gp import GPBelief
+from rlpomcp.world.base import World
+
+
+@dataclass(eq=False)
+class EdgeTable:
+    """Sensed locations per edge of one world.
+
+    Attributes:
+        transitions: next pose per (pose, move), -1 if illegal. Shape ``(P, A)``.
+        edge_loc: location index of each sensed point of edge ``pose * A + move``, -1 if illegal.
+            Shape ``(P * A, k)`` int64.
+        loc_xyz: the distinct sensed locations in metres. Shape ``(U, d)``.
+    """
+
+    transitions: np.ndarray
+    edge_loc: np.ndarray
+    loc_xyz: np.ndarray
+
+    @property
+    def k(self) -> int:
+        """Locations sensed per move."""
+        return int(self.edge_loc.shape[1])
+
+    @classmethod
+    def build(cls, world: World) -> EdgeTable:
+        """Enumerate every legal edge's sensed locations and deduplicate them."""
+        lat = world.lattice
+        trans = np.ascontiguousarray(lat.transitions, dtype=np.int64)
+        P, A = trans.shape
+        pos = lat.positions()
+        legal = np.argwhere(trans >= 0)
+        if len(legal) == 0:
+            raise ValueError(f"world {world.name}: the lattice has no legal move")
+        first = world.move_locations(int(legal[0, 0]), int(legal[0, 1]))
+        k, d = first.shape
+        locs = np.full((P, A, k, d), np.nan)
+        offsets = _translation_offsets(world, legal, pos, k)
+        if offsets is not None:
+            locs[legal[:, 0], legal[:, 1]] = pos[legal[:, 0]][:, None, :] + offsets[legal[:, 1]]
+        else:
+            for p, a in legal:
+                locs[p, a] = world.move_locations(int(p), int(a))
+        flat = locs[legal[:, 0], legal[:, 1]].reshape(-1, d)
+        keys = np.round(flat / 1e-6).astype(np.int64)
+        _, first_idx, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        edge_loc = np.full((P * A, k), -1, dtype=np.int64)
+        edge_loc[legal[:, 0] * A + legal[:, 1]] = inverse.reshape(-1, k)
+        return cls(trans, edge_loc, np.ascontiguousarray(flat[first_idx]))
+
+
+def _translation_offsets(world: World, legal: np.ndarray, pos: np.ndarray, k: int) -> np.ndarray | None:
+    """Per-move offsets of the sensed points from the start pose, if the sensor is translation invariant.
+
+    Checked on up to 16 random edges per move. Shapes: returns ``(A, k, d)`` or None.
+    """
+    A = world.lattice.n_moves
+    rng = np.random.default_rng(0)
+    offsets = np.zeros((A, k, pos.shape[1]))
+    for a in range(A):
+        rows = legal[legal[:, 1] == a, 0]
+        if len(rows) == 0:
+            continue
+        picks = np.concatenate([rows[:1], rng.choice(rows, size=min(15, len(rows)), replace=False)])
+        offsets[a] = world.move_locations(int(picks[0]), a) - pos[picks[0]]
+        for p in picks[1:]:
+            got = world.move_locations(int(p), a)
+            if got.shape != (k, pos.shape[1]) or not np.allclose(got, pos[p] + offsets[a], rtol=0, atol=1e-9):
+                return None
+    return offsets
+
+
+class RowCache:
+    """Cached kernel rows ``L^-1 k(X, u)`` for the locations of one :class:`EdgeTable`, for one belief.
+
+    Shapes: ``V`` ``(slots, n_cap)``; ``V_len``, ``pmu``, ``pvar``, ``pstamp`` ``(slots,)``; ``slot_of`` ``(U,)``;
+    ``ctr`` ``[slots used, plan id]``.
+    """
+
+    def __init__(self, n_locations: int) -> None:
+        self.n_locations = int(n_locations)
+        self.slot_of = np.full(self.n_locations, -1, dtype=np.int64)
+        self.ctr = np.zeros(2, dtype=np.int64)
+        self.V = np.empty((0, 0))
+        self.V_len = np.zeros(0, dtype=np.int64)
+        self.pmu = np.zeros(0)
+        self.pvar = np.zeros(0)
+        self.pstamp = np.zeros(0, dtype=np.int64)
+        self._belief: GPBelief | None = None
+        self._generation = -1
+        self._n_seen = 0
+        self._last_row: np.ndarray | None = None
+
+    @property
+    def slots_used(self) -> int:
+        """Locations with a cached row."""
+        return int(self.ctr[0])
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the row storage."""
+        return int(self.V.nbytes)
+
+    def prepare(self, belief: GPBelief, new_locations: int) -> None:
+        """Make the cache valid for ``belief`` with room for ``new_locations`` more rows; start a plan."""
+        if (
+            belief is not self._belief
+            or belief.generation != self._generation
+            or belief.n < self._n_seen
+            or (self._last_row is not None and not np.array_equal(belief.X[self._n_seen - 1], self._last_row))
+        ):
+            self.slot_of.fill(-1)
+            self.ctr[0] = 0
+            self._belief, self._generation = belief, belief.generation
+        if belief.n_fantasies:
+            self._belief = None
+        self._n_seen = belief.n
+        self._last_row = belief.X[-1].copy() if belief.n else None
+        need_slots = min(self.slots_used + int(new_locations), self.n_locations)
+        need_n = belief.n
+        slots, n_cap = self.V.shape
+        if need_slots > slots or need_n > n_cap:
+            new_slots = max(need_slots, min(self.n_locations, 2 * slots)) if need_slots > slots else slots
+            new_cap = max(need_n, 2 * n_cap, 64) if need_n > n_cap else n_cap
+            V = np.empty((new_slots, new_cap))
+            used = self.slots_used
+            V[:used, :n_cap] = self.V[:used]
+            self.V = V
+            self.V_len = _grow(self.V_len, new_slots, 0)
+            self.pmu = _grow(self.pmu, new_slots, 0.0)
+            self.pvar = _grow(self.pvar, new_slots, 0.0)
+            self.pstamp = _grow(self.pstamp, new_slots, -1)
+        self.ctr[1] += 1
+
+
+def _grow(a: np.ndarray, size: int, fill: float) -> np.ndarray:
+    out = np.full(size, fill, dtype=a.dtype)
+    out[: len(a)] = a
+    return out

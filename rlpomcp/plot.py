@@ -1,0 +1,122 @@
+"""Draw one episode: the ground-truth field, the mask, the start and the robot's path.
+
+Uses matplotlib's object API with the Agg canvas, so it never touches pyplot or the global backend.
+
+2-D worlds get one plan view. 3-D worlds get a plan view (the horizontal slice at the path's median
+depth, with the path projected onto it) and a depth section (the vertical slice at the path's median
+``y``, with the path projected onto it). Masked poses are hatched grey; the start is a white circle,
+the end a white square, and arrows follow the path in order.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+
+from rlpomcp.records import EpisodeTrace
+from rlpomcp.world.base import World
+
+#: Field samples per axis of a drawn slice.
+RESOLUTION = 160
+_MASK_CMAP = ListedColormap([(0.55, 0.55, 0.55, 0.85), (0, 0, 0, 0)])
+
+
+def _axis_range(world: World, axis: int) -> np.ndarray:
+    """Metric coordinates spanning the lattice's cells along one axis. Shape ``(RESOLUTION,)``."""
+    edges = _edges(world, axis)
+    return np.linspace(edges[0], edges[-1], RESOLUTION)
+
+
+def _edges(world: World, axis: int) -> np.ndarray:
+    """Cell edges of the lattice poses along one axis (poses at cell centres). Shape ``(n + 1,)``."""
+    lat = world.lattice
+    n, s, o = lat.shape[axis], lat.spacing[axis], lat.origin[axis]
+    return o + (np.arange(n + 1) - 0.5) * s
+
+
+def _draw_slice(
+    ax: Axes, world: World, axes: tuple[int, int], fixed: dict[int, float], mask: np.ndarray, path: np.ndarray
+) -> object:
+    """Field image over two metric axes with the others fixed; mask cells and the path on top.
+
+    Shapes: ``mask`` ``(n_a, n_b)`` bool (free poses of the slice); ``path`` ``(T, 2)`` in the two axes.
+    """
+    a, b = axes
+    ga, gb = _axis_range(world, a), _axis_range(world, b)
+    mesh_a, mesh_b = np.meshgrid(ga, gb, indexing="ij")
+    pts = np.zeros((mesh_a.size, world.ndim))
+    pts[:, a], pts[:, b] = mesh_a.ravel(), mesh_b.ravel()
+    for axis, value in fixed.items():
+        pts[:, axis] = value
+    values = world.sense(pts).reshape(mesh_a.shape)
+    image = ax.pcolormesh(ga, gb, values.T, shading="auto", cmap="viridis", vmin=0.0, vmax=1.0)
+    ax.pcolormesh(_edges(world, a), _edges(world, b), mask.T.astype(float), cmap=_MASK_CMAP, vmin=0, vmax=1)
+    if len(path) > 1:
+        ax.plot(path[:, 0], path[:, 1], color="white", lw=2.6, alpha=0.9)
+        ax.plot(path[:, 0], path[:, 1], color="crimson", lw=1.4)
+        mid = (path[1:] + path[:-1]) / 2.0
+        step = path[1:] - path[:-1]
+        ax.quiver(
+            mid[:, 0], mid[:, 1], step[:, 0], step[:, 1], color="crimson", angles="xy",
+            scale_units="xy", scale=2.0, width=0.006, headwidth=4, zorder=3,
+        )
+    ax.plot(*path[0], "o", ms=10, mfc="white", mec="black", zorder=4, label="start")
+    ax.plot(*path[-1], "s", ms=9, mfc="white", mec="crimson", mew=2, zorder=4, label="end")
+    ax.set_xlim(_edges(world, a)[[0, -1]])
+    ax.set_ylim(_edges(world, b)[[0, -1]])
+    return image
+
+
+def _path(world: World, trace: EpisodeTrace) -> np.ndarray:
+    """Start position then every position reached. Shape ``(steps + 1, d)``."""
+    start = world.lattice.positions(trace.start_pose)[None, :]
+    rest = np.asarray(trace.positions, dtype=np.float64).reshape(-1, world.ndim)
+    return np.vstack([start, rest])
+
+
+def plot_episode(world: World, trace: EpisodeTrace, path: str | Path) -> Path:
+    """Write a PNG of the field, the mask, the start and the path of ``trace`` to ``path``."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    route = _path(world, trace)
+    free = world.lattice.free
+    title = (
+        f"{trace.world}\n{trace.method} / {trace.objective}: {trace.steps} steps, "
+        f"reward {trace.cumulative_reward:.3g}, RMSE {trace.rmse:.3f}"
+    )
+    if world.ndim == 2:
+        fig = Figure(figsize=(7.0, 6.2), layout="constrained")
+        ax = fig.subplots()
+        image = _draw_slice(ax, world, (0, 1), {}, free, route)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal")
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
+        fig.colorbar(image, ax=ax, label="field (rescaled to [0, 1])", shrink=0.85)
+    else:
+        lat = world.lattice
+        grid = np.rint((np.median(route, axis=0) - lat.origin) / lat.spacing).astype(int)
+        yi, zi = np.clip(grid[1:], 0, np.array(lat.shape[1:]) - 1)
+        y, z = lat.origin[1:] + np.array([yi, zi]) * lat.spacing[1:]
+        fig = Figure(figsize=(7.5, 9.0), layout="constrained")
+        top, side = fig.subplots(2, 1)
+        image = _draw_slice(top, world, (0, 1), {2: z}, free[:, :, zi], route[:, [0, 1]])
+        top.set_title(f"plan view at depth {z:.0f} m (path projected)", fontsize=9)
+        top.set_xlabel("x (m)")
+        top.set_ylabel("y (m)")
+        top.legend(loc="upper right", fontsize=8, framealpha=0.8)
+        _draw_slice(side, world, (0, 2), {1: y}, free[:, yi, :], route[:, [0, 2]])
+        side.invert_yaxis()
+        side.set_title(f"depth section at y = {y:.0f} m (path projected)", fontsize=9)
+        side.set_xlabel("x (m)")
+        side.set_ylabel("depth (m)")
+        fig.colorbar(image, ax=[top, side], label="field (rescaled to [0, 1])", shrink=0.6)
+    fig.suptitle(title, fontsize=10)
+    FigureCanvasAgg(fig)
+    fig.savefig(out, dpi=110)
+    return out

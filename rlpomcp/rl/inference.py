@@ -1,0 +1,176 @@
+"""Trained policies without Ray: load an RLModule from a checkpoint and act deterministically (mean action).
+
+:class:`LearnedParameterPolicy` is a :class:`~rlpomcp.planner.params.ParameterPolicy` (the planner's seam);
+:class:`LearnedMovePolicy` is a :class:`~rlpomcp.ipp.MovePolicy` for the end-to-end methods. The
+``make_*`` factories are what :data:`rlpomcp.methods.METHODS` registers.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from rlpomcp.errors import UsageError
+from rlpomcp.ipp import Episode
+from rlpomcp.methods import MethodOptions
+from rlpomcp.planner.params import PlannerParams
+from rlpomcp.records import Decision
+from rlpomcp.rl.actions import action_to_params
+from rlpomcp.rl.encoders import make_encoder
+from rlpomcp.rl.envs import MAX_MOVES
+from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod
+
+#: Where an algorithm checkpoint keeps the trained policy's RLModule.
+MODULE_SUBDIR = Path("learner_group") / "learner" / "rl_module" / "default_policy"
+
+
+def resolve_module_dir(checkpoint: Path | str) -> Path:
+    """The RLModule directory of ``checkpoint``: an algorithm checkpoint, its module directory, or a folder
+    of ``checkpoint_*`` directories (the newest is taken)."""
+    path = Path(checkpoint)
+    if not path.exists():
+        raise UsageError(f"checkpoint {path} does not exist")
+    if (path / MODULE_SUBDIR).exists():
+        return path / MODULE_SUBDIR
+    if (path / "class_and_ctor_args.pkl").exists() and path.name == MODULE_SUBDIR.name:
+        return path
+    found = sorted(path.glob("**/checkpoint_*"), key=lambda p: p.stat().st_mtime)
+    for candidate in reversed(found):
+        if (candidate / MODULE_SUBDIR).exists():
+            return candidate / MODULE_SUBDIR
+    raise UsageError(f"{path} holds no RLlib checkpoint (no {MODULE_SUBDIR})")
+
+
+def load_module(checkpoint: Path | str):
+    """The inference RLModule of ``checkpoint`` (no Ray session needed)."""
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    module = RLModule.from_checkpoint(str(resolve_module_dir(checkpoint)))
+    module.eval()
+    return module
+
+
+class ModuleActor:
+    """Feeds one episode's observations to a module and returns deterministic actions, carrying LSTM state."""
+
+    def __init__(self, module: Any, method: LearningMethod):
+        self.module = module
+        self.method = method
+        space = module.observation_space
+        max_points = int(space["points"].shape[0]) if "points" in space.spaces else 256
+        self.encoder = make_encoder(str(method.encoder), max_points)
+        expected = set(self.encoder.space().spaces) | ({"action_mask"} if method.env == "EndToEnd" else set())
+        if set(space.spaces) != expected:
+            raise UsageError(
+                f"checkpoint observations {sorted(space.spaces)} do not match method {method.name!r} "
+                f"({sorted(expected)}): pass the --method the checkpoint was trained as"
+            )
+        self.state: dict[str, torch.Tensor] | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new episode: the recurrent state back to its initial value."""
+        init = self.module.get_initial_state() if self.module.is_stateful() else {}
+        self.state = {k: torch.as_tensor(v)[None] for k, v in init.items()} or None
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """Deterministic action for one observation. Shapes: returns ``(4,)`` or a scalar move index."""
+        from ray.rllib.core.columns import Columns
+
+        lead = (1, 1) if self.state is not None else (1,)
+        batch: dict[str, Any] = {
+            Columns.OBS: {k: torch.as_tensor(np.asarray(v, np.float32)).reshape(*lead, *np.shape(v)) for k, v in obs.items()}
+        }
+        if self.state is not None:
+            batch[Columns.STATE_IN] = self.state
+        with torch.no_grad():
+            out = self.module.forward_inference(batch)
+        if self.state is not None:
+            self.state = out[Columns.STATE_OUT]
+        inputs = out[Columns.ACTION_DIST_INPUTS].reshape(1, -1)
+        dist = self.module.get_inference_action_dist_cls().from_logits(inputs)
+        return dist.to_deterministic().sample()[0].numpy()
+
+
+class LearnedParameterPolicy:
+    """The planner's parameters from a trained RL-POMCP module, at every planning step."""
+
+    def __init__(self, module: Any, method: LearningMethod):
+        self.actor = ModuleActor(module, method)
+
+    def reset(self, episode: Episode) -> None:
+        self.actor.reset()
+
+    def params(self, episode: Episode) -> PlannerParams:
+        return action_to_params(self.actor.act(self.actor.encoder.encode(episode)))
+
+
+class LearnedMovePolicy:
+    """The moves themselves from a trained end-to-end module (illegal moves masked)."""
+
+    def __init__(self, module: Any, method: LearningMethod):
+        self.actor = ModuleActor(module, method)
+        self.name = method.name
+
+    def reset(self, episode: Episode) -> None:
+        self.actor.reset()
+
+    def act(self, episode: Episode) -> Decision:
+        mask = np.zeros(MAX_MOVES, dtype=np.float32)
+        legal = episode.legal_moves()
+        mask[legal] = 1.0
+        move = int(self.actor.act(self.actor.encoder.encode(episode) | {"action_mask": mask}))
+        if move not in set(legal.tolist()):
+            move = int(legal[0])
+        return Decision((move,))
+
+
+def _checkpoint(options: MethodOptions, name: str) -> Path:
+    if options.checkpoint is None:
+        raise UsageError(f"method {name!r} is learned: pass --checkpoint PATH (from `rlpomcp experiment`)")
+    return Path(options.checkpoint)
+
+
+def make_learned(name: str, options: MethodOptions):
+    """The move policy of learned method ``name`` from ``options.checkpoint``."""
+    method = LEARNING_METHODS.get(name)
+    module = load_module(_checkpoint(options, name))
+    if method.env == "EndToEnd":
+        return LearnedMovePolicy(module, method)
+    from rlpomcp.planner.methods import PlannerPolicy
+    from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
+
+    return PlannerPolicy(POMCPPlanner(POMCPConfig()), LearnedParameterPolicy(module, method), name)
+
+
+def make_gnn_rl_pomcp(options: MethodOptions):
+    """GNN RL-POMCP from a checkpoint."""
+    return make_learned("gnn-rl-pomcp", options)
+
+
+def make_lstm_rl_pomcp(options: MethodOptions):
+    """LSTM RL-POMCP from a checkpoint."""
+    return make_learned("lstm-rl-pomcp", options)
+
+
+def make_metadata_rl_pomcp(options: MethodOptions):
+    """Metadata RL-POMCP from a checkpoint."""
+    return make_learned("metadata-rl-pomcp", options)
+
+
+def make_fixed_length_rl_pomcp(options: MethodOptions):
+    """Fixed-Length RL-POMCP from a checkpoint."""
+    return make_learned("fixed-length-rl-pomcp", options)
+
+
+def make_gnn_rl(options: MethodOptions):
+    """GNN RL (end-to-end) from a checkpoint."""
+    return make_learned("gnn-rl", options)
+
+
+def make_lstm_rl(options: MethodOptions):
+    """LSTM RL (end-to-end) from a checkpoint."""
+    return make_learned("lstm-rl", options)

@@ -1,0 +1,78 @@
+"""Pieces shared by the RLModules: typed model configs, the policy-head size, action masking, flattening."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any, TypeVar
+
+import gymnasium as gym
+import torch
+
+from rlpomcp.errors import UsageError
+
+#: Added to the logits of masked (illegal) moves: their probability is below 1e-13 yet never exactly 0,
+#: so that PPO's KL term stays finite.
+MASKED_LOGIT = -30.0
+#: Observation keys that are not model inputs.
+NON_INPUT_KEYS = frozenset({"action_mask", "mask", "points"})
+
+C = TypeVar("C")
+
+
+def config_from_model_config(cls: type[C], model_config: dict[str, Any] | None) -> C:
+    """Turn an RLModule's ``model_config`` dict into its typed config; unknown keys raise a UsageError.
+
+    Keys RLlib itself adds (the fields of its ``DefaultModelConfig``, ``max_seq_len``) are ignored unless
+    the typed config declares them.
+    """
+    from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    rllib_keys = {f.name for f in fields(DefaultModelConfig)} | {"max_seq_len"}
+    raw = {k: v for k, v in dict(model_config or {}).items() if k in known or k not in rllib_keys}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise UsageError(
+            f"unknown model_config key(s) {', '.join(unknown)} for {cls.__name__}; known: {', '.join(sorted(known))}"
+        )
+    return cls(**raw)
+
+
+def policy_output_dim(action_space: gym.Space) -> int:
+    """Size of ``ACTION_DIST_INPUTS``: mean and log-std for a Box, logits for a Discrete."""
+    if isinstance(action_space, gym.spaces.Box):
+        return 2 * int(action_space.shape[0])
+    if isinstance(action_space, gym.spaces.Discrete):
+        return int(action_space.n)
+    raise UsageError(f"action space {action_space} is not supported (Box or Discrete)")
+
+
+def mask_logits(logits: torch.Tensor, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+    """Push the logits of illegal moves to :data:`MASKED_LOGIT` when the observation has an ``action_mask``.
+
+    Shapes: ``logits`` ``(..., A)``, ``obs["action_mask"]`` ``(..., A)``.
+    """
+    if "action_mask" not in obs:
+        return logits
+    return torch.where(obs["action_mask"] > 0.5, logits, torch.full_like(logits, MASKED_LOGIT))
+
+
+def flat_inputs(obs: dict[str, torch.Tensor], lead: int = 1) -> torch.Tensor:
+    """Concatenate the model-input entries of a Dict observation (sorted by key), flattened after ``lead`` dims.
+
+    Shapes: each entry ``(*L, ...)`` with ``len(L) == lead`` -> ``(*L, F)``.
+    """
+    parts = [obs[k].reshape(*obs[k].shape[:lead], -1) for k in sorted(obs) if k not in NON_INPUT_KEYS]
+    return torch.cat(parts, dim=-1).float()
+
+
+def input_dim(space: gym.spaces.Dict) -> int:
+    """Feature count :func:`flat_inputs` produces for one observation of ``space``."""
+    total = 0
+    for key, sub in space.spaces.items():
+        if key not in NON_INPUT_KEYS:
+            n = 1
+            for s in sub.shape:
+                n *= int(s)
+            total += n
+    return total

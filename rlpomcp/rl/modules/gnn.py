@@ -1,0 +1,136 @@
+"""The paper's GNN RLModule (GNN RL-POMCP and GNN RL).
+
+Graph side: each sample is a node (feature: its value) with edges from its ``k = 6`` nearest samples
+(computed with ``torch.cdist`` + ``topk``, no torch-cluster) whose edge features are the local Cartesian
+offsets ``pos_j - pos_i`` in lattice cells; three ``GMMConv`` layers (kernel size 3), global add pool,
+dense 192. Metadata side: dense 92. Both concatenated, dense 256, then the policy and value heads.
+
+Padding rows (``mask == 0``) are removed before message passing, so padding changes nothing; distance
+ties are broken by a tiny order-independent function of the neighbour's position, so the output does not
+depend on the order of the samples either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.apis.value_function_api import ValueFunctionAPI
+from ray.rllib.core.rl_module.torch import TorchRLModule
+from ray.rllib.utils.annotations import override
+from torch import nn
+from torch_geometric.nn import GMMConv, global_add_pool
+
+from rlpomcp.rl.encoders import POS_SCALE
+from rlpomcp.rl.modules.common import config_from_model_config, mask_logits, policy_output_dim
+
+_TIE_BREAK = torch.tensor([0.5773, 0.3183, 0.7548])
+_TIE_EPS = 1e-5
+
+
+@dataclass(frozen=True)
+class GNNConfig:
+    """GNN sizes (the paper's by default).
+
+    Attributes:
+        k: nearest neighbours per node.
+        conv_channels: width of each GMMConv layer (the paper does not state it).
+        conv_layers: number of GMMConv layers.
+        kernel_size: Gaussian kernels per GMMConv layer.
+        graph_dense: dense layer after the pool.
+        meta_dense: dense layer of the metadata side.
+        dense: dense layer after the concatenation (the embedding the heads read).
+    """
+
+    k: int = 6
+    conv_channels: int = 64
+    conv_layers: int = 3
+    kernel_size: int = 3
+    graph_dense: int = 192
+    meta_dense: int = 92
+    dense: int = 256
+
+
+def knn_graph_batch(pos: torch.Tensor, mask: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """k-NN edges of a padded batch of point sets, over the real points only.
+
+    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``edge_index`` ``(2, E)`` (source
+    neighbour, target node) into the compacted real nodes, ``edge_attr`` ``(E, 3)`` offsets
+    ``pos[source] - pos[target]``, and ``batch`` ``(n_real,)`` graph index of each real node.
+    """
+    B, N, _ = pos.shape
+    dist = torch.cdist(pos, pos, compute_mode="donot_use_mm_for_euclid_dist")
+    dist = dist + _TIE_EPS * (pos @ _TIE_BREAK.to(pos))[:, None, :]
+    eye = torch.eye(N, dtype=torch.bool, device=pos.device)[None]
+    dist = dist.masked_fill(~mask[:, None, :] | eye, float("inf"))
+    kk = max(min(k, N - 1), 1)
+    values, nbr = dist.topk(kk, dim=-1, largest=False)
+    ok = torch.isfinite(values) & mask[:, :, None]
+    b, i, j = ok.nonzero(as_tuple=True)
+    src_local = nbr[b, i, j]
+    flat_mask = mask.reshape(-1)
+    new_id = torch.cumsum(flat_mask.long(), 0) - 1
+    src, dst = b * N + src_local, b * N + i
+    edge_index = torch.stack([new_id[src], new_id[dst]])
+    flat_pos = pos.reshape(-1, pos.shape[-1])
+    edge_attr = flat_pos[src] - flat_pos[dst]
+    batch = torch.arange(B, device=pos.device).repeat_interleave(N)[flat_mask]
+    return edge_index, edge_attr, batch
+
+
+class GNNModule(TorchRLModule, ValueFunctionAPI):
+    """GMMConv graph side + metadata side -> dense 256 -> policy and value heads.
+
+    Shapes: ``obs["points"]`` ``(B, N, 4)`` rows ``[x, y, z, value]``, ``obs["mask"]`` ``(B, N)``,
+    ``obs["meta"]`` ``(B, 7)`` -> ``ACTION_DIST_INPUTS`` ``(B, A)``, values ``(B,)``.
+    """
+
+    @override(TorchRLModule)
+    def setup(self) -> None:
+        cfg = config_from_model_config(GNNConfig, self.model_config)
+        self._k = cfg.k
+        width = 1
+        self._convs = nn.ModuleList()
+        for _ in range(cfg.conv_layers):
+            self._convs.append(GMMConv(width, cfg.conv_channels, dim=3, kernel_size=cfg.kernel_size))
+            width = cfg.conv_channels
+        self._graph_dense = nn.Sequential(nn.Linear(width, cfg.graph_dense), nn.ReLU())
+        meta_dim = int(self.observation_space["meta"].shape[0])
+        self._meta_dense = nn.Sequential(nn.Linear(meta_dim, cfg.meta_dense), nn.ReLU())
+        self._dense = nn.Sequential(nn.Linear(cfg.graph_dense + cfg.meta_dense, cfg.dense), nn.ReLU())
+        self._pi = nn.Linear(cfg.dense, policy_output_dim(self.action_space))
+        self._vf = nn.Linear(cfg.dense, 1)
+
+    def _embed(self, batch: dict[str, Any]) -> torch.Tensor:
+        obs = batch[Columns.OBS]
+        points = obs["points"].float()
+        mask = obs["mask"] > 0.5
+        pos = points[..., :3] * POS_SCALE
+        edge_index, edge_attr, graph = knn_graph_batch(pos, mask, self._k)
+        h = points[..., 3:4].reshape(-1, 1)[mask.reshape(-1)]
+        for conv in self._convs:
+            h = torch.relu(conv(h, edge_index, edge_attr))
+        pooled = global_add_pool(h, graph, size=points.shape[0])
+        joint = torch.cat([self._graph_dense(pooled), self._meta_dense(obs["meta"].float())], dim=-1)
+        return self._dense(joint)
+
+    @override(TorchRLModule)
+    def _forward(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
+        emb = self._embed(batch)
+        return {Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS])}
+
+    @override(TorchRLModule)
+    def _forward_train(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
+        emb = self._embed(batch)
+        return {
+            Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS]),
+            Columns.EMBEDDINGS: emb,
+        }
+
+    @override(ValueFunctionAPI)
+    def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:
+        if embeddings is None:
+            embeddings = self._embed(batch)
+        return self._vf(embeddings).squeeze(-1)

@@ -1,0 +1,112 @@
+"""The paper's RL reward and the per-objective statistics that normalise it.
+
+``R = clip((r - mu_obj) / sigma_obj, -3, 3) + b_survival - p_gen * generator_calls`` with
+``b_survival = 1`` and ``p_gen = 1e-5``. ``r`` is the environment reward of one executed move (the
+objective with the true value at the samples). When the t-test commits several moves in one planning
+step, each move's reward is normalised, clipped and given the survival bonus, and the step's reward is
+their sum; the generator-call penalty is charged once per planning call.
+
+``mu_obj, sigma_obj`` are measured on the training windows by ``rlpomcp rl reward-stats`` (per-move
+rewards of uniformly random legal moves, so the figures do not depend on any planner setting) and written
+to the versioned file :data:`DEFAULT_STATS_PATH` with how they were measured.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rlpomcp.errors import UsageError
+
+#: The versioned statistics shipped with the package.
+DEFAULT_STATS_PATH = Path(__file__).resolve().parent.parent / "assets" / "reward_stats.json"
+STATS_FORMAT = 1
+CLIP = 3.0
+SURVIVAL_BONUS = 1.0
+GENERATOR_PENALTY = 1e-5
+
+
+@dataclass(frozen=True)
+class ObjectiveStats:
+    """Mean and standard deviation of the per-move environment reward of one objective."""
+
+    mu: float
+    sigma: float
+    n: int = 0
+
+
+@dataclass(frozen=True)
+class RewardStats:
+    """``mu_obj, sigma_obj`` for every objective and how they were measured."""
+
+    objectives: dict[str, ObjectiveStats]
+    measured_with: dict[str, object] = field(default_factory=dict)
+    version: int = STATS_FORMAT
+
+    def get(self, objective: str) -> ObjectiveStats:
+        """Statistics of ``objective`` (UsageError naming the measured ones if absent)."""
+        if objective not in self.objectives:
+            raise UsageError(
+                f"reward stats have no objective {objective!r}; measured: {', '.join(self.objectives)}; "
+                "rerun `rlpomcp rl reward-stats`"
+            )
+        return self.objectives[objective]
+
+    def to_json(self) -> str:
+        """The file's text."""
+        return json.dumps(asdict(self), indent=2, sort_keys=True) + "\n"
+
+    @classmethod
+    def load(cls, path: Path | str | None = None) -> RewardStats:
+        """Read the statistics file (the shipped one by default)."""
+        path = Path(path) if path is not None else DEFAULT_STATS_PATH
+        if not path.exists():
+            raise UsageError(f"reward stats file {path} does not exist; run `rlpomcp rl reward-stats`")
+        raw = json.loads(path.read_text())
+        if raw.get("version") != STATS_FORMAT:
+            raise UsageError(f"reward stats file {path}: version {raw.get('version')} != {STATS_FORMAT}")
+        objectives = {k: ObjectiveStats(**v) for k, v in raw["objectives"].items()}
+        return cls(objectives=objectives, measured_with=raw.get("measured_with", {}))
+
+
+def shaped_reward(move_rewards: list[float] | np.ndarray, generator_calls: int, stats: ObjectiveStats) -> float:
+    """The RL reward of one planning step. Shapes: ``move_rewards`` is ``(moves,)``."""
+    r = np.asarray(move_rewards, dtype=np.float64)
+    z = np.clip((r - stats.mu) / max(stats.sigma, 1e-12), -CLIP, CLIP) + SURVIVAL_BONUS
+    return float(np.sum(z) - GENERATOR_PENALTY * generator_calls)
+
+
+def measure_reward_stats(
+    scenario: str = "ocean-ctd",
+    windows: int = 20,
+    steps: int = 50,
+    objectives: tuple[str, ...] = ("entropy", "ei", "pi"),
+    seed: int = 0,
+) -> RewardStats:
+    """Measure ``mu_obj, sigma_obj`` from random legal moves on ``windows`` training windows."""
+    from rlpomcp.ipp import Episode, EpisodeConfig
+    from rlpomcp.scenarios import make_world
+
+    if windows < 1:
+        raise UsageError(f"windows={windows} must be >= 1")
+    rewards: dict[str, list[float]] = {o: [] for o in objectives}
+    for w in range(windows):
+        world = make_world(scenario, seed + w, "train")
+        for objective in objectives:
+            episode = Episode(world, EpisodeConfig(steps=steps, objective=objective), seed=seed + w)
+            while not episode.done:
+                move = int(episode.rng.choice(episode.legal_moves()))
+                episode.execute([move])
+            rewards[objective].extend(float(r.reward) for r in episode.records)
+    stats = {}
+    for objective, values in rewards.items():
+        arr = np.asarray(values)
+        sigma = float(arr.std())
+        stats[objective] = ObjectiveStats(float(arr.mean()), sigma if math.isfinite(sigma) and sigma > 0 else 1.0, len(arr))
+    measured = {"scenario": scenario, "split": "train", "windows": windows, "steps": steps, "seed": seed,
+                "policy": "uniform random legal moves", "unit": "per-move environment reward"}
+    return RewardStats(objectives=stats, measured_with=measured)

@@ -1,0 +1,28 @@
+# quickstart: GNN RL-POMCP on the embedded glider corpus, 2 env runners, a few PPO updates.
+# Sized to finish (train + evaluate) in well under 15 minutes on a 2-core laptop.
+# Run: make experiment NAME=quickstart   (or: rlpomcp experiment quickstart)
+name: quickstart
+description: GNN RL-POMCP, 2 env runners, a short run and a short held-out evaluation
+methods: [gnn-rl-pomcp]
+seeds: [0]
+env:                         # rlpomcp.rl.envs.EnvConfig overrides
+  scenario: ocean-ctd
+  world_pool: 16             # training windows drawn per episode
+scale:
+  num_env_runners: 2
+  num_cpus_per_env_runner: 0.5
+  num_cpus_for_main_process: 1
+  rollout_fragment_length: 50
+  train_batch_size: 200
+  minibatch_size: 100
+  num_epochs: 10
+run:
+  iterations: 10
+  checkpoint_every: 5
+  max_failures: 1
+evaluation:
+  scenario: ocean-ctd
+  windows: 3
+  objectives: [entropy, ei, pi]
+  steps: 50
+  baseline: naive-pomcp

@@ -1,0 +1,27 @@
+# smoke: the tiniest end-to-end run (tests): 0 env runners, 2 updates of 20 env steps, 1 held-out window.
+name: smoke
+description: tiny run for tests
+methods: [gnn-rl-pomcp]
+seeds: [0]
+env:
+  scenario: ocean-ctd
+  world_pool: 2
+  steps: 10
+scale:
+  num_env_runners: 0
+  num_cpus_per_env_runner: 0.5
+  num_cpus_for_main_process: 1
+  rollout_fragment_length: 20
+  train_batch_size: 20
+  minibatch_size: 10
+  num_epochs: 1
+run:
+  iterations: 2
+  checkpoint_every: 1
+  max_failures: 0
+evaluation:
+  scenario: ocean-ctd
+  windows: 1
+  objectives: [ei]
+  steps: 10
+  baseline: naive-pomcp
