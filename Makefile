@@ -27,6 +27,7 @@ lint: $(STAMP) ## ruff
 
 bench: $(STAMP) ## benchmark figures as JSON
 	$(BIN)/rlpomcp bench planner --json
+	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp bench train --json
 
 experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml
 	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp experiment $(NAME)

@@ -28,6 +28,10 @@ from rlpomcp.world.lattice import Lattice
 
 
 def _only_move(episode: Episode) -> np.ndarray:
+    """Legal moves from the current pose; a pose with none is an error (a policy must move).
+
+    Shapes: returns ``(k,)`` with ``k >= 1``.
+    """
     legal = episode.legal_moves()
     if len(legal) == 0:
         raise ValueError(f"world {episode.world.name}: pose {episode.pose} has no legal move")
@@ -117,20 +121,21 @@ class Lawnmower:
     name = "lawnmower"
 
     def __init__(self) -> None:
-        self._waypoints: list[int] = []
-        self._path: list[int] = []
+        self._waypoints: deque[int] = deque()
+        self._path: deque[int] = deque()
         self._visited: set[int] = set()
         self._lines = 1
 
     def reset(self, episode: Episode) -> None:
+        """Lay out the first pass: as many lines as the move budget allows, from the start pose."""
         lattice = episode.world.lattice
         idx = np.argwhere(lattice.free)
         width = idx.max(axis=0) - idx.min(axis=0) + 1
         length, breadth = int(max(width[0], width[1])), int(min(width[0], width[1]))
         per_step = 2 if lattice.ndim == 3 else 1
         self._lines = survey_lines(breadth, length, per_step, episode.config.steps)
-        self._waypoints = survey_waypoints(lattice, episode.pose, self._lines)
-        self._path = []
+        self._waypoints = deque(survey_waypoints(lattice, episode.pose, self._lines))
+        self._path = deque()
         self._visited = {episode.pose}
 
     def _next_pass(self, episode: Episode) -> None:
@@ -140,32 +145,33 @@ class Lawnmower:
         if self._lines >= breadth:
             self._visited = {episode.pose}
         self._lines = min(2 * self._lines, breadth)
-        self._waypoints = survey_waypoints(lattice, episode.pose, self._lines)
+        self._waypoints = deque(survey_waypoints(lattice, episode.pose, self._lines))
 
     def _plan(self, episode: Episode) -> None:
         """Set ``_path`` to the moves towards the next unvisited, reachable waypoint."""
         lattice = episode.world.lattice
         for _ in range(8):
             while self._waypoints:
-                goal = self._waypoints.pop(0)
+                goal = self._waypoints.popleft()
                 if goal in self._visited:
                     continue
                 path = shortest_moves(lattice, episode.pose, goal)
                 if path:
-                    self._path = path
+                    self._path = deque(path)
                     return
             self._next_pass(episode)
 
     def act(self, episode: Episode) -> Decision:
+        """The next move along the survey (one move per decision)."""
         legal = _only_move(episode)
         if not self._path:
             self._plan(episode)
         if not self._path:
             return Decision((int(legal[0]),))
-        move = self._path.pop(0)
+        move = self._path.popleft()
         nxt = int(episode.world.lattice.transitions[episode.pose, move])
         if nxt < 0:
-            self._path = []
+            self._path.clear()
             return Decision((int(legal[0]),))
         self._visited.add(nxt)
         return Decision((int(move),))
@@ -180,6 +186,7 @@ class RandomMoves:
         """Nothing to prepare: all randomness comes from ``episode.rng``."""
 
     def act(self, episode: Episode) -> Decision:
+        """One uniformly drawn legal move."""
         legal = _only_move(episode)
         return Decision((int(episode.rng.choice(legal)),))
 
@@ -204,6 +211,7 @@ class Greedy:
         return legal, values
 
     def act(self, episode: Episode) -> Decision:
+        """The legal move of the highest predicted objective (ties drawn from ``episode.rng``)."""
         legal, values = self.scores(episode)
         top = np.flatnonzero(values >= values.max() - 1e-12 * max(1.0, abs(values.max())))
         return Decision((int(legal[episode.rng.choice(top)]),))

@@ -67,7 +67,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     q.add_argument("--seed", type=int, default=0, help="world and belief seed")
     q.add_argument("--samples", type=int, default=200, help="samples in the belief (default 200)")
     q.add_argument("--plans", type=int, default=7, help="timed plans after the cold one (default 7)")
-    q.add_argument("--reference-sims", type=int, default=20, help="simulations per plan the reference replays")
+    q.add_argument(
+        "--reference-sims", type=int, default=20, help="simulations per plan the reference replays"
+    )
+    q.add_argument("--rollouts", type=int, default=300, help="rollouts per plan (default 300)")
+    q.add_argument("--depth", type=int, default=15, help="planning depth (default 15)")
+    q.add_argument(
+        "--episode-steps", type=int, default=50, help="steps of the naive-pomcp episode (default 50)"
+    )
     q.add_argument("--json", action="store_true", help="print JSON")
     q.set_defaults(func=cmd_bench_planner)
 
@@ -99,9 +106,16 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
 
 
 def run_planner_bench(
-    scenario: str = "ocean-ctd", seed: int = 0, samples: int = 200, plans: int = 7, reference_sims: int = 20
+    scenario: str = "ocean-ctd",
+    seed: int = 0,
+    samples: int = 200,
+    plans: int = 7,
+    reference_sims: int = 20,
+    rollouts: int = 300,
+    depth: int = 15,
+    episode_steps: int = 50,
 ) -> PlannerBench:
-    """Run the benchmark (module docstring) and return its figures."""
+    """Run the benchmark (module docstring) and return its figures (smaller settings for tests)."""
     import numpy as np
 
     from rlpomcp.ipp import EpisodeConfig, run_episode
@@ -111,7 +125,7 @@ def run_planner_bench(
     from rlpomcp.planner.reference import replay
 
     world = _world(scenario, seed)
-    params = PlannerParams(rollouts=300, gamma=0.9, ttest_p=0.05, max_depth=15)
+    params = PlannerParams(rollouts=rollouts, gamma=0.9, ttest_p=0.05, max_depth=depth)
     planner = POMCPPlanner()
     # Compile (cached on disk after the first run) on a throwaway episode.
     planner.plan(_belief_episode(world, 20, seed + 7, 10**9), PlannerParams(10, 0.9, 0.05, 3))
@@ -140,7 +154,7 @@ def run_planner_bench(
     wall_per_call = float(np.median(np.array(walls) / np.array(n_calls)))
     ref_per_call = ref_time / max(ref_calls, 1)
     t0 = time.thread_time()
-    trace = run_episode(world, make_policy("naive-pomcp"), EpisodeConfig(steps=50), seed)
+    trace = run_episode(world, make_policy("naive-pomcp"), EpisodeConfig(steps=episode_steps), seed)
     episode_s = time.thread_time() - t0
     return PlannerBench(
         world=world.name,
@@ -163,6 +177,19 @@ def run_planner_bench(
     )
 
 
+def _run(args: argparse.Namespace) -> PlannerBench:
+    return run_planner_bench(
+        args.scenario,
+        args.seed,
+        args.samples,
+        args.plans,
+        args.reference_sims,
+        args.rollouts,
+        args.depth,
+        args.episode_steps,
+    )
+
+
 def cmd_bench_planner(args: argparse.Namespace) -> int:
     """Run the planner benchmark on one core and print its figures."""
     try:
@@ -171,9 +198,9 @@ def cmd_bench_planner(args: argparse.Namespace) -> int:
         threadpool_limits = None
     if threadpool_limits is not None:
         with threadpool_limits(1):
-            result = run_planner_bench(args.scenario, args.seed, args.samples, args.plans, args.reference_sims)
+            result = _run(args)
     else:
-        result = run_planner_bench(args.scenario, args.seed, args.samples, args.plans, args.reference_sims)
+        result = _run(args)
     if args.json:
         json.dump(result.to_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -35,7 +35,9 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every registered subcommand."""
-    parser = _Parser(prog="rlpomcp", description="Learned parameter selection for POMCP informative path planning.")
+    parser = _Parser(
+        prog="rlpomcp", description="Learned parameter selection for POMCP informative path planning."
+    )
     parser.add_argument("--version", action="version", version=f"rlpomcp {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -48,7 +50,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    level = logging.INFO if args.verbose else logging.WARNING
+    logging.basicConfig(level=level, format="%(levelname)s %(message)s")
     try:
         return int(args.func(args) or 0)
     except RlpomcpError as err:

@@ -32,7 +32,9 @@ METHODS.register("lawnmower", "rlpomcp.baselines:make_lawnmower", "boustrophedon
 METHODS.register("random", "rlpomcp.baselines:make_random", "uniform random legal moves")
 METHODS.register("greedy", "rlpomcp.baselines:make_greedy", "best one-step move by the objective")
 METHODS.register(
-    "naive-pomcp", "rlpomcp.planner.methods:make_naive_pomcp", "POMCP with fixed conservative parameters + t-test"
+    "naive-pomcp",
+    "rlpomcp.planner.methods:make_naive_pomcp",
+    "POMCP with fixed conservative parameters + t-test",
 )
 METHODS.register(
     "tuned-pomcp",
@@ -43,7 +45,10 @@ for _name, _help in (
     ("gnn-rl-pomcp", "GNN RL-POMCP: a trained GNN sets the planner's parameters (needs --checkpoint)"),
     ("lstm-rl-pomcp", "LSTM RL-POMCP: a trained LSTM sets the planner's parameters (needs --checkpoint)"),
     ("metadata-rl-pomcp", "Metadata RL-POMCP: parameters from the metadata only (needs --checkpoint)"),
-    ("fixed-length-rl-pomcp", "Fixed-Length RL-POMCP: parameters from the last 10 samples (needs --checkpoint)"),
+    (
+        "fixed-length-rl-pomcp",
+        "Fixed-Length RL-POMCP: parameters from the last 10 samples (needs --checkpoint)",
+    ),
     ("gnn-rl", "GNN RL: a trained GNN picks the moves, no planner (needs --checkpoint)"),
     ("lstm-rl", "LSTM RL: a trained LSTM picks the moves, no planner (needs --checkpoint)"),
 ):

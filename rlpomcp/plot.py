@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import ListedColormap
+from matplotlib.collections import QuadMesh
+from matplotlib.colors import ListedColormap, Normalize, PowerNorm
 from matplotlib.figure import Figure
 
 from rlpomcp.records import EpisodeTrace
@@ -23,6 +24,9 @@ from rlpomcp.world.base import World
 
 #: Field samples per axis of a drawn slice.
 RESOLUTION = 160
+#: Below this median value a field is drawn on a square-root colour scale so its faint parts show
+#: (a spot light's peak or one deep trench would otherwise leave the rest of the map black).
+SKEWED_MEDIAN = 0.15
 _MASK_CMAP = ListedColormap([(0.55, 0.55, 0.55, 0.85), (0, 0, 0, 0)])
 
 
@@ -39,10 +43,27 @@ def _edges(world: World, axis: int) -> np.ndarray:
     return o + (np.arange(n + 1) - 0.5) * s
 
 
+def colour_norm(world: World) -> Normalize:
+    """Linear colours on [0, 1], or a square-root scale when most of the free workspace is faint."""
+    _, truth = world.evaluation_points()
+    if np.median(truth) < SKEWED_MEDIAN:
+        return PowerNorm(gamma=0.5, vmin=0.0, vmax=1.0)
+    return Normalize(vmin=0.0, vmax=1.0)
+
+
 def _draw_slice(
-    ax: Axes, world: World, axes: tuple[int, int], fixed: dict[int, float], mask: np.ndarray, path: np.ndarray
-) -> object:
+    ax: Axes,
+    world: World,
+    axes: tuple[int, int],
+    fixed: dict[int, float],
+    mask: np.ndarray,
+    path: np.ndarray,
+    norm: Normalize,
+) -> QuadMesh:
     """Field image over two metric axes with the others fixed; mask cells and the path on top.
+
+    Arrows of a fixed size on screen mark the direction of each move (of every k-th when there are
+    more than 60).
 
     Shapes: ``mask`` ``(n_a, n_b)`` bool (free poses of the slice); ``path`` ``(T, 2)`` in the two axes.
     """
@@ -54,16 +75,20 @@ def _draw_slice(
     for axis, value in fixed.items():
         pts[:, axis] = value
     values = world.sense(pts).reshape(mesh_a.shape)
-    image = ax.pcolormesh(ga, gb, values.T, shading="auto", cmap="viridis", vmin=0.0, vmax=1.0)
+    image = ax.pcolormesh(ga, gb, values.T, shading="auto", cmap="viridis", norm=norm)
     ax.pcolormesh(_edges(world, a), _edges(world, b), mask.T.astype(float), cmap=_MASK_CMAP, vmin=0, vmax=1)
     if len(path) > 1:
         ax.plot(path[:, 0], path[:, 1], color="white", lw=2.6, alpha=0.9)
         ax.plot(path[:, 0], path[:, 1], color="crimson", lw=1.4)
-        mid = (path[1:] + path[:-1]) / 2.0
         step = path[1:] - path[:-1]
+        moved = np.linalg.norm(step, axis=1) > 0
+        every = max(1, int(moved.sum()) // 60)
+        mid = ((path[1:] + path[:-1]) / 2.0)[moved][::every]
+        unit = (step[moved] / np.linalg.norm(step[moved], axis=1, keepdims=True))[::every]
         ax.quiver(
-            mid[:, 0], mid[:, 1], step[:, 0], step[:, 1], color="crimson", angles="xy",
-            scale_units="xy", scale=2.0, width=0.006, headwidth=4, zorder=3,
+            mid[:, 0], mid[:, 1], unit[:, 0], unit[:, 1], color="crimson", angles="xy", pivot="middle",
+            scale_units="inches", scale=6.0, width=0.004, headwidth=4.5, headlength=5, headaxislength=4.5,
+            zorder=3,
         )
     ax.plot(*path[0], "o", ms=10, mfc="white", mec="black", zorder=4, label="start")
     ax.plot(*path[-1], "s", ms=9, mfc="white", mec="crimson", mew=2, zorder=4, label="end")
@@ -89,15 +114,17 @@ def plot_episode(world: World, trace: EpisodeTrace, path: str | Path) -> Path:
         f"{trace.world}\n{trace.method} / {trace.objective}: {trace.steps} steps, "
         f"reward {trace.cumulative_reward:.3g}, RMSE {trace.rmse:.3f}"
     )
+    norm = colour_norm(world)
+    label = "field (rescaled to [0, 1])" + (", square-root scale" if isinstance(norm, PowerNorm) else "")
     if world.ndim == 2:
         fig = Figure(figsize=(7.0, 6.2), layout="constrained")
         ax = fig.subplots()
-        image = _draw_slice(ax, world, (0, 1), {}, free, route)
+        image = _draw_slice(ax, world, (0, 1), {}, free, route, norm)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal")
         ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
-        fig.colorbar(image, ax=ax, label="field (rescaled to [0, 1])", shrink=0.85)
+        fig.colorbar(image, ax=ax, label=label, shrink=0.85)
     else:
         lat = world.lattice
         grid = np.rint((np.median(route, axis=0) - lat.origin) / lat.spacing).astype(int)
@@ -105,17 +132,17 @@ def plot_episode(world: World, trace: EpisodeTrace, path: str | Path) -> Path:
         y, z = lat.origin[1:] + np.array([yi, zi]) * lat.spacing[1:]
         fig = Figure(figsize=(7.5, 9.0), layout="constrained")
         top, side = fig.subplots(2, 1)
-        image = _draw_slice(top, world, (0, 1), {2: z}, free[:, :, zi], route[:, [0, 1]])
+        image = _draw_slice(top, world, (0, 1), {2: z}, free[:, :, zi], route[:, [0, 1]], norm)
         top.set_title(f"plan view at depth {z:.0f} m (path projected)", fontsize=9)
         top.set_xlabel("x (m)")
         top.set_ylabel("y (m)")
         top.legend(loc="upper right", fontsize=8, framealpha=0.8)
-        _draw_slice(side, world, (0, 2), {1: y}, free[:, yi, :], route[:, [0, 2]])
+        _draw_slice(side, world, (0, 2), {1: y}, free[:, yi, :], route[:, [0, 2]], norm)
         side.invert_yaxis()
         side.set_title(f"depth section at y = {y:.0f} m (path projected)", fontsize=9)
         side.set_xlabel("x (m)")
         side.set_ylabel("depth (m)")
-        fig.colorbar(image, ax=[top, side], label="field (rescaled to [0, 1])", shrink=0.6)
+        fig.colorbar(image, ax=[top, side], label=label, shrink=0.6)
     fig.suptitle(title, fontsize=10)
     FigureCanvasAgg(fig)
     fig.savefig(out, dpi=110)

@@ -78,6 +78,7 @@ class GPBelief:
     refits: int = field(init=False, default=0)
     _stack: list[tuple[np.ndarray, ...]] = field(init=False, default_factory=list, repr=False)
     _kernel0: SEKernel | None = field(init=False, default=None, repr=False)
+    _best: float | None = field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
         self._kernel0 = self.kernel
@@ -115,6 +116,7 @@ class GPBelief:
         self._solve()
 
     def _solve(self) -> None:
+        self._best = None
         self.beta = solve_triangular(self.L, self.y - self.prior_mean, lower=True)
         self.alpha = solve_triangular(self.L.T, self.beta, lower=False)
 
@@ -140,7 +142,7 @@ class GPBelief:
         return True
 
     def fantasize(self, X: np.ndarray, y: np.ndarray | None = None) -> None:
-        """Condition on simulated observations (the posterior mean when ``y`` is None); undo with :meth:`undo`.
+        """Condition on simulated observations (the posterior mean if ``y`` is None); :meth:`undo` drops them.
 
         Shapes: ``X`` ``(k, d)``, ``y`` ``(k,)``.
         """
@@ -155,6 +157,7 @@ class GPBelief:
         if not self._stack:
             raise RuntimeError("undo() without an active fantasize()")
         self.X, self.y, self.L, self.alpha, self.beta = self._stack.pop()
+        self._best = None
 
     def predict(self, Xq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and (noise-free) variance. Shapes: ``(m, d) -> (m,), (m,)``."""
@@ -177,11 +180,20 @@ class GPBelief:
         v = solve_triangular(self.L, ks, lower=True)
         return self.prior_mean + ks.T @ self.alpha, prior - v.T @ v
 
+    def predict_mean(self, Xq: np.ndarray) -> np.ndarray:
+        """Posterior mean only (O(n m), no triangular solve). Shapes: ``(m, d) -> (m,)``."""
+        Xq = np.atleast_2d(np.asarray(Xq, dtype=np.float64))
+        if self.n == 0:
+            return np.full(len(Xq), self.prior_mean)
+        return self.prior_mean + self.kernel(self.X, Xq).T @ self.alpha
+
     def best_mean(self) -> float:
         """``max mu(X#)``: the largest posterior mean at the sampled locations (prior mean if none)."""
         if self.n == 0:
             return float(self.prior_mean)
-        return float(np.max(self.predict(self.X)[0]))
+        if self._best is None:
+            self._best = float(np.max(self.predict_mean(self.X)))
+        return self._best
 
     def copy_fixed(self) -> GPBelief:
         """A copy of this belief's samples and kernel without a refit schedule (same arrays, shared)."""

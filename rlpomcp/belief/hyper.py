@@ -18,7 +18,7 @@ import numpy as np
 from scipy.linalg import cho_solve
 from scipy.optimize import minimize
 
-from rlpomcp.belief.gp import SEKernel
+from rlpomcp.belief.gp import GPBelief, SEKernel
 
 if TYPE_CHECKING:
     from rlpomcp.world.base import World
@@ -104,7 +104,9 @@ def fit_kernel(
         + [(float(np.log(lo_f * s)), float(np.log(hi_f * s))) for s in ls_ref]
         + [tuple(np.log(schedule.noise_var_bounds))]
     )
-    theta0 = np.concatenate([[np.log(kernel.signal_var)], np.log(kernel.scales(d)), [np.log(kernel.noise_var)]])
+    theta0 = np.concatenate(
+        [[np.log(kernel.signal_var)], np.log(kernel.scales(d)), [np.log(kernel.noise_var)]]
+    )
     theta0 = np.clip(theta0, [b[0] for b in bounds], [b[1] for b in bounds])
     start, _ = neg_log_marginal_likelihood(theta0, X, y, prior_mean)
     res = minimize(
@@ -119,7 +121,9 @@ def fit_kernel(
     if not np.all(np.isfinite(res.x)) or res.fun > start:
         return kernel
     th = np.exp(res.x)
-    return SEKernel(signal_var=float(th[0]), lengthscale=tuple(float(v) for v in th[1 : 1 + d]), noise_var=float(th[-1]))
+    return SEKernel(
+        signal_var=float(th[0]), lengthscale=tuple(float(v) for v in th[1 : 1 + d]), noise_var=float(th[-1])
+    )
 
 
 def oracle_kernel(
@@ -133,3 +137,11 @@ def oracle_kernel(
     y = world.sense(X)
     sched = schedule or RefitSchedule(max_points=n_points, maxiter=100)
     return fit_kernel(X, y, kernel, float(np.mean(y)), sched)
+
+
+def oracle_belief(world: World, prior_mean: float = 0.5) -> GPBelief:
+    """The ``oracle`` belief factory (``Episode(..., belief_factory=oracle_belief)``): hyperparameters
+    fit once on the ground truth, then fixed. For ablations only; every default fits on own samples."""
+    from rlpomcp.ipp import default_kernel
+
+    return GPBelief(oracle_kernel(world, default_kernel(world)), world.ndim, prior_mean)

@@ -1,18 +1,6 @@
-"""Real glider data: readers, cleaning, windows and the corpus the scenarios draw from."""
+"""Real glider data: readers (:mod:`.readers`), cleaning (:mod:`.clean`), windows (:mod:`.windows`),
+ERDDAP fetching (:mod:`.erddap`), the corpus store (:mod:`.store`), quality filtering (:mod:`.quality`)
+and the corpus the scenarios draw from (:mod:`.corpus`).
 
-from rlpomcp.data.clean import CleaningReport, clean_table
-from rlpomcp.data.readers import Trajectory, read_erddap_csv, read_netcdf4, read_seaglider_nc, read_trajectory
-from rlpomcp.data.windows import Window, WindowConfig, cut_windows
-
-__all__ = [
-    "CleaningReport",
-    "Trajectory",
-    "Window",
-    "WindowConfig",
-    "clean_table",
-    "cut_windows",
-    "read_erddap_csv",
-    "read_netcdf4",
-    "read_seaglider_nc",
-    "read_trajectory",
-]
+Import from the submodules: this package imports nothing itself, so ``rlpomcp --help`` stays fast.
+"""

@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_verify)
 
     p = dsub.add_parser("review", help="re-judge the corpus and draw a contact sheet of kept/rejected tracks")
-    p.add_argument("--out", type=Path, default=Path("sheet.png"), help="PNG to write (default sheet.png)")
+    p.add_argument("--out", type=Path, default=None, help="contact sheet PNG to write (none if omitted)")
     p.add_argument("--reject", action="append", default=[], metavar="ID[:REASON]",
                    help="add a dataset to the reject list (repeatable)")
     p.add_argument("--accept", action="append", default=[], metavar="ID", help="take an id off the list")
@@ -138,12 +138,14 @@ def cmd_ingest(args: argparse.Namespace) -> int:
 
 def _rows(store) -> list[dict[str, Any]]:  # noqa: ANN001
     from rlpomcp.data.corpus import dataset_split
+    from rlpomcp.data.quality import read_reject_list
     from rlpomcp.data.review import current_verdict
 
     split = dataset_split(store)
+    reject = read_reject_list(store.reject_path)
     out = []
     for e in store.entries():
-        v = current_verdict(store, e)
+        v = current_verdict(store, e, reject)
         out.append({"dataset_id": e.dataset_id, "server": e.server, "rows": e.rows, "variables": e.variables,
                     "time_start": e.time_start, "time_end": e.time_end, "bbox": e.bbox, "kept": v.kept,
                     "reasons": v.reasons, "split": split.get(e.dataset_id, "-") if v.kept else "-"})
@@ -228,7 +230,7 @@ def _quality_config(store, settings: list[str]):  # noqa: ANN001, ANN202
 
 
 def cmd_review(args: argparse.Namespace) -> int:
-    """Edit the reject list, re-judge every dataset, draw the contact sheet."""
+    """Edit the reject list, re-judge every dataset, draw the contact sheet (with ``--out``)."""
     from rlpomcp.data.corpus import record_split
     from rlpomcp.data.review import contact_sheet, edit_reject_list, rejudge
 
@@ -243,8 +245,9 @@ def cmd_review(args: argparse.Namespace) -> int:
     edit_reject_list(store, reject, args.accept)
     manifest = rejudge(store, _quality_config(store, args.set))
     record_split(store)
-    contact_sheet(store, args.out)
+    if args.out is not None:
+        contact_sheet(store, args.out)
     kept = sum(bool(e.quality.get("kept")) for e in manifest.datasets.values())
-    print(f"{kept} kept, {len(manifest.datasets) - kept} rejected; sheet {args.out}; "
-          f"reject list {store.reject_path}")
+    sheet = f"; sheet {args.out}" if args.out is not None else ""
+    print(f"{kept} kept, {len(manifest.datasets) - kept} rejected{sheet}; reject list {store.reject_path}")
     return 0

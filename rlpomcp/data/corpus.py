@@ -16,9 +16,9 @@ blocks and block ``rng.integers(time_blocks)`` is held out.
 from __future__ import annotations
 
 import logging
-import os
 from collections import defaultdict
 from collections.abc import Sequence
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,7 @@ DEFAULT_SPLIT_SEED = 0
 DEFAULT_TEST_FRACTION = 0.2
 DEFAULT_TIME_BLOCKS = 5
 
-_cache: dict[Path, tuple[tuple[int, int], list[Trajectory]]] = {}
+_cache: dict[Path, tuple[tuple, list[Trajectory]]] = {}
 
 
 def ensure_default_corpus(store: CorpusStore) -> list[str]:
@@ -138,13 +138,14 @@ def dataset_split(store: CorpusStore, variable: str = "temperature") -> dict[str
     return {**{ds: "train" for ds in plan.get("train", [])}, **{ds: "test" for ds in plan.get("test", [])}}
 
 
-def _read_shipped() -> list[Trajectory]:
+@lru_cache(maxsize=1)
+def _read_shipped() -> tuple[Trajectory, ...]:
     out = []
     for ds, rel in EMBEDDED:
         traj = read_trajectory(ASSETS / rel)
         out.append(traj if traj.id == ds else Trajectory(ds, traj.table, traj.units, traj.source,
                                                           traj.cleaning, traj.attrs))
-    return out
+    return tuple(out)
 
 
 def corpus_trajectories() -> list[Trajectory]:
@@ -154,9 +155,9 @@ def corpus_trajectories() -> list[Trajectory]:
         ensure_default_corpus(store)
     except OSError as err:
         log.warning("cannot write the corpus store %s (%s); using the shipped data only", store.root, err)
-        return _read_shipped()
-    st = os.stat(store.manifest_path)
-    key = (st.st_mtime_ns, st.st_size)
+        return list(_read_shipped())
+    key = tuple((st.st_mtime_ns, st.st_size) if p.exists() and (st := p.stat()) else (0, 0)
+                for p in (store.manifest_path, store.reject_path))
     cached = _cache.get(store.root)
     if cached is not None and cached[0] == key:
         return list(cached[1])

@@ -14,7 +14,7 @@ import io
 import logging
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -169,19 +169,34 @@ class ErddapHttp:
         except httpx.TransportError as err:
             raise TransientError(f"connection failed ({err or type(err).__name__})") from err
 
-    def fetch(self, url: str, dest: Path | None = None) -> bytes | int:
-        """GET ``url`` with retries: the body as bytes, or streamed into ``dest`` (returns bytes written)."""
+    def get(self, url: str) -> bytes:
+        """GET ``url`` with retries; the whole body."""
+        buf = io.BytesIO()
+
+        def once() -> int:
+            buf.seek(0)
+            buf.truncate()
+            return self._once(url, buf)
+
+        self._retrying(url, once)
+        return buf.getvalue()
+
+    def download(self, url: str, dest: Path) -> int:
+        """GET ``url`` with retries, streaming the body into ``dest``; returns the bytes written."""
+
+        def once() -> int:
+            with dest.open("wb") as f:
+                return self._once(url, f)
+
+        return self._retrying(url, once)
+
+    def _retrying(self, url: str, once: Callable[[], int]) -> int:
         delay, last = self.config.backoff_s, ""
         for attempt in range(self.config.retries + 1):
             if self.cancelled.is_set():
                 raise PermanentError("cancelled")
             try:
-                if dest is None:
-                    buf = io.BytesIO()
-                    self._once(url, buf)
-                    return buf.getvalue()
-                with dest.open("wb") as f:
-                    return self._once(url, f)
+                return once()
             except TransientError as err:
                 last = str(err)
                 log.info("try %d of %s failed: %s", attempt + 1, url, last)
@@ -215,15 +230,20 @@ def search_catalogue(
     if bbox is not None:
         cons.update({"maxLongitude>=": bbox.west, "minLongitude<=": bbox.east,
                      "maxLatitude>=": bbox.south, "minLatitude<=": bbox.north})
-    body = http.fetch(_erddap(server, "allDatasets", CATALOGUE_COLUMNS, cons))
-    table = pd.read_csv(io.BytesIO(body))  # type: ignore[arg-type]
+    table = pd.read_csv(io.BytesIO(http.get(_erddap(server, "allDatasets", CATALOGUE_COLUMNS, cons))))
     table.columns = [c.split(" (")[0] for c in table.columns]
     entries = [CatalogEntry(str(r.datasetID), str(r.title), _time(r.minTime), _time(r.maxTime))
                for r in table.itertuples() if str(r.datasetID) != "allDatasets"]
     if search:
         from erddapy.core.url import get_search_url
 
-        found = pd.read_csv(io.BytesIO(http.fetch(get_search_url(server, response="csv", search_for=search))))
+        search_url = get_search_url(server, response="csv", search_for=search, min_time=start, max_time=end)
+        try:
+            found = pd.read_csv(io.BytesIO(http.get(search_url)))
+        except PermanentError as err:
+            if "404" not in str(err):
+                raise
+            return []  # ERDDAP answers 404 when nothing matches
         wanted = set(found["Dataset ID"].astype(str))
         entries = [e for e in entries if e.dataset_id in wanted]
     return entries
@@ -233,7 +253,7 @@ def dataset_variables(http: ErddapHttp, server: str, dataset_id: str) -> list[st
     """Variable names of one dataset, from its ERDDAP info page."""
     from erddapy.core.url import get_info_url
 
-    info = pd.read_csv(io.BytesIO(http.fetch(get_info_url(server, dataset_id, "csv"))))  # type: ignore[arg-type]
+    info = pd.read_csv(io.BytesIO(http.get(get_info_url(server, dataset_id, "csv"))))
     return info.loc[info["Row Type"] == "variable", "Variable Name"].astype(str).tolist()
 
 
@@ -287,7 +307,7 @@ def fetch_dataset(
 
     tmp = store.tmp_path(request.dataset_id, ".csvp")
     try:
-        http.fetch(request.url, tmp)
+        http.download(request.url, tmp)
         traj = read_erddap_csv(tmp, dataset_id=request.dataset_id)
         entry = land_trajectory(store, traj, server=server, source=request.url, config=quality)
     finally:

@@ -1,1 +1,1 @@
-"""Experiments: ``tune_configs/*.yaml`` -> Ray Tune trials -> MLflow runs, checkpoints and evaluation tables."""
+"""Experiments: ``tune_configs/*.yaml`` -> Ray Tune trials -> MLflow runs, checkpoints, evaluation tables."""

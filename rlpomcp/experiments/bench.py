@@ -31,7 +31,9 @@ def _timer(result: dict[str, Any], *names: str) -> float | None:
     return None
 
 
-def bench_train(config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3) -> dict[str, Any]:
+def bench_train(
+    config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3
+) -> dict[str, Any]:
     """Measure and project; starts and stops its own Ray session."""
     import ray
 

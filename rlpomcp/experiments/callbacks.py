@@ -1,17 +1,23 @@
-"""RLlib callbacks: per-episode planner metrics and the ``train/…``, ``planner/…`` metric groups.
+"""Training callbacks: RLlib's (planner metrics, metric groups) and Tune's (the progress display).
 
-On the env runners, each finished episode logs the mean planner parameters chosen (ParameterSelection
-only), the generator calls and plans used, and the raw environment return (the objective summed over the
-episode, before normalisation). After each update the headline numbers are copied into ``result["train"]``
-and ``result["planner"]`` so that MLflow shows them as ``train/…`` and ``planner/…``.
+:class:`RLPOMCPCallbacks` runs in RLlib. On the env runners, each finished episode logs the mean planner
+parameters chosen (ParameterSelection only), the generator calls and plans used, and the raw environment
+return (the objective summed over the episode, before normalisation). After each update the headline
+numbers are copied into ``result["train"]`` and ``result["planner"]``
+so that MLflow shows them as ``train/…`` and ``planner/…``.
+
+:class:`ProgressCallback` runs in Tune's driver and prints one line per trial update.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import sys
+import time
+from typing import Any, TextIO
 
 import numpy as np
 from ray.rllib.callbacks.callbacks import RLlibCallback
+from ray.tune import Callback
 
 _PARAMS = ("rollouts", "gamma", "ttest_p", "max_depth")
 
@@ -55,3 +61,39 @@ class RLPOMCPCallbacks(RLlibCallback):
         }
         result["train"] = {k: v for k, v in result["train"].items() if v is not None}
         result["planner"] = {k.split("/", 1)[1]: v for k, v in env.items() if str(k).startswith("planner/")}
+
+
+class ProgressCallback(Callback):
+    """Prints ``[trial] iter i/n  env steps  return  elapsed`` after every training iteration."""
+
+    def __init__(self, iterations: int, stream: TextIO | None = None):
+        self.iterations = iterations
+        self.stream = stream or sys.stderr
+        self.start = time.monotonic()
+
+    def _line(self, text: str) -> None:
+        self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def on_trial_start(self, iteration: int, trials: list, trial: Any, **info) -> None:
+        method = trial.config.get("env_config", {}).get("method", "?")
+        self._line(f"[{trial}] started: {method} seed={trial.config.get('seed')}")
+
+    def on_trial_result(self, iteration: int, trials: list, trial: Any, result: dict, **info) -> None:
+        train = result.get("train", {}) or {}
+        planner = result.get("planner", {}) or {}
+        ret = train.get("episode_return_mean")
+        env_ret = planner.get("env_return")
+        self._line(
+            f"[{trial}] iter {result.get('training_iteration')}/{self.iterations}  "
+            f"env steps {int(train.get('env_steps') or 0)}  "
+            f"return {ret if ret is None else round(float(ret), 3)}  "
+            f"objective {env_ret if env_ret is None else round(float(env_ret), 3)}  "
+            f"elapsed {time.monotonic() - self.start:.0f}s"
+        )
+
+    def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info) -> None:
+        self._line(f"[{trial}] done")
+
+    def on_trial_error(self, iteration: int, trials: list, trial: Any, **info) -> None:
+        self._line(f"[{trial}] failed (Tune retries it up to the configured max_failures)")

@@ -28,14 +28,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("experiment", help="train tune_configs/NAME.yaml with Ray Tune, then evaluate it")
     p.add_argument("name", help="experiment name (tune_configs/NAME.yaml) or a path to a YAML file")
     p.add_argument("--resume", action="store_true", help="continue an interrupted experiment")
-    p.add_argument("--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: current dir)")
+    p.add_argument(
+        "--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: current dir)"
+    )
     p.add_argument("--check", action="store_true", help="only validate the YAML and print it")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=cmd_experiment)
 
     bench = _bench_subparsers(sub)
-    p = bench.add_parser("train", help="env steps/s with 2 env runners on quickstart settings, projected wall time")
+    p = bench.add_parser(
+        "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
+    )
     p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
     p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
     p.add_argument("--iterations", type=int, default=3, help="measured PPO updates (after one warm-up)")
@@ -67,7 +71,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if args.json:
         out = {
             "name": report.name,
-            "trials": [t._asdict() | {"checkpoint": str(t.checkpoint) if t.checkpoint else None} for t in report.trials],
+            "trials": [
+                t._asdict() | {"checkpoint": str(t.checkpoint) if t.checkpoint else None}
+                for t in report.trials
+            ],
             "summary": [s._asdict() for s in report.summary],
             "experiment_dir": str(report.experiment_dir),
             "tracking_uri": report.tracking_uri,
@@ -83,7 +90,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             state = f"checkpoint {t.checkpoint}" if t.checkpoint else f"FAILED: {t.error}"
             print(f"{t.method} seed={t.seed}: {state}")
         print(f"Tune runs:   {report.experiment_dir}")
-        print(f"MLflow runs: {report.tracking_uri} (experiment {report.mlflow_experiment}); browse with `make mlflow-ui`")
+        print(
+            f"MLflow runs: {report.tracking_uri} (experiment {report.mlflow_experiment}); "
+            "browse with `make mlflow-ui`"
+        )
         print(f"wall time:   {report.wall_s:.0f} s")
     return 0 if all(t.error is None for t in report.trials) else 1
 

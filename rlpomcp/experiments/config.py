@@ -96,7 +96,8 @@ class ExperimentConfig:
         description: one line for humans.
         methods: Table I methods to train (the trainable ones).
         seeds: training seeds (the Tune grid is methods x seeds).
-        env: overrides of :class:`~rlpomcp.rl.envs.EnvConfig` (``method`` and ``encoder`` come from the method).
+        env: overrides of :class:`~rlpomcp.rl.envs.EnvConfig` (``method`` and ``encoder`` come from the
+            method).
         model: per-method overrides of the RLModule's ``model_config``.
         ppo: extra ``PPOConfig.training`` keyword arguments (RLlib's defaults otherwise).
         scale: compute per trial.
@@ -121,10 +122,25 @@ class ExperimentConfig:
 
 
 _SECTIONS = {"scale": ScaleConfig, "run": RunConfigSpec, "evaluation": EvalConfig}
-_NON_NEGATIVE = {"num_env_runners", "max_failures", "checkpoint_every", "max_concurrent_trials",
-                 "max_num_env_runner_restarts", "num_cpus_per_env_runner", "num_cpus_for_main_process"}
-_POSITIVE = {"num_envs_per_env_runner", "rollout_fragment_length", "train_batch_size", "minibatch_size",
-             "num_epochs", "iterations", "windows", "steps"}
+_NON_NEGATIVE = {
+    "num_env_runners",
+    "max_failures",
+    "checkpoint_every",
+    "max_concurrent_trials",
+    "max_num_env_runner_restarts",
+    "num_cpus_per_env_runner",
+    "num_cpus_for_main_process",
+}
+_POSITIVE = {
+    "num_envs_per_env_runner",
+    "rollout_fragment_length",
+    "train_batch_size",
+    "minibatch_size",
+    "num_epochs",
+    "iterations",
+    "windows",
+    "steps",
+}
 
 
 def _typed(cls: type, raw: Any, where: str) -> Any:
@@ -139,7 +155,7 @@ def _typed(cls: type, raw: Any, where: str) -> Any:
             raise UsageError(f"unknown key {where}.{key}; known keys of {where}: {', '.join(known)}")
     values: dict[str, Any] = {}
     for key, value in raw.items():
-        default = getattr(cls(), key) if key != "name" else ""
+        default = getattr(cls(), key)
         if isinstance(default, bool):
             if not isinstance(value, bool):
                 raise UsageError(f"{where}.{key}={value!r} must be true or false")
@@ -174,7 +190,9 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
         raise UsageError("methods: give at least one method")
     for m in methods:
         if m not in LEARNING_METHODS:
-            raise UsageError(f"methods: unknown method {m!r}; known methods: {', '.join(LEARNING_METHODS.names())}")
+            raise UsageError(
+                f"methods: unknown method {m!r}; known methods: {', '.join(LEARNING_METHODS.names())}"
+            )
         if not LEARNING_METHODS.get(m).trainable:
             raise UsageError(f"methods: {m!r} has nothing to train (it is evaluated as the baseline)")
     seeds = raw.pop("seeds", (0,))
@@ -203,14 +221,18 @@ def _check_consistency(exp: ExperimentConfig) -> None:
     EnvConfig.from_dict(dict(exp.env))
     for o in exp.evaluation.objectives:
         if o not in OBJECTIVES:
-            raise UsageError(f"evaluation.objectives: unknown objective {o!r}; known: {', '.join(OBJECTIVES.names())}")
+            raise UsageError(
+                f"evaluation.objectives: unknown objective {o!r}; known: {', '.join(OBJECTIVES.names())}"
+            )
     if exp.evaluation.baseline not in METHODS:
         raise UsageError(
-            f"evaluation.baseline: unknown method {exp.evaluation.baseline!r}; known: {', '.join(METHODS.names())}"
+            f"evaluation.baseline: unknown method {exp.evaluation.baseline!r}; "
+            f"known: {', '.join(METHODS.names())}"
         )
     if exp.scale.minibatch_size > exp.scale.train_batch_size:
         raise UsageError(
-            f"scale.minibatch_size={exp.scale.minibatch_size} exceeds scale.train_batch_size={exp.scale.train_batch_size}"
+            f"scale.minibatch_size={exp.scale.minibatch_size} exceeds "
+            f"scale.train_batch_size={exp.scale.train_batch_size}"
         )
 
 
@@ -221,7 +243,9 @@ def load_experiment(name_or_path: str | Path) -> ExperimentConfig:
         path = CONFIG_DIR / f"{name_or_path}.yaml"
     if not path.exists():
         names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
-        raise UsageError(f"no experiment {str(name_or_path)!r} ({path}); known experiments: {', '.join(names)}")
+        raise UsageError(
+            f"no experiment {str(name_or_path)!r} ({path}); known experiments: {', '.join(names)}"
+        )
     try:
         raw = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:

@@ -60,8 +60,12 @@ def run_method(name: str, checkpoint: Path | None, seed: int, cfg: EvalConfig) -
     for window in range(cfg.windows):
         world = make_world(cfg.scenario, window, "test")
         for objective in cfg.objectives:
-            trace = run_episode(world, policy, EpisodeConfig(steps=cfg.steps, objective=objective), seed=window)
-            rows.append(EvalRow(name, seed, objective, window, float(trace.cumulative_reward), trace.generator_calls))
+            trace = run_episode(
+                world, policy, EpisodeConfig(steps=cfg.steps, objective=objective), seed=window
+            )
+            rows.append(
+                EvalRow(name, seed, objective, window, float(trace.cumulative_reward), trace.generator_calls)
+            )
     return rows
 
 
@@ -74,7 +78,11 @@ def summarise(rows: list[EvalRow], baseline: str) -> list[SummaryRow]:
     out = []
     for (method, objective), group in sorted(groups.items(), key=lambda kv: (kv[0][0] != baseline, kv[0])):
         mean = float(np.mean([g.cumulative_reward for g in group]))
-        ref = float(np.mean([base[(g.objective, g.window)] for g in group if (g.objective, g.window) in base] or [np.nan]))
+        ref = float(
+            np.mean(
+                [base[(g.objective, g.window)] for g in group if (g.objective, g.window) in base] or [np.nan]
+            )
+        )
         change = 100.0 * (mean - ref) / abs(ref) if np.isfinite(ref) and ref != 0 else float("nan")
         out.append(SummaryRow(method, objective, len(group), mean, ref, change))
     return out

@@ -19,7 +19,14 @@ from pathlib import Path
 from typing import NamedTuple
 
 from rlpomcp.experiments.config import ExperimentConfig
-from rlpomcp.experiments.evaluate import EvalRow, SummaryRow, format_table, run_method, summarise, write_outputs
+from rlpomcp.experiments.evaluate import (
+    EvalRow,
+    SummaryRow,
+    format_table,
+    run_method,
+    summarise,
+    write_outputs,
+)
 from rlpomcp.experiments.train import TrialOutcome, default_tracking_uri, train
 
 logger = logging.getLogger(__name__)
@@ -98,8 +105,9 @@ def run_experiment(
         files = write_outputs(rows, summary, exp_dir / "eval")
     table = format_table(summary, exp.evaluation.baseline) if summary else "(evaluation disabled)"
     log_to_mlflow(uri, f"rlpomcp/{exp.name}", outcomes, rows, summary, files, exp)
-    return ExperimentReport(exp.name, outcomes, summary, table, exp_dir, uri, f"rlpomcp/{exp.name}",
-                            time.monotonic() - start)
+    return ExperimentReport(
+        exp.name, outcomes, summary, table, exp_dir, uri, f"rlpomcp/{exp.name}", time.monotonic() - start
+    )
 
 
 def log_to_mlflow(

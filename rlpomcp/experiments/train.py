@@ -136,7 +136,7 @@ def train(
     from ray.air.integrations.mlflow import MLflowLoggerCallback
     from ray.rllib.algorithms.ppo import PPO
 
-    from rlpomcp.experiments.progress import ProgressCallback
+    from rlpomcp.experiments.callbacks import ProgressCallback
     from rlpomcp.rl.envs import register_envs
 
     register_envs()
@@ -161,7 +161,9 @@ def train(
     )
     if resume and tune.Tuner.can_restore(str(exp_dir)):
         logger.info("resuming %s", exp_dir)
-        tuner = tune.Tuner.restore(str(exp_dir), trainable=PPO, resume_errored=True, param_space=_param_space(exp))
+        tuner = tune.Tuner.restore(
+            str(exp_dir), trainable=PPO, resume_errored=True, param_space=_param_space(exp)
+        )
     else:
         if resume:
             logger.warning("nothing to resume at %s; starting afresh", exp_dir)

@@ -39,6 +39,22 @@ def _dot(a: np.ndarray, b: np.ndarray, n: int) -> float:
     return s
 
 
+@njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+def _dot4(a: np.ndarray, b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, n: int):  # noqa: ANN202
+    """Four dot products sharing the loads of ``a`` (the fantasy row against four new rows)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    for i in range(n):
+        ai = a[i]
+        s0 += ai * b0[i]
+        s1 += ai * b1[i]
+        s2 += ai * b2[i]
+        s3 += ai * b3[i]
+    return s0, s1, s2, s3
+
+
 @njit(cache=True, inline="always")
 def _kern(x: np.ndarray, z: np.ndarray, inv_ls: np.ndarray, s2: float) -> float:
     d2 = 0.0
@@ -50,7 +66,10 @@ def _kern(x: np.ndarray, z: np.ndarray, inv_ls: np.ndarray, s2: float) -> float:
 
 @njit(cache=True)
 def objective_value(code: int, zcode: int, y: float, var: float, best: float) -> float:
-    """One location's reward: 0 entropy, 1 EI, 2 PI; ``zcode`` 0 textbook ``I/sigma``, 1 paper ``I/sigma^2``."""
+    """One location's reward. ``code``: 0 entropy, 1 EI, 2 PI; ``zcode``: 0 ``I/sigma``, 1 ``I/sigma^2``.
+
+    Matches :mod:`rlpomcp.objectives` (tested); Phi is written with ``erfc``.
+    """
     v = max(var, VAR_FLOOR)
     if code == 0:
         return 0.5 * (_LOG_2PIE + math.log(v))
@@ -89,8 +108,37 @@ def ensure_row(u, X, L, beta, theta, inv_ls, loc_xyz, slot_of, V, V_len, pmu, pv
 
 
 @njit(cache=True)
-def generate(e, m, best, xi, sampling, objective, zcode, edge_loc, loc_xyz, X, L, beta, theta, inv_ls,
-             slot_of, V, V_len, pmu, pvar, pstamp, ctr, f_slot, f_loc, LF, betaF, C, S, yv, varv):
+def generate(
+    e,
+    m,
+    best,
+    xi,
+    sampling,
+    objective,
+    zcode,
+    edge_loc,
+    loc_xyz,
+    X,
+    L,
+    beta,
+    theta,
+    inv_ls,
+    slot_of,
+    V,
+    V_len,
+    pmu,
+    pvar,
+    pstamp,
+    ctr,
+    f_slot,
+    f_loc,
+    LF,
+    betaF,
+    C,
+    S,
+    yv,
+    varv,
+):
     """One generator call: reward of the move ``e`` given the fantasies ``F[:m]``; appends its points to F.
 
     Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
@@ -116,8 +164,19 @@ def generate(e, m, best, xi, sampling, objective, zcode, edge_loc, loc_xyz, X, L
     for i in range(m):
         vf = V[f_slot[i]]
         xf = loc_xyz[f_loc[i]]
-        for j in range(k):
+        j = 0
+        while j + 4 <= k:
+            d0, d1, d2, d3 = _dot4(
+                vf, V[f_slot[m + j]], V[f_slot[m + j + 1]], V[f_slot[m + j + 2]], V[f_slot[m + j + 3]], n
+            )
+            C[j, i] = _kern(xf, loc_xyz[f_loc[m + j]], inv_ls, s2) - d0
+            C[j + 1, i] = _kern(xf, loc_xyz[f_loc[m + j + 1]], inv_ls, s2) - d1
+            C[j + 2, i] = _kern(xf, loc_xyz[f_loc[m + j + 2]], inv_ls, s2) - d2
+            C[j + 3, i] = _kern(xf, loc_xyz[f_loc[m + j + 3]], inv_ls, s2) - d3
+            j += 4
+        while j < k:
             C[j, i] = _kern(xf, loc_xyz[f_loc[m + j]], inv_ls, s2) - _dot(vf, V[f_slot[m + j]], n)
+            j += 1
     # W = L_F^-1 C^T, in place in C (row j of C becomes column j of W).
     for j in range(k):
         cj = C[j]
@@ -157,10 +216,45 @@ def generate(e, m, best, xi, sampling, objective, zcode, edge_loc, loc_xyz, X, L
 
 
 @njit(cache=True)
-def search(root, depth, sims, gamma, explore, objective, zcode, sampling, best0, early_stop,
-           transitions, edge_loc, loc_xyz, X, L, beta, theta, inv_ls,
-           slot_of, V, V_len, pmu, pvar, pstamp, ctr, u_roll, xi,
-           child, npose, nvis, nW, expanded, ret_node, ret_val, path_act, path_rew, path_len):
+def search(
+    root,
+    depth,
+    sims,
+    gamma,
+    explore,
+    objective,
+    zcode,
+    sampling,
+    best0,
+    early_stop,
+    transitions,
+    edge_loc,
+    loc_xyz,
+    X,
+    L,
+    beta,
+    theta,
+    inv_ls,
+    slot_of,
+    V,
+    V_len,
+    pmu,
+    pvar,
+    pstamp,
+    ctr,
+    u_roll,
+    xi,
+    child,
+    npose,
+    nvis,
+    nW,
+    expanded,
+    ret_node,
+    ret_val,
+    path_act,
+    path_rew,
+    path_len,
+):
     """Run up to ``sims`` POMCP simulations of ``depth`` generator calls from ``root``.
 
     Returns ``(simulations run, generator calls, tree nodes, stored returns)``.
@@ -218,9 +312,37 @@ def search(root, depth, sims, gamma, explore, objective, zcode, sampling, best0,
                     ba = a
             if ba < 0:
                 break
-            r, best = generate(pose * A + ba, m, best, xi[sim, t], sampling, objective, zcode, edge_loc, loc_xyz,
-                               X, L, beta, theta, inv_ls, slot_of, V, V_len, pmu, pvar, pstamp, ctr,
-                               f_slot, f_loc, LF, betaF, C, S, yv, varv)
+            r, best = generate(
+                pose * A + ba,
+                m,
+                best,
+                xi[sim, t],
+                sampling,
+                objective,
+                zcode,
+                edge_loc,
+                loc_xyz,
+                X,
+                L,
+                beta,
+                theta,
+                inv_ls,
+                slot_of,
+                V,
+                V_len,
+                pmu,
+                pvar,
+                pstamp,
+                ctr,
+                f_slot,
+                f_loc,
+                LF,
+                betaF,
+                C,
+                S,
+                yv,
+                varv,
+            )
             m += k
             ch = child[node, ba]
             if ch < 0:
@@ -249,9 +371,37 @@ def search(root, depth, sims, gamma, explore, objective, zcode, sampling, best0,
             if nl == 0:
                 break
             a = legal[min(int(u_roll[sim, t] * nl), nl - 1)]
-            r, best = generate(pose * A + a, m, best, xi[sim, t], sampling, objective, zcode, edge_loc, loc_xyz,
-                               X, L, beta, theta, inv_ls, slot_of, V, V_len, pmu, pvar, pstamp, ctr,
-                               f_slot, f_loc, LF, betaF, C, S, yv, varv)
+            r, best = generate(
+                pose * A + a,
+                m,
+                best,
+                xi[sim, t],
+                sampling,
+                objective,
+                zcode,
+                edge_loc,
+                loc_xyz,
+                X,
+                L,
+                beta,
+                theta,
+                inv_ls,
+                slot_of,
+                V,
+                V_len,
+                pmu,
+                pvar,
+                pstamp,
+                ctr,
+                f_slot,
+                f_loc,
+                LF,
+                betaF,
+                C,
+                S,
+                yv,
+                varv,
+            )
             m += k
             path_act[sim, t] = a
             path_rew[sim, t] = r

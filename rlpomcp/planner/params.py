@@ -40,9 +40,13 @@ class PlannerParams:
         for name, (lo, hi) in PARAM_RANGES.items():
             value = getattr(self, name)
             if isinstance(value, float) and not math.isfinite(value):
-                raise UsageError(f"planner parameter {name}={value} is not finite; it must lie in [{lo}, {hi}]")
+                raise UsageError(
+                    f"planner parameter {name}={value} is not finite; it must lie in [{lo}, {hi}]"
+                )
             if not lo <= value <= hi:
-                raise UsageError(f"planner parameter {name}={value} is out of range; it must lie in [{lo}, {hi}]")
+                raise UsageError(
+                    f"planner parameter {name}={value} is out of range; it must lie in [{lo}, {hi}]"
+                )
         for name in ("rollouts", "max_depth"):
             if int(getattr(self, name)) != getattr(self, name):
                 raise UsageError(f"planner parameter {name}={getattr(self, name)} must be an integer")

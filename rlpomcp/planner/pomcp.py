@@ -80,7 +80,7 @@ class PlanTrace(NamedTuple):
         actions: move of each simulation's step. Shape ``(S, depth)``, valid up to ``lengths``.
         rewards: reward of each simulated move. Shape ``(S, depth)``.
         lengths: moves per simulation. Shape ``(S,)``.
-        noise: standard normals of the sampled observations (zeros for mean observations). Shape ``(S, depth, k)``.
+        noise: standard normals of sampled observations (zeros for mean ones). Shape ``(S, depth, k)``.
         best: ``max mu(X#)`` at the root (0 for entropy).
         commitment: committed moves and the p-values behind them.
     """
@@ -147,7 +147,9 @@ class POMCPPlanner:
         self.last = trace._replace(commitment=commitment)
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
-    def _search(self, episode: Episode, table: EdgeTable, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
+    def _search(
+        self, episode: Episode, table: EdgeTable, sims: int, depth: int, params: PlannerParams
+    ) -> PlanTrace:
         belief = episode.belief
         cache = self._cache
         assert cache is not None
@@ -174,15 +176,55 @@ class POMCPPlanner:
         path_rew = np.zeros((sims, depth))
         path_len = np.zeros(sims, np.int64)
         done, calls, n_nodes, n_ret = _kernels.search(
-            int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration),
-            _OBJECTIVE_CODES[objective.name], _ZSCORE_CODES[objective.zscore], sampling, float(best),
-            self.config.early_stop, table.transitions, table.edge_loc, table.loc_xyz,
-            np.ascontiguousarray(belief.X), np.ascontiguousarray(belief.L), np.ascontiguousarray(belief.beta),
-            theta, inv_ls, cache.slot_of, cache.V, cache.V_len, cache.pmu, cache.pvar, cache.pstamp, cache.ctr,
-            u_roll, xi, child, npose, nvis, nW, expanded, ret_node, ret_val, path_act, path_rew, path_len,
+            int(episode.pose),
+            depth,
+            sims,
+            float(params.gamma),
+            float(self.config.exploration),
+            _OBJECTIVE_CODES[objective.name],
+            _ZSCORE_CODES[objective.zscore],
+            sampling,
+            float(best),
+            self.config.early_stop,
+            table.transitions,
+            table.edge_loc,
+            table.loc_xyz,
+            np.ascontiguousarray(belief.X),
+            np.ascontiguousarray(belief.L),
+            np.ascontiguousarray(belief.beta),
+            theta,
+            inv_ls,
+            cache.slot_of,
+            cache.V,
+            cache.V_len,
+            cache.pmu,
+            cache.pvar,
+            cache.pstamp,
+            cache.ctr,
+            u_roll,
+            xi,
+            child,
+            npose,
+            nvis,
+            nW,
+            expanded,
+            ret_node,
+            ret_val,
+            path_act,
+            path_rew,
+            path_len,
         )
         tree = SearchTree(child[:n_nodes], nvis[:n_nodes], nW[:n_nodes], ret_node[:n_ret], ret_val[:n_ret])
         return PlanTrace(
-            int(episode.pose), depth, int(done), int(calls), tree, path_act[:done], path_rew[:done],
-            path_len[:done], xi[:done], float(best), Commitment((), ()),
+            int(episode.pose),
+            depth,
+            int(done),
+            int(calls),
+            tree,
+            path_act[:done],
+            path_rew[:done],
+            path_len[:done],
+            xi[:done],
+            float(best),
+            Commitment((), ()),
         )

@@ -91,8 +91,8 @@ def _translation_offsets(world: World, legal: np.ndarray, pos: np.ndarray, k: in
 class RowCache:
     """Cached kernel rows ``L^-1 k(X, u)`` for the locations of one :class:`EdgeTable`, for one belief.
 
-    Shapes: ``V`` ``(slots, n_cap)``; ``V_len``, ``pmu``, ``pvar``, ``pstamp`` ``(slots,)``; ``slot_of`` ``(U,)``;
-    ``ctr`` ``[slots used, plan id]``.
+    Shapes: ``V`` ``(slots, n_cap)``; ``V_len``, ``pmu``, ``pvar``, ``pstamp`` ``(slots,)``;
+    ``slot_of`` ``(U,)``; ``ctr`` ``[slots used, plan id]``.
     """
 
     def __init__(self, n_locations: int) -> None:

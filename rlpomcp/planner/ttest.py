@@ -50,7 +50,8 @@ class SearchTree(NamedTuple):
 def welch_pvalue(a: np.ndarray, b: np.ndarray) -> float:
     """Two-sided p-value of Welch's t-test; equals ``scipy.stats.ttest_ind(a, b, equal_var=False).pvalue``.
 
-    NaN when a sample has fewer than 2 values or both variances are 0 with equal means.
+    NaN when a sample has fewer than 2 values or both variances are 0 with equal means; 0 when both
+    variances are 0 and the means differ (as scipy).
     Shapes: ``(n1,), (n2,) -> float``.
     """
     n1, n2 = len(a), len(b)
@@ -63,8 +64,10 @@ def welch_pvalue(a: np.ndarray, b: np.ndarray) -> float:
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.float64(diff) / np.sqrt(np.float64(se2))
         dof = np.float64(se2) ** 2 / (np.float64(v1) ** 2 / (n1 - 1) + np.float64(v2) ** 2 / (n2 - 1))
-    if math.isnan(t) or math.isnan(dof):
+    if math.isnan(t):
         return math.nan
+    if math.isinf(t):
+        return 0.0
     return float(2.0 * stdtr(dof, -abs(t)))
 
 

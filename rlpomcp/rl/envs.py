@@ -83,7 +83,9 @@ class EnvConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(raw) - known)
         if unknown:
-            raise UsageError(f"unknown env key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(known))}")
+            raise UsageError(
+                f"unknown env key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(known))}"
+            )
         return cls(**raw)
 
     def to_dict(self) -> dict[str, Any]:
@@ -118,7 +120,9 @@ class _IPPEnv(gym.Env):
     def _new_episode(self, options: dict[str, Any] | None) -> Episode:
         options = options or {}
         window = int(options.get("window", self.np_random.integers(self.cfg.world_pool)))
-        objective = str(options.get("objective", self.cfg.objectives[self.np_random.integers(len(self.cfg.objectives))]))
+        objective = str(
+            options.get("objective", self.cfg.objectives[self.np_random.integers(len(self.cfg.objectives))])
+        )
         episode_config = EpisodeConfig(
             steps=self.cfg.steps,
             seed_samples=self.cfg.seed_samples,
@@ -134,8 +138,11 @@ class _IPPEnv(gym.Env):
 
     def _info(self) -> dict[str, Any]:
         assert self.episode is not None
-        return {"world": self.episode.world.name, "objective": self.episode.objective.name,
-                "moves": self.episode.step_index}
+        return {
+            "world": self.episode.world.name,
+            "objective": self.episode.objective.name,
+            "moves": self.episode.step_index,
+        }
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode; ``options`` may fix ``window`` (a seed of the split) and ``objective``."""

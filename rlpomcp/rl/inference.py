@@ -82,7 +82,10 @@ class ModuleActor:
 
         lead = (1, 1) if self.state is not None else (1,)
         batch: dict[str, Any] = {
-            Columns.OBS: {k: torch.as_tensor(np.asarray(v, np.float32)).reshape(*lead, *np.shape(v)) for k, v in obs.items()}
+            Columns.OBS: {
+                k: torch.as_tensor(np.asarray(v, np.float32)).reshape(*lead, *np.shape(v))
+                for k, v in obs.items()
+            }
         }
         if self.state is not None:
             batch[Columns.STATE_IN] = self.state

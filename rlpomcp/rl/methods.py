@@ -52,9 +52,13 @@ for _m in (
     LearningMethod("gnn-rl", "GNN RL", "EndToEnd", "graph", _GNN, {}),
     LearningMethod("lstm-rl", "LSTM RL", "EndToEnd", "last-sample", _LSTM, {"max_seq_len": 50}),
     LearningMethod("metadata-rl-pomcp", "Metadata RL-POMCP", "ParameterSelection", "metadata", _MLP, {}),
-    LearningMethod("fixed-length-rl-pomcp", "Fixed-Length RL-POMCP", "ParameterSelection", "fixed-length", _MLP, {}),
+    LearningMethod(
+        "fixed-length-rl-pomcp", "Fixed-Length RL-POMCP", "ParameterSelection", "fixed-length", _MLP, {}
+    ),
     LearningMethod("gnn-rl-pomcp", "GNN RL-POMCP", "ParameterSelection", "graph", _GNN, {}),
-    LearningMethod("lstm-rl-pomcp", "LSTM RL-POMCP", "ParameterSelection", "last-sample", _LSTM, {"max_seq_len": 50}),
+    LearningMethod(
+        "lstm-rl-pomcp", "LSTM RL-POMCP", "ParameterSelection", "last-sample", _LSTM, {"max_seq_len": 50}
+    ),
 ):
     LEARNING_METHODS.register(_m.name, _m, _m.title)
 

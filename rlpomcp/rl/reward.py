@@ -73,7 +73,9 @@ class RewardStats:
         return cls(objectives=objectives, measured_with=raw.get("measured_with", {}))
 
 
-def shaped_reward(move_rewards: list[float] | np.ndarray, generator_calls: int, stats: ObjectiveStats) -> float:
+def shaped_reward(
+    move_rewards: list[float] | np.ndarray, generator_calls: int, stats: ObjectiveStats
+) -> float:
     """The RL reward of one planning step. Shapes: ``move_rewards`` is ``(moves,)``."""
     r = np.asarray(move_rewards, dtype=np.float64)
     z = np.clip((r - stats.mu) / max(stats.sigma, 1e-12), -CLIP, CLIP) + SURVIVAL_BONUS
@@ -106,7 +108,16 @@ def measure_reward_stats(
     for objective, values in rewards.items():
         arr = np.asarray(values)
         sigma = float(arr.std())
-        stats[objective] = ObjectiveStats(float(arr.mean()), sigma if math.isfinite(sigma) and sigma > 0 else 1.0, len(arr))
-    measured = {"scenario": scenario, "split": "train", "windows": windows, "steps": steps, "seed": seed,
-                "policy": "uniform random legal moves", "unit": "per-move environment reward"}
+        stats[objective] = ObjectiveStats(
+            float(arr.mean()), sigma if math.isfinite(sigma) and sigma > 0 else 1.0, len(arr)
+        )
+    measured = {
+        "scenario": scenario,
+        "split": "train",
+        "windows": windows,
+        "steps": steps,
+        "seed": seed,
+        "policy": "uniform random legal moves",
+        "unit": "per-move environment reward",
+    }
     return RewardStats(objectives=stats, measured_with=measured)

@@ -4,9 +4,10 @@ The paper flew a drone over hyper-spectral orthomosaics of a bay; those images w
 real rasters stand in for them (see :mod:`rlpomcp.world.raster` for the field, lattice and camera):
 
 ``topobathy``
-    matplotlib's ``topobathy.npz`` (91 x 120 pixels, 48-50 N, 234-238 E: the Strait of Georgia and
-    Puget Sound). Water is where the value is at or below 0 m; land (value > 0) is masked. The whole
-    image is one world with poses every 3 pixels (40 x 31 poses) and a 3 x 3 pixel camera footprint.
+    matplotlib's ``topobathy.npz`` (91 x 120 pixels, 48-50 N, 234-238 E: the Salish Sea, i.e. the
+    straits of Georgia and Juan de Fuca, and the Pacific shelf off them). Water is where the value
+    is at or below 0 m; land (value > 0) is masked. The whole image is one world with poses every 3
+    pixels (40 x 31 poses) and a 3 x 3 pixel camera footprint.
 
 ``srtm``
     the shipped SRTM terrain tile ``N17E073`` (360 x 360 grey levels, the Konkan coast of India). It
@@ -22,12 +23,13 @@ one footprint (the pixel-scale roughness the lattice cannot resolve; at least 1e
 default 4 spacings and 1e-4 the GP over 25 rough pixels per pose overfits on ``srtm`` (map RMSE above 1).
 
 In both the field is the **water depth** below the water level (flood level or 0 m), rescaled to
-[0, 1] by the deepest water pixel of the world and 0 on land, so a footprint that overhangs the shore
-sees 0. Only the largest 4-connected water component is kept, so every free pose is reachable; the
-workspace is the shape of the water body, not a rectangle.
+[0, 1] by the deepest water pixel of the raster (or window) and 0 on land, so a footprint that
+overhangs the shore sees 0. Only the largest 4-connected water component is kept, so every free
+pose is reachable; the workspace is the shape of the water body, not a rectangle.
 
-Units: the rasters' own ground distances differ (about 300 m and 2.4 km per pixel); the workspace
-uses a nominal ground sample distance of 1 m per pixel, that of a drone survey over a small bay.
+Units: the rasters' own pixels span hundreds of metres (SRTM) to kilometres (topobathy) on the
+ground; the workspace uses a nominal ground sample distance of 1 m per pixel, that of a drone survey
+over a small bay, so the lattice is 5 m (``srtm``) or 3 m (``topobathy``) apart.
 
 Seeds and splits: the seed picks the start pose (a uniformly drawn free pose) and, for ``srtm``, the
 window. ``srtm`` training windows lie in the southern half of the tile and held-out (``test``) windows

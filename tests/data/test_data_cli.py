@@ -8,6 +8,7 @@ import socket
 from pathlib import Path
 
 import pytest
+from erddap_server import serve_fake_erddap
 
 from rlpomcp.cli import main
 from rlpomcp.data.corpus import EMBEDDED, corpus_trajectories
@@ -37,7 +38,9 @@ def _json(capsys: pytest.CaptureFixture[str], argv: list[str]) -> object:
     return json.loads(capsys.readouterr().out)
 
 
-def test_list_on_a_fresh_store_shows_the_embedded_corpus(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_list_on_a_fresh_store_shows_the_embedded_corpus(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     rows = _json(capsys, ["data", "list", "--json", "--store", str(tmp_path / "fresh")])
     assert sorted(r["dataset_id"] for r in rows) == EMBEDDED_IDS
     assert all(r["kept"] and r["server"] == "embedded" for r in rows)
@@ -53,7 +56,9 @@ def test_stats_counts_rows_sensors_servers_and_split(store: Path, capsys: pytest
     assert stats["split_seed"] == 0 and sum(stats["split"].values()) == 3
 
 
-def test_ingest_adds_the_seaglider_dives_as_one_deployment(store: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_ingest_adds_the_seaglider_dives_as_one_deployment(
+    store: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     capsys.readouterr()
     dives = sorted(str(p) for p in SG542.glob("*.nc"))
     assert main(["data", "ingest", *dives, "--store", str(store)]) == 0
@@ -98,8 +103,8 @@ def test_review_draws_a_sheet_and_the_filter_honours_the_reject_list(
     store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     sheet = tmp_path / "sheet.png"
-    argv = ["data", "review", "--out", str(sheet), "--store", str(store)]
-    assert main([*argv, "--reject", "whoi_406-20160902T1700:checked by eye"]) == 0
+    argv = ["data", "review", "--store", str(store)]
+    assert main([*argv, "--out", str(sheet), "--reject", "whoi_406-20160902T1700:checked by eye"]) == 0
     assert sheet.read_bytes()[:4] == b"\x89PNG"
     assert "whoi_406-20160902T1700  # checked by eye" in (store / "reject.txt").read_text()
     monkeypatch.setenv("RLPOMCP_STORE", str(store))
@@ -114,7 +119,9 @@ def test_review_draws_a_sheet_and_the_filter_honours_the_reject_list(
     assert main([*argv, "--set", "nonsense=1"]) == 2
 
 
-def test_the_recorded_split_is_the_one_the_scenarios_use(store: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_recorded_split_is_the_one_the_scenarios_use(
+    store: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     common = pytest.importorskip("rlpomcp.scenarios.common")
     from rlpomcp.data.windows import WindowConfig
 
@@ -129,3 +136,26 @@ def test_the_recorded_split_is_the_one_the_scenarios_use(store: Path, monkeypatc
     plan = common.plan_split(scenario, "chlorophyll", recorded["seed"])
     (held_out,) = plan.test
     assert [held_out.start, held_out.stop] == recorded["variables"]["chlorophyll"]["held_out_rows"]
+
+
+def test_fetch_reports_each_failed_dataset_and_a_rerun_completes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = tmp_path / "corpus"
+    with serve_fake_erddap(datasets=2, rows=1500) as (url, fake):
+        argv = ["data", "fetch", "--server", url, "--store", str(root), "--retries", "1", "--timeout", "0.4",
+                "--no-progress", "--start", "2016-09-01", "--end", "2016-09-30"]
+        fake.faults = {"glider_1": ["500", "500"]}
+        capsys.readouterr()
+        assert main(argv) == 1
+        out = capsys.readouterr().out
+        assert "2 datasets found, 1 fetched" in out and "1 failed" in out
+        assert "failed glider_1: TransientError: HTTP 500 (after 2 tries)" in out
+        assert main(argv) == 0
+        again = capsys.readouterr().out
+        assert "1 fetched" in again and "1 already whole" in again
+    assert main(["data", "verify", "--store", str(root)]) == 0
+    manifest = CorpusStore(root).load_manifest()
+    assert set(manifest.datasets) == {"glider_0", "glider_1"}
+    assert manifest.datasets["glider_1"].server == url
+    assert manifest.split["variables"]["temperature"]["mode"] == "deployment"

@@ -2,21 +2,21 @@
 
 from __future__ import annotations
 
-import gzip
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from urllib.parse import unquote_plus, urlparse
 
+import pandas as pd
 import pytest
+from erddap_server import FakeErddap, serve_fake_erddap
 
 from rlpomcp.data.erddap import (
+    CatalogEntry,
     DatasetRequest,
     ErddapHttp,
     FetchConfig,
@@ -33,7 +33,6 @@ from rlpomcp.errors import FetchError, UsageError
 
 ROOT = Path(__file__).resolve().parents[2]
 CASSETTE = ROOT / "tests" / "cassettes" / "whoi_406-20160902T1700.cassette.yaml"
-WHOI_GZ = ROOT / "rlpomcp" / "assets" / "glider" / "whoi_406-20160902T1700.csvp.gz"
 WHOI_ID = "whoi_406-20160902T1700"
 WHOI_VARIABLES = ("latitude", "longitude", "pressure", "profile_id", "salinity", "temperature", "time")
 FAST = FetchConfig(connect_timeout_s=1.0, read_timeout_s=0.4, retries=2, backoff_s=0.01, workers=2,
@@ -87,107 +86,17 @@ def test_unknown_server_name_lists_the_presets() -> None:
 def test_time_bounds_left_out_only_when_the_catalogue_shows_they_cut_nothing() -> None:
     url = build_request("https://x.org/erddap", "d", ("time",), start="2016-01-01", end="2016-12-31").url
     assert "time%3E%3D" in url and "time%3C%3D" in url
-
-
-# --- a loopback ERDDAP of the tests' own, serving slices of the real whoi_406 reply ---------------
-
-def _real_slices(n: int, rows: int) -> dict[str, bytes]:
-    lines = gzip.decompress(WHOI_GZ.read_bytes()).decode().splitlines(keepends=True)
-    header, body = lines[0], lines[1:]
-    return {f"glider_{i}": (header + "".join(body[i * rows:(i + 1) * rows])).encode() for i in range(n)}
-
-
-class FakeErddap:
-    """Answers allDatasets, info and tabledap requests; ``faults[dataset]`` lists the next bad answers."""
-
-    def __init__(self, bodies: dict[str, bytes]) -> None:
-        self.bodies = bodies
-        self.faults: dict[str, list[str]] = {}
-        self.hits: dict[str, int] = {}
-        self.lock = threading.Lock()
-
-    def catalogue(self) -> bytes:
-        rows = ["datasetID,title,cdm_data_type,minLongitude (degrees_east),maxLongitude (degrees_east),"
-                "minLatitude (degrees_north),maxLatitude (degrees_north),minTime (UTC),maxTime (UTC)"]
-        rows.append("allDatasets,all,Other,,,,,,")
-        rows += [f"{d},glider {d},TrajectoryProfile,-72,-70,40,42,2016-09-02T00:00:00Z,2016-09-21T00:00:00Z"
-                 for d in self.bodies]
-        return ("\n".join(rows) + "\n").encode()
-
-    @staticmethod
-    def info() -> bytes:
-        names = ["time", "latitude", "longitude", "pressure", "profile_id", "salinity", "temperature"]
-        rows = ["Row Type,Variable Name,Attribute Name,Data Type,Value"]
-        rows += [f"variable,{n},,double," for n in names]
-        return ("\n".join(rows) + "\n").encode()
-
-    def next_fault(self, dataset: str) -> str:
-        with self.lock:
-            self.hits[dataset] = self.hits.get(dataset, 0) + 1
-            queue = self.faults.get(dataset, [])
-            return queue.pop(0) if queue else "ok"
-
-
-def _handler(fake: FakeErddap) -> type[BaseHTTPRequestHandler]:
-    class Handler(BaseHTTPRequestHandler):
-        def log_message(self, *args: object) -> None:
-            pass
-
-        def _send(self, body: bytes, declared: int | None = None) -> None:
-            self.send_response(200)
-            self.send_header("Content-Type", "text/csv")
-            self.send_header("Content-Length", str(declared if declared is not None else len(body)))
-            self.end_headers()
-            self.wfile.write(body)
-
-        def do_GET(self) -> None:  # noqa: N802 - http.server's name
-            path = unquote_plus(urlparse(self.path).path)
-            if path.endswith("/allDatasets.csvp"):
-                return self._send(fake.catalogue())
-            if "/info/" in path:
-                return self._send(fake.info())
-            dataset = path.rsplit("/", 1)[-1].removesuffix(".csvp")
-            body = fake.bodies.get(dataset)
-            if body is None:
-                self.send_error(404, "no such dataset")
-                return None
-            fault = fake.next_fault(dataset)
-            if fault == "500":
-                self.send_error(500, "Internal Server Error")
-            elif fault == "timeout":
-                time.sleep(1.0)
-                self.close_connection = True
-            elif fault == "slow":
-                self.send_response(200)
-                self.send_header("Content-Length", str(len(body)))
-                self.end_headers()
-                self.wfile.write(body[: len(body) // 2])
-                self.wfile.flush()
-                time.sleep(3.0)
-                self.close_connection = True
-            elif fault == "truncate":
-                self._send(body[: len(body) // 2], declared=len(body))
-                self.close_connection = True
-            else:
-                self._send(body)
-            return None
-
-    return Handler
+    inside = CatalogEntry("d", min_time=pd.Timestamp("2016-09-02", tz="UTC"),
+                          max_time=pd.Timestamp("2016-09-20", tz="UTC"))
+    req = build_request("https://x.org/erddap", "d", ("time",), start="2016-01-01", end="2016-12-31",
+                        entry=inside)
+    assert req.url == "https://x.org/erddap/tabledap/d.csvp?time"
 
 
 @pytest.fixture()
 def fake_erddap() -> Iterator[tuple[str, FakeErddap]]:
-    fake = FakeErddap(_real_slices(3, 2500))
-    server = ThreadingHTTPServer(("127.0.0.1", 0), _handler(fake))
-    server.daemon_threads = True
-    thread = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
-    thread.start()
-    try:
-        yield f"http://127.0.0.1:{server.server_address[1]}/erddap", fake
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join(timeout=5)
+    with serve_fake_erddap() as served:
+        yield served
 
 
 def test_catalogue_search_keeps_trajectory_datasets(fake_erddap: tuple[str, FakeErddap]) -> None:
@@ -195,10 +104,13 @@ def test_catalogue_search_keeps_trajectory_datasets(fake_erddap: tuple[str, Fake
     http = ErddapHttp(FAST)
     try:
         found = search_catalogue(http, url, "2016-09-01", "2016-09-30")
+        searched = search_catalogue(http, url, "2016-09-01", "2016-09-30", search="glider_1")
+        nothing = search_catalogue(http, url, "2016-09-01", "2016-09-30", search="kelp")
     finally:
         http.close()
     assert [e.dataset_id for e in found] == ["glider_0", "glider_1", "glider_2"]
     assert found[0].min_time is not None
+    assert [e.dataset_id for e in searched] == ["glider_1"] and nothing == []
 
 
 def test_faults_are_retried_reported_and_resumed(fake_erddap: tuple[str, FakeErddap], tmp_path: Path) -> None:

@@ -107,3 +107,15 @@ def test_the_store_location_follows_the_environment(monkeypatch: pytest.MonkeyPa
 def test_unsafe_dataset_ids_get_distinct_file_names() -> None:
     assert safe_name("whoi_406-20160902T1700") == "whoi_406-20160902T1700"
     assert safe_name("a/b") != safe_name("a_b") and "/" not in safe_name("a/b")
+
+
+def test_an_unwritable_store_falls_back_to_the_shipped_data(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    from rlpomcp.data.corpus import EMBEDDED, corpus_trajectories
+
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("RLPOMCP_STORE", str(blocker / "corpus"))
+    assert sorted(t.id for t in corpus_trajectories()) == sorted(ds for ds, _ in EMBEDDED)
+    assert "using the shipped data only" in caplog.text

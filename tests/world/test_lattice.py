@@ -27,7 +27,8 @@ def test_transitions_stay_on_the_grid_and_out_of_masked_poses(shape, seed):
                 assert flat_free[pose] and flat_free[nxt] and on_grid
                 assert np.array_equal(grid[nxt], target)
             else:
-                assert not (on_grid and flat_free[pose] and flat_free[np.ravel_multi_index(tuple(target), shape)])
+                target_free = on_grid and flat_free[np.ravel_multi_index(tuple(target), shape)]
+                assert not (flat_free[pose] and target_free)
 
 
 def test_masked_poses_have_no_moves_out():
@@ -38,7 +39,8 @@ def test_masked_poses_have_no_moves_out():
 def test_a_two_by_two_lattice_has_the_hand_computed_transitions():
     lattice = Lattice(origin=np.zeros(2), spacing=1.0, free=np.array([[True, True], [True, False]]))
     # poses: 0=(0,0) 1=(0,1) 2=(1,0) 3=(1,1, masked); moves: left, right, forward, back
-    assert lattice.transitions.tolist() == [[-1, 2, 1, -1], [-1, -1, -1, 0], [0, -1, -1, -1], [-1, -1, -1, -1]]
+    expected = [[-1, 2, 1, -1], [-1, -1, -1, 0], [0, -1, -1, -1], [-1, -1, -1, -1]]
+    assert lattice.transitions.tolist() == expected
     assert lattice.legal_moves(0).tolist() == [1, 2]
 
 

@@ -99,7 +99,7 @@ def test_field_is_the_lux_rescaled_to_unit_range_over_the_room():
     pts = np.random.default_rng(0).uniform(0.0, 7.0, size=(200, 2))
     assert np.allclose(field(pts), (field.lux(pts) - field.lux_min) / (field.lux_max - field.lux_min))
     assert field(np.array([[3.0, 3.0]]))[0] == pytest.approx(1.0)
-    assert 0.0 <= field(pts).min() and field(pts).max() <= 1.0
+    assert field(pts).min() >= 0.0 and field(pts).max() <= 1.0
 
 
 def test_a_light_outside_the_room_is_refused():

@@ -33,7 +33,8 @@ def config_from_model_config(cls: type[C], model_config: dict[str, Any] | None) 
     unknown = sorted(set(raw) - known)
     if unknown:
         raise UsageError(
-            f"unknown model_config key(s) {', '.join(unknown)} for {cls.__name__}; known: {', '.join(sorted(known))}"
+            f"unknown model_config key(s) {', '.join(unknown)} for {cls.__name__}; "
+            f"known: {', '.join(sorted(known))}"
         )
     return cls(**raw)
 
@@ -58,7 +59,7 @@ def mask_logits(logits: torch.Tensor, obs: dict[str, torch.Tensor]) -> torch.Ten
 
 
 def flat_inputs(obs: dict[str, torch.Tensor], lead: int = 1) -> torch.Tensor:
-    """Concatenate the model-input entries of a Dict observation (sorted by key), flattened after ``lead`` dims.
+    """Concatenate a Dict observation's model-input entries (sorted by key), flattened after ``lead`` dims.
 
     Shapes: each entry ``(*L, ...)`` with ``len(L) == lead`` -> ``(*L, F)``.
     """

@@ -53,7 +53,9 @@ class GNNConfig:
     dense: int = 256
 
 
-def knn_graph_batch(pos: torch.Tensor, mask: torch.Tensor, k: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def knn_graph_batch(
+    pos: torch.Tensor, mask: torch.Tensor, k: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """k-NN edges of a padded batch of point sets, over the real points only.
 
     Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``edge_index`` ``(2, E)`` (source

@@ -1,0 +1,30 @@
+"""Experiment fixtures: the Ray session (shared with tests/rl) and one tiny real experiment per test run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def ray_session():
+    """A local Ray session (2 CPUs, no dashboard), started once per test run."""
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+
+
+@pytest.fixture(scope="session")
+def smoke_run(ray_session, tmp_path_factory):
+    """``tune_configs/smoke.yaml`` trained and evaluated in a temporary project root."""
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.runner import run_experiment
+
+    root: Path = tmp_path_factory.mktemp("project")
+    uri = f"sqlite:///{root / 'mlruns' / 'mlflow.db'}"
+    (root / "mlruns").mkdir()
+    report = run_experiment(load_experiment("smoke"), root, tracking_uri=uri, progress=False)
+    return report, root

@@ -1,0 +1,39 @@
+"""RL fixtures: one Ray session per test run, a tiny toy scenario, and reward statistics for it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from rlpomcp.scenarios import SCENARIOS, ScenarioFamily
+
+from . import toy
+
+if "toy" not in SCENARIOS:
+    SCENARIOS.register(
+        "toy", ScenarioFamily("toy", "tiny test world", ("3d", "2d"), f"{toy.__name__}:build_toy")
+    )
+
+
+@pytest.fixture(scope="session")
+def ray_session():
+    """A local Ray session shared by every test that needs one (2 CPUs, no dashboard)."""
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    from rlpomcp.rl.envs import register_envs
+
+    register_envs()
+    yield ray
+
+
+@pytest.fixture(scope="session")
+def toy_stats(tmp_path_factory) -> Path:
+    """Reward statistics measured on the toy scenario (the command's function, not hand-typed numbers)."""
+    from rlpomcp.rl.reward import measure_reward_stats
+
+    path = tmp_path_factory.mktemp("stats") / "reward_stats.json"
+    path.write_text(measure_reward_stats("toy", windows=2, steps=10).to_json())
+    return path

@@ -1,0 +1,89 @@
+"""Both environments pass gymnasium's checker; masking, padding, dropping and the reward are exact."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from rlpomcp.rl.encoders import ENCODERS, GraphEncoder
+from rlpomcp.rl.envs import EndToEndEnv, ParameterSelectionEnv
+from rlpomcp.rl.reward import ObjectiveStats, RewardStats, shaped_reward
+
+
+def _cfg(stats, **kw):
+    return {"scenario": "toy", "steps": 10, "world_pool": 2, "reward_stats": str(stats)} | kw
+
+
+@pytest.mark.parametrize("encoder", ENCODERS.names())
+def test_end_to_end_env_checks(toy_stats, encoder):
+    check_env(EndToEndEnv(_cfg(toy_stats, encoder=encoder)), skip_render_check=True)
+
+
+@pytest.mark.parametrize("encoder", ["graph", "last-sample"])
+def test_parameter_selection_env_checks(toy_stats, encoder):
+    check_env(ParameterSelectionEnv(_cfg(toy_stats, encoder=encoder)), skip_render_check=True)
+
+
+def test_2d_world_masks_the_vertical_moves(toy_stats):
+    env = EndToEndEnv(_cfg(toy_stats, scenario="toy:2d", encoder="metadata"))
+    obs, _ = env.reset(seed=0)
+    for _ in range(10):
+        assert obs["action_mask"][4:].sum() == 0
+        legal = np.flatnonzero(obs["action_mask"])
+        obs, _, done, _, info = env.step(int(legal[0]))
+        assert not info["illegal_action"]
+        if done:
+            break
+
+
+def test_illegal_action_is_replaced_and_reported(toy_stats):
+    env = EndToEndEnv(_cfg(toy_stats, scenario="toy:2d", encoder="metadata"))
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(5)
+    assert info["illegal_action"] and env.episode.step_index == 1
+
+
+def test_parameter_selection_episode_ends_at_the_move_budget(toy_stats):
+    env = ParameterSelectionEnv(_cfg(toy_stats, encoder="metadata"))
+    env.reset(seed=3)
+    done, steps = False, 0
+    while not done:
+        _, _, done, _, info = env.step(np.ones(4, dtype=np.float32))
+        steps += 1
+    assert env.episode.step_index == 10 and 1 <= steps <= 10 and info["param_rollouts"] == 300
+
+
+def test_graph_encoder_drops_the_oldest_and_says_so(toy_stats, caplog):
+    env = EndToEndEnv(_cfg(toy_stats, encoder="graph", max_points=8))
+    env.reset(seed=0)
+    with caplog.at_level(logging.WARNING, logger="rlpomcp.rl.encoders"):
+        for _ in range(3):
+            obs, *_ = env.step(int(np.flatnonzero(env.action_mask())[0]))
+    assert obs["mask"].sum() == 8
+    newest = env.episode.belief.y[-1]
+    assert obs["points"][7, 3] == pytest.approx(newest, abs=1e-6)
+    assert "oldest are dropped" in caplog.text
+
+
+def test_graph_padding_is_zero(toy_stats):
+    env = EndToEndEnv(_cfg(toy_stats, encoder="graph"))
+    obs, _ = env.reset(seed=0)
+    n = int(obs["mask"].sum())
+    assert n == 5 and not obs["points"][n:].any()
+    assert isinstance(env.encoder, GraphEncoder)
+
+
+def test_shaped_reward_exact():
+    stats = ObjectiveStats(mu=1.0, sigma=2.0)
+    assert shaped_reward([3.0], 0, stats) == pytest.approx(2.0)
+    assert shaped_reward([100.0, -100.0], 1000, stats) == pytest.approx((3 + 1) + (-3 + 1) - 0.01)
+
+
+def test_shipped_stats_cover_every_objective():
+    stats = RewardStats.load()
+    for name in ("entropy", "ei", "pi"):
+        assert stats.get(name).sigma > 0 and stats.get(name).n > 0
+    assert stats.measured_with["split"] == "train"

@@ -1,0 +1,129 @@
+"""The RLModules: the GNN ignores sample order and padding, the LSTM carries and resets its state."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from ray.rllib.core.columns import Columns
+
+from rlpomcp.rl.encoders import GraphEncoder, LastSampleEncoder
+from rlpomcp.rl.modules import GNNModule, LSTMModule, MLPModule
+from rlpomcp.rl.modules.gnn import knn_graph_batch
+
+BOX = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+
+
+def _gnn(max_points: int = 32) -> GNNModule:
+    torch.manual_seed(0)
+    return GNNModule(observation_space=GraphEncoder(max_points).space(), action_space=BOX, model_config={})
+
+
+def _graph_obs(points: np.ndarray, max_points: int, meta: np.ndarray) -> dict[str, torch.Tensor]:
+    padded = np.zeros((max_points, 4), np.float32)
+    mask = np.zeros(max_points, np.float32)
+    padded[: len(points)] = points
+    mask[: len(points)] = 1
+    return {
+        "points": torch.tensor(padded)[None],
+        "mask": torch.tensor(mask)[None],
+        "meta": torch.tensor(meta)[None],
+    }
+
+
+def test_knn_on_a_hand_built_line():
+    pos = torch.tensor([[[0.0, 0, 0], [1, 0, 0], [3, 0, 0], [9, 9, 9]]])
+    mask = torch.tensor([[True, True, True, False]])
+    edge_index, edge_attr, batch = knn_graph_batch(pos, mask, k=1)
+    edges = {(int(s), int(d)) for s, d in edge_index.T}
+    assert edges == {(1, 0), (0, 1), (1, 2)}
+    assert batch.tolist() == [0, 0, 0]
+    by_target = {int(d): edge_attr[i].tolist() for i, d in enumerate(edge_index[1])}
+    assert by_target[2] == [-2.0, 0.0, 0.0]
+
+
+@settings(max_examples=25, deadline=None)
+@given(n=st.integers(1, 20), extra=st.integers(0, 12), seed=st.integers(0, 10_000))
+def test_gnn_invariant_to_sample_order_and_padding(n, extra, seed):
+    rng = np.random.default_rng(seed)
+    points = np.concatenate([rng.integers(0, 40, (n, 3)) / 10.0 * 0.25, rng.random((n, 1))], axis=1).astype(
+        np.float32
+    )
+    meta = rng.random(7).astype(np.float32)
+    module = _gnn(32 + extra)
+    small = _gnn(32)
+    with torch.no_grad():
+        base = small.forward_inference({Columns.OBS: _graph_obs(points, 32, meta)})[
+            Columns.ACTION_DIST_INPUTS
+        ]
+        perm = module.forward_inference(
+            {Columns.OBS: _graph_obs(points[rng.permutation(n)], 32 + extra, meta)}
+        )
+    assert torch.allclose(base, perm[Columns.ACTION_DIST_INPUTS], atol=1e-4, rtol=1e-4)
+
+
+def test_gnn_values_reuse_embeddings():
+    module = _gnn()
+    obs = _graph_obs(np.random.default_rng(0).random((6, 4)).astype(np.float32), 32, np.ones(7, np.float32))
+    out = module.forward_train({Columns.OBS: obs})
+    assert torch.allclose(
+        module.compute_values({Columns.OBS: obs}, out[Columns.EMBEDDINGS]),
+        module.compute_values({Columns.OBS: obs}),
+    )
+
+
+def _lstm() -> LSTMModule:
+    torch.manual_seed(0)
+    space = LastSampleEncoder().space()
+    return LSTMModule(
+        observation_space=space, action_space=BOX, model_config={"cell_size": 16, "dense": [16]}
+    )
+
+
+def test_lstm_carries_state_and_resets():
+    from rlpomcp.rl.inference import ModuleActor
+    from rlpomcp.rl.methods import LEARNING_METHODS
+
+    actor = ModuleActor(_lstm(), LEARNING_METHODS.get("lstm-rl-pomcp"))
+    obs = {"meta": np.ones(7, np.float32), "last": np.full(4, 0.5, np.float32)}
+    first = actor.act(obs)
+    h1 = actor.state["h"].clone()
+    second = actor.act(obs)
+    assert not torch.allclose(h1, torch.zeros_like(h1))
+    assert not np.allclose(first, second), "the same input must give a different output once the state moved"
+    actor.reset()
+    assert torch.equal(actor.state["h"], torch.zeros_like(h1))
+    np.testing.assert_allclose(actor.act(obs), first, rtol=1e-6)
+
+
+def test_lstm_time_major_shapes():
+    module = _lstm()
+    B, T = 3, 5
+    batch = {
+        Columns.OBS: {"meta": torch.zeros(B, T, 7), "last": torch.zeros(B, T, 4)},
+        Columns.STATE_IN: {k: torch.zeros(B, 16) for k in ("h", "c")},
+    }
+    out = module.forward_train(batch)
+    assert out[Columns.ACTION_DIST_INPUTS].shape == (B, T, 8)
+    assert module.compute_values(batch, out[Columns.EMBEDDINGS]).shape == (B, T)
+
+
+def test_mlp_masks_illegal_moves():
+    space = gym.spaces.Dict({"meta": gym.spaces.Box(-1, 1, (7,)), "action_mask": gym.spaces.Box(0, 1, (6,))})
+    module = MLPModule(observation_space=space, action_space=gym.spaces.Discrete(6), model_config={})
+    mask = torch.tensor([[1.0, 0, 1, 0, 0, 0]])
+    logits = module.forward_inference({Columns.OBS: {"meta": torch.ones(1, 7), "action_mask": mask}})
+    probs = torch.softmax(logits[Columns.ACTION_DIST_INPUTS], -1)
+    assert probs[0, [1, 3, 4, 5]].max() < 1e-10
+
+
+def test_unknown_model_config_key_names_it():
+    from rlpomcp.errors import UsageError
+
+    with pytest.raises(UsageError, match="hidden_size"):
+        MLPModule(
+            observation_space=LastSampleEncoder().space(), action_space=BOX, model_config={"hidden_size": 3}
+        )

@@ -1,0 +1,87 @@
+"""Each trainable Table I method trains two PPO updates with a real local Ray; checkpoints restore exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rlpomcp.experiments.config import parse_experiment
+from rlpomcp.experiments.train import ppo_config
+from rlpomcp.rl.methods import LEARNING_METHODS, trainable_methods
+
+
+def _tiny(stats, method: str):
+    exp = parse_experiment(
+        {
+            "methods": [method],
+            "env": {"scenario": "toy", "steps": 10, "world_pool": 2, "reward_stats": str(stats)},
+            "model": {method: {"max_seq_len": 10} if "lstm" in method else {}},
+            "scale": {
+                "num_env_runners": 0,
+                "rollout_fragment_length": 10,
+                "train_batch_size": 20,
+                "minibatch_size": 10,
+                "num_epochs": 1,
+            },
+            "run": {"iterations": 2},
+            "evaluation": {"enabled": False},
+        },
+        "tiny",
+    )
+    return ppo_config(exp, method, seed=0)
+
+
+def test_table_one_has_eight_methods_six_trainable():
+    assert len(LEARNING_METHODS.names()) == 8
+    assert sorted(trainable_methods()) == sorted(
+        ["gnn-rl", "lstm-rl", "metadata-rl-pomcp", "fixed-length-rl-pomcp", "gnn-rl-pomcp", "lstm-rl-pomcp"]
+    )
+    assert {LEARNING_METHODS.get(m).env for m in trainable_methods()} == {"ParameterSelection", "EndToEnd"}
+
+
+@pytest.mark.parametrize("method", ["naive-pomcp", "tuned-pomcp"])
+def test_classical_methods_run_without_training(method):
+    from rlpomcp.ipp import EpisodeConfig, run_episode
+    from rlpomcp.methods import make_policy
+    from rlpomcp.scenarios import make_world
+
+    trace = run_episode(make_world("toy", 0, "test"), make_policy(method), EpisodeConfig(steps=5), seed=0)
+    assert trace.steps == 5
+
+
+@pytest.mark.parametrize("method", trainable_methods())
+def test_two_ppo_updates(ray_session, toy_stats, method):
+    algo = _tiny(toy_stats, method).build_algo()
+    try:
+        for _ in range(2):
+            result = algo.train()
+        assert result["training_iteration"] == 2
+        assert result["num_env_steps_sampled_lifetime"] >= 40
+        assert "train" in result and "env_steps" in result["train"]
+    finally:
+        algo.stop()
+
+
+@pytest.mark.parametrize("method", ["gnn-rl-pomcp", "lstm-rl"])
+def test_checkpoint_restores_identical_actions(ray_session, toy_stats, tmp_path, method):
+    from rlpomcp.ipp import Episode, EpisodeConfig
+    from rlpomcp.rl.inference import ModuleActor, load_module
+    from rlpomcp.scenarios import make_world
+
+    algo = _tiny(toy_stats, method).build_algo()
+    try:
+        algo.train()
+        path = algo.save(str(tmp_path / "ckpt")).checkpoint.path
+        live = algo.get_module()
+    finally:
+        algo.stop()
+    spec = LEARNING_METHODS.get(method)
+    restored = ModuleActor(load_module(path), spec)
+    trained = ModuleActor(live, spec)
+    episode = Episode(make_world("toy", 1, "test"), EpisodeConfig(steps=10), seed=1)
+    extra = {"action_mask": np.ones(6, np.float32)} if spec.env == "EndToEnd" else {}
+    for _ in range(3):
+        obs = restored.encoder.encode(episode) | extra
+        a, b = restored.act(obs), trained.act(obs)
+        np.testing.assert_array_equal(a, b)
+        episode.execute([int(episode.legal_moves()[0])])
