@@ -191,7 +191,9 @@ class Episode:
             steps=len(self.records),
             start_pose=int(self.world.start),
             poses=[int(r.pose) for r in self.records],
-            positions=[[round(float(v), 6) for v in self.world.lattice.positions(r.pose)] for r in self.records],
+            positions=[
+                [round(float(v), 6) for v in self.world.lattice.positions(r.pose)] for r in self.records
+            ],
             rewards=[round(r, 10) for r in rewards],
             cumulative_reward=round(float(np.sum(rewards)), 10),
             rmse=round(self.rmse(), 10),

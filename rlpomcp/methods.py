@@ -28,7 +28,7 @@ class MethodOptions:
 
 
 METHODS: Registry = Registry("method")
-METHODS.register("lawnmower", "rlpomcp.baselines:make_lawnmower", "boustrophedon survey: what field teams run")
+METHODS.register("lawnmower", "rlpomcp.baselines:make_lawnmower", "boustrophedon survey, as field teams run")
 METHODS.register("random", "rlpomcp.baselines:make_random", "uniform random legal moves")
 METHODS.register("greedy", "rlpomcp.baselines:make_greedy", "best one-step move by the objective")
 METHODS.register(

@@ -3,12 +3,14 @@
 One warm-up update, then ``iterations`` measured updates of the experiment's settings with exactly 2 env
 runners. Figures:
 
-* ``env_steps_per_s``: env (planning) steps per second of wall time, sampling and learning included;
+* ``env_steps_per_s``: env (planning) steps per second of wall time at the measured settings, sampling
+  and learning included;
 * ``sample_steps_per_s_per_runner``: env steps per second of one runner while sampling;
-* ``learn_s_per_1k_steps``: learner time per 1,000 env steps of batch;
-* ``projected_paper_h_here``: the paper's 400,000 planning steps at ``env_steps_per_s``;
-* ``projected_paper_h_32_workers``: 32 runners sampling in parallel (one core each) plus the measured
-  learning time scaled to the paper's batches (250 updates of 1,600 steps, same epochs and minibatch).
+* ``learn_ms_per_sample_epoch``: learner time per sample per SGD epoch;
+* ``projected_paper_h_here``: the paper's 400,000 planning steps sampled by the 2 runners here, plus the
+  learning of ``tune_configs/paper.yaml`` (its epochs over every sample) on this machine's learner;
+* ``projected_paper_h_32_workers``: the same with 32 runners sampling in parallel (one core each) and the
+  same single CPU learner (synchronous PPO: sampling and learning alternate).
 """
 
 from __future__ import annotations
@@ -67,10 +69,10 @@ def bench_train(
     steps = max(steps, 1.0)
     rate = steps / wall
     per_runner = steps / 2 / sample_s if sample_s > 0 else rate / 2
-    learn_per_k = 1000.0 * learn_s / steps if learn_s > 0 else 0.0
     s = exp.scale
-    paper_learn_s = learn_per_k * PAPER_STEPS / 1000.0
-    paper_32 = PAPER_STEPS / (32 * per_runner) + paper_learn_s
+    learn_ms = 1000.0 * learn_s / (steps * s.num_epochs) if learn_s > 0 else 0.0
+    paper = load_experiment("paper")
+    learn_h = PAPER_STEPS * paper.scale.num_epochs * learn_ms / 1000.0 / 3600.0
     return {
         "config": config,
         "method": method,
@@ -84,9 +86,11 @@ def bench_train(
         "wall_s": round(wall, 2),
         "env_steps_per_s": round(rate, 2),
         "sample_steps_per_s_per_runner": round(per_runner, 2),
-        "learn_s_per_1k_steps": round(learn_per_k, 3),
+        "learn_ms_per_sample_epoch": round(learn_ms, 3),
         "paper_planning_steps": PAPER_STEPS,
-        "projected_paper_h_here": round(PAPER_STEPS / rate / 3600.0, 2),
-        "projected_paper_h_32_workers": round(paper_32 / 3600.0, 2),
-        "note": "learning time is scaled linearly in env steps at the measured epochs and minibatch size",
+        "paper_num_epochs": paper.scale.num_epochs,
+        "projected_paper_sample_h_here": round(PAPER_STEPS / (2 * per_runner) / 3600.0, 2),
+        "projected_paper_learn_h": round(learn_h, 2),
+        "projected_paper_h_here": round(PAPER_STEPS / (2 * per_runner) / 3600.0 + learn_h, 2),
+        "projected_paper_h_32_workers": round(PAPER_STEPS / (32 * per_runner) / 3600.0 + learn_h, 2),
     }

@@ -34,6 +34,8 @@ class ScaleConfig:
         minibatch_size: SGD minibatch (RLlib's default 128).
         num_epochs: SGD passes over each batch (RLlib's default 30).
         max_concurrent_trials: trials run at once (0: as many as the CPUs allow).
+        num_learners: remote learner workers (0: learn in the trial's own process).
+        num_gpus_per_learner: GPUs per learner (the GNN's SGD is the bottleneck on CPUs; see ``bench train``).
     """
 
     num_env_runners: int = 2
@@ -45,6 +47,8 @@ class ScaleConfig:
     minibatch_size: int = 128
     num_epochs: int = 30
     max_concurrent_trials: int = 1
+    num_learners: int = 0
+    num_gpus_per_learner: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -124,6 +128,8 @@ class ExperimentConfig:
 _SECTIONS = {"scale": ScaleConfig, "run": RunConfigSpec, "evaluation": EvalConfig}
 _NON_NEGATIVE = {
     "num_env_runners",
+    "num_learners",
+    "num_gpus_per_learner",
     "max_failures",
     "checkpoint_every",
     "max_concurrent_trials",

@@ -82,6 +82,7 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             rollout_fragment_length=s.rollout_fragment_length,
         )
         .resources(num_cpus_for_main_process=s.num_cpus_for_main_process)
+        .learners(num_learners=s.num_learners, num_gpus_per_learner=s.num_gpus_per_learner)
         .training(
             train_batch_size_per_learner=s.train_batch_size,
             minibatch_size=s.minibatch_size,

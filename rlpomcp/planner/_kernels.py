@@ -83,8 +83,10 @@ def objective_value(code: int, zcode: int, y: float, var: float, best: float) ->
 
 
 @njit(cache=True)
-def ensure_row(u, X, L, beta, theta, inv_ls, loc_xyz, slot_of, V, V_len, pmu, pvar, pstamp, ctr):
+def ensure_row(u, gp, loc_xyz, cache):
     """Slot of location ``u`` with its row extended to the belief's ``n`` and its mean/variance current."""
+    X, L, beta, theta, inv_ls = gp
+    slot_of, V, V_len, pmu, pvar, pstamp, ctr = cache
     n = X.shape[0]
     s = slot_of[u]
     if s < 0:
@@ -108,47 +110,23 @@ def ensure_row(u, X, L, beta, theta, inv_ls, loc_xyz, slot_of, V, V_len, pmu, pv
 
 
 @njit(cache=True)
-def generate(
-    e,
-    m,
-    best,
-    xi,
-    sampling,
-    objective,
-    zcode,
-    edge_loc,
-    loc_xyz,
-    X,
-    L,
-    beta,
-    theta,
-    inv_ls,
-    slot_of,
-    V,
-    V_len,
-    pmu,
-    pvar,
-    pstamp,
-    ctr,
-    f_slot,
-    f_loc,
-    LF,
-    betaF,
-    C,
-    S,
-    yv,
-    varv,
-):
+def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch):
     """One generator call: reward of the move ``e`` given the fantasies ``F[:m]``; appends its points to F.
 
-    Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
+    ``edges = (edge_loc, loc_xyz)``, ``gp = (X, L, beta, theta, inv_ls)`` with ``theta = (s2, noise, prior
+    mean)``, ``cache`` the :class:`~rlpomcp.planner.rows.RowCache` arrays, ``scratch`` the simulation's
+    fantasy state. Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
     """
+    edge_loc, loc_xyz = edges
+    X, L, beta, theta, inv_ls = gp
+    V, pmu, pvar = cache[1], cache[3], cache[4]
+    f_slot, f_loc, LF, betaF, C, S, yv, varv = scratch
     k = edge_loc.shape[1]
     n = X.shape[0]
     s2, noise = theta[0], theta[1]
     for j in range(k):
         u = edge_loc[e, j]
-        sj = ensure_row(u, X, L, beta, theta, inv_ls, loc_xyz, slot_of, V, V_len, pmu, pvar, pstamp, ctr)
+        sj = ensure_row(u, gp, loc_xyz, cache)
         f_slot[m + j] = sj
         f_loc[m + j] = u
     # Posterior covariance of the new points given D, and against the fantasies (C[j, i] = k_D(u_j, f_i)).
@@ -228,39 +206,23 @@ def search(
     best0,
     early_stop,
     transitions,
-    edge_loc,
-    loc_xyz,
-    X,
-    L,
-    beta,
-    theta,
-    inv_ls,
-    slot_of,
-    V,
-    V_len,
-    pmu,
-    pvar,
-    pstamp,
-    ctr,
+    edges,
+    gp,
+    cache,
     u_roll,
     xi,
-    child,
-    npose,
-    nvis,
-    nW,
-    expanded,
-    ret_node,
-    ret_val,
-    path_act,
-    path_rew,
-    path_len,
+    tree,
+    paths,
 ):
     """Run up to ``sims`` POMCP simulations of ``depth`` generator calls from ``root``.
 
-    Returns ``(simulations run, generator calls, tree nodes, stored returns)``.
+    ``tree = (child, npose, nvis, nW, expanded, ret_node, ret_val)`` and ``paths = (actions, rewards,
+    lengths)`` are filled in. Returns ``(simulations run, generator calls, tree nodes, stored returns)``.
     """
+    child, npose, nvis, nW, expanded, ret_node, ret_val = tree
+    path_act, path_rew, path_len = paths
     A = transitions.shape[1]
-    k = edge_loc.shape[1]
+    k = edges[0].shape[1]
     mmax = depth * k
     f_slot = np.empty(mmax, np.int64)
     f_loc = np.empty(mmax, np.int64)
@@ -270,6 +232,7 @@ def search(
     S = np.empty((k, k))
     yv = np.empty(k)
     varv = np.empty(k)
+    scratch = (f_slot, f_loc, LF, betaF, C, S, yv, varv)
     legal = np.empty(A, np.int64)
     nodes_on_path = np.empty(depth, np.int64)
     n_nodes = 1
@@ -313,35 +276,7 @@ def search(
             if ba < 0:
                 break
             r, best = generate(
-                pose * A + ba,
-                m,
-                best,
-                xi[sim, t],
-                sampling,
-                objective,
-                zcode,
-                edge_loc,
-                loc_xyz,
-                X,
-                L,
-                beta,
-                theta,
-                inv_ls,
-                slot_of,
-                V,
-                V_len,
-                pmu,
-                pvar,
-                pstamp,
-                ctr,
-                f_slot,
-                f_loc,
-                LF,
-                betaF,
-                C,
-                S,
-                yv,
-                varv,
+                pose * A + ba, m, best, xi[sim, t], sampling, objective, zcode, edges, gp, cache, scratch
             )
             m += k
             ch = child[node, ba]
@@ -372,35 +307,7 @@ def search(
                 break
             a = legal[min(int(u_roll[sim, t] * nl), nl - 1)]
             r, best = generate(
-                pose * A + a,
-                m,
-                best,
-                xi[sim, t],
-                sampling,
-                objective,
-                zcode,
-                edge_loc,
-                loc_xyz,
-                X,
-                L,
-                beta,
-                theta,
-                inv_ls,
-                slot_of,
-                V,
-                V_len,
-                pmu,
-                pvar,
-                pstamp,
-                ctr,
-                f_slot,
-                f_loc,
-                LF,
-                betaF,
-                C,
-                S,
-                yv,
-                varv,
+                pose * A + a, m, best, xi[sim, t], sampling, objective, zcode, edges, gp, cache, scratch
             )
             m += k
             path_act[sim, t] = a

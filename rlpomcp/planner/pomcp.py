@@ -7,7 +7,10 @@ The state is the pose plus the belief; a simulated move senses the edge's locati
 objective at those locations under the belief conditioned on the simulation's earlier fantasised
 observations, and its observations are the posterior mean there (the paper's choice, the default) or
 a draw from the posterior predictive (``observations="sample"``). Observations are continuous, so the
-tree branches on moves only (with mean observations it is exactly the POMCP history tree).
+tree branches on moves only (with mean observations it is exactly the POMCP history tree). A simulated
+move's reward is the objective with the simulated observation in place of ``mu(x)`` (the planning
+analogue of the environment's true value) and the variance before the move; for EI and PI the incumbent
+``max mu(X#)`` starts at the belief's and rises with the simulation's observations.
 
 One simulation: from the root, UCB1 over the legal moves (unvisited moves first, in move order) down the
 tree; the first time a node is reached it is expanded and a uniformly random legal rollout runs to the
@@ -175,45 +178,21 @@ class POMCPPlanner:
         path_act = np.full((sims, depth), -1, np.int64)
         path_rew = np.zeros((sims, depth))
         path_len = np.zeros(sims, np.int64)
-        done, calls, n_nodes, n_ret = _kernels.search(
-            int(episode.pose),
-            depth,
-            sims,
-            float(params.gamma),
-            float(self.config.exploration),
-            _OBJECTIVE_CODES[objective.name],
-            _ZSCORE_CODES[objective.zscore],
-            sampling,
-            float(best),
-            self.config.early_stop,
-            table.transitions,
-            table.edge_loc,
-            table.loc_xyz,
+        gp = (
             np.ascontiguousarray(belief.X),
             np.ascontiguousarray(belief.L),
             np.ascontiguousarray(belief.beta),
             theta,
             inv_ls,
-            cache.slot_of,
-            cache.V,
-            cache.V_len,
-            cache.pmu,
-            cache.pvar,
-            cache.pstamp,
-            cache.ctr,
-            u_roll,
-            xi,
-            child,
-            npose,
-            nvis,
-            nW,
-            expanded,
-            ret_node,
-            ret_val,
-            path_act,
-            path_rew,
-            path_len,
         )
+        arrays = (cache.slot_of, cache.V, cache.V_len, cache.pmu, cache.pvar, cache.pstamp, cache.ctr)
+        codes = (_OBJECTIVE_CODES[objective.name], _ZSCORE_CODES[objective.zscore])
+        done, calls, n_nodes, n_ret = _kernels.search(
+            int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration), *codes,
+            sampling, float(best), self.config.early_stop, table.transitions, (table.edge_loc, table.loc_xyz),
+            gp, arrays, u_roll, xi, (child, npose, nvis, nW, expanded, ret_node, ret_val),
+            (path_act, path_rew, path_len),
+        )  # fmt: skip
         tree = SearchTree(child[:n_nodes], nvis[:n_nodes], nW[:n_nodes], ret_node[:n_ret], ret_val[:n_ret])
         return PlanTrace(
             int(episode.pose),

@@ -64,7 +64,7 @@ for _family in (
     ),
     ScenarioFamily(
         "light-field",
-        "the paper's field trial simulated: 15 x 15 grid 0.5 m apart, two 1440-lumen lights, reflecting walls",
+        "the paper's field trial simulated: 15 x 15 grid 0.5 m apart, two 1440-lm lights, reflecting walls",
         ("two-lights",),
         "rlpomcp.scenarios.light:build_light_field",
     ),

@@ -5,7 +5,8 @@ Graph side: each sample is a node (feature: its value) with edges from its ``k =
 offsets ``pos_j - pos_i`` in lattice cells; three ``GMMConv`` layers (kernel size 3), global add pool,
 dense 192. Metadata side: dense 92. Both concatenated, dense 256, then the policy and value heads.
 
-Padding rows (``mask == 0``) are removed before message passing, so padding changes nothing; distance
+Padding rows (``mask == 0``) are removed before message passing (and padding columns no sample of the
+batch uses are cut first, which saves the k-NN search most of its work), so padding changes nothing; distance
 ties are broken by a tiny order-independent function of the neighbour's position, so the output does not
 depend on the order of the samples either.
 """
@@ -107,8 +108,10 @@ class GNNModule(TorchRLModule, ValueFunctionAPI):
 
     def _embed(self, batch: dict[str, Any]) -> torch.Tensor:
         obs = batch[Columns.OBS]
-        points = obs["points"].float()
         mask = obs["mask"] > 0.5
+        used = torch.nonzero(mask.any(0))
+        width = int(used.max()) + 1 if len(used) else 1
+        points, mask = obs["points"][:, :width].float(), mask[:, :width]
         pos = points[..., :3] * POS_SCALE
         edge_index, edge_attr, graph = knn_graph_batch(pos, mask, self._k)
         h = points[..., 3:4].reshape(-1, 1)[mask.reshape(-1)]
