@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "rlpomcp.simulate",
     "rlpomcp.bench",
     "rlpomcp.experiments.cli",
+    "rlpomcp.deploy.cli",
 )
 
 

@@ -172,8 +172,13 @@ class Episode:
         self.belief.maybe_refit()
         return total
 
-    def rmse(self) -> float:
-        """Root-mean-square error of the belief mean against the truth over the free lattice poses."""
+    def rmse(self) -> float | None:
+        """Root-mean-square error of the belief mean against the truth over the free lattice poses.
+
+        None for a world without ground truth (a real deployment: ``world.info["ground_truth"] = False``).
+        """
+        if self.world.info.get("ground_truth", True) is False:
+            return None
         points, truth = self.world.evaluation_points()
         mean, _ = self.belief.predict(points)
         return float(np.sqrt(np.mean((mean - truth) ** 2)))
@@ -196,7 +201,7 @@ class Episode:
             ],
             rewards=[round(r, 10) for r in rewards],
             cumulative_reward=round(float(np.sum(rewards)), 10),
-            rmse=round(self.rmse(), 10),
+            rmse=None if (rmse := self.rmse()) is None else round(rmse, 10),
             generator_calls=int(self.generator_calls),
             rollouts_used=int(self.rollouts_used),
             rollout_budget=int(self.config.rollout_budget),

@@ -64,7 +64,7 @@ class EpisodeTrace:
     positions: list[list[float]]
     rewards: list[float]
     cumulative_reward: float
-    rmse: float
+    rmse: float | None
     generator_calls: int
     rollouts_used: int
     rollout_budget: int

@@ -6,14 +6,26 @@ from pathlib import Path
 
 import pytest
 
-from rlpomcp.scenarios import SCENARIOS, ScenarioFamily
-
 from . import toy
 
-if "toy" not in SCENARIOS:
-    SCENARIOS.register(
-        "toy", ScenarioFamily("toy", "tiny test world", ("3d", "2d"), f"{toy.__name__}:build_toy")
-    )
+
+@pytest.fixture(scope="session", autouse=True)
+def toy_scenario():
+    """Make ``make_world("toy[:2d]", ...)`` build the toy worlds during tests/rl (registries stay untouched)."""
+    import rlpomcp.scenarios as scenarios
+
+    real = scenarios.make_world
+
+    def make_world(spec: str, seed: int, split: str = "test"):
+        name, _, variant = spec.partition(":")
+        if name == "toy":
+            return toy.build_toy(variant or None, seed, split)
+        return real(spec, seed, split)
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(scenarios, "make_world", make_world)
+    yield
+    patch.undo()
 
 
 @pytest.fixture(scope="session")

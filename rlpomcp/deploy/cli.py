@@ -1,0 +1,85 @@
+"""``rlpomcp deploy``: run a method on a real robot over the JSON-lines protocol on stdin/stdout."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rlpomcp.errors import UsageError
+
+
+def _floats(text: str, n: int | tuple[int, ...], what: str) -> tuple[float, ...]:
+    """Parse ``"a,b,c"`` into floats, with a usage error that names the option."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UsageError(f"{what} {text!r}: expected comma-separated numbers") from None
+    allowed = (n,) if isinstance(n, int) else n
+    if len(values) not in allowed:
+        raise UsageError(f"{what} {text!r}: expected {' or '.join(map(str, allowed))} numbers")
+    return values
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``deploy``."""
+    p = sub.add_parser(
+        "deploy",
+        help="run a planner or a trained policy on a real robot (JSON lines on stdin/stdout)",
+        description="The robot answers each {\"type\": \"measure\", \"locations\": [...]} line on stdout with "
+        "a {\"values\": [...]} line on stdin. See rlpomcp/deploy/robot.py for the protocol.",
+    )
+    p.add_argument("--area", required=True, help="x0,y0,x1,y1 in metres")
+    p.add_argument("--spacing", type=float, required=True, help="metres between poses (0.5 in the field trial)")
+    p.add_argument("--measurements", type=int, default=50, help="the move budget (default 50)")
+    p.add_argument("--objective", default="entropy", help="entropy, ei or pi")
+    p.add_argument("--method", default="naive-pomcp", help="e.g. gnn-rl-pomcp (with --checkpoint), naive-pomcp")
+    p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint for a learned method")
+    p.add_argument("--start", default=None, help="x,y (or x,y,depth) start position; default the first corner")
+    p.add_argument("--sensor", default="point", help="point or along-path")
+    p.add_argument("--depth", default=None, help="z0,z1,levels for an underwater robot (3-D lattice)")
+    p.add_argument("--value-range", default="0,1", help="low,high of the sensor, mapped to [0, 1]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--log", type=Path, default=None, help="write the full trace as JSON here")
+    p.set_defaults(func=cmd_deploy)
+
+
+def cmd_deploy(args: argparse.Namespace) -> int:
+    """Run the deployment; the protocol goes over stdin/stdout, the summary ends it."""
+    from rlpomcp.deploy.robot import Deployment, JsonLinesLink, deploy
+    from rlpomcp.methods import MethodOptions
+
+    if args.checkpoint is not None and not args.checkpoint.exists():
+        raise UsageError(f"checkpoint {args.checkpoint} does not exist")
+    depth = None
+    if args.depth is not None:
+        z0, z1, levels = _floats(args.depth, 3, "--depth")
+        depth = (z0, z1, int(levels))
+    spec = Deployment(
+        area=_floats(args.area, 4, "--area"),  # type: ignore[arg-type]
+        spacing=args.spacing,
+        measurements=args.measurements,
+        objective=args.objective,
+        start=None if args.start is None else _floats(args.start, (2, 3), "--start"),
+        sensor=args.sensor,
+        depth=depth,
+        value_range=_floats(args.value_range, 2, "--value-range"),  # type: ignore[arg-type]
+        seed=args.seed,
+    )
+    link = JsonLinesLink(sys.stdin, sys.stdout)
+    trace = deploy(spec, link, args.method, MethodOptions(checkpoint=args.checkpoint))
+    if args.log is not None:
+        args.log.write_text(json.dumps(trace.to_dict(), indent=2) + "\n")
+    link.send(
+        {
+            "type": "done",
+            "method": trace.method,
+            "objective": trace.objective,
+            "steps": trace.steps,
+            "cumulative_reward": trace.cumulative_reward,
+            "generator_calls": trace.generator_calls,
+            "positions": trace.positions,
+        }
+    )
+    return 0

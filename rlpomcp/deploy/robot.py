@@ -1,0 +1,159 @@
+"""Deployment on a real robot: the user gives the area, the number of measurements and the objective.
+
+The robot is reached through a :class:`RobotLink`. The deployment world's field *is* the robot: sensing
+a location asks the robot to go there and measure, so the one episode loop (:mod:`rlpomcp.ipp`) runs
+unchanged, and the reward is computed with the values the robot measured, exactly as in simulation.
+
+The JSON-lines protocol of :class:`JsonLinesLink` (one JSON object a line):
+
+* rlpomcp -> robot: ``{"type": "measure", "locations": [[x, y], ...]}`` -- visit the locations in order
+  (metres in the area's frame; ``[x, y, depth]`` in 3-D) and measure at each;
+* robot -> rlpomcp: ``{"values": [v, ...]}`` -- one finite value per location, in the same order;
+* rlpomcp -> robot, once at the end: ``{"type": "done", ...summary}``.
+
+The first requests are the few random seed samples that the belief starts from (as in simulation);
+then one request per move.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import IO, Any, Protocol
+
+import numpy as np
+
+from rlpomcp.errors import DataError, UsageError
+from rlpomcp.ipp import EpisodeConfig, run_episode
+from rlpomcp.methods import MethodOptions, make_policy
+from rlpomcp.records import EpisodeTrace
+from rlpomcp.world.base import World
+from rlpomcp.world.lattice import Lattice
+from rlpomcp.world.sensors import AlongPath, Point
+
+SENSORS = ("point", "along-path")
+
+
+class RobotLink(Protocol):
+    """Sends sensing requests to a robot and returns what it measured."""
+
+    def measure(self, locations: np.ndarray) -> np.ndarray:
+        """Visit and measure. Shapes: ``(k, d) -> (k,)``."""
+        ...
+
+
+@dataclass
+class JsonLinesLink:
+    """The JSON-lines protocol over a pair of text streams (stdin/stdout, a socket file, a serial port)."""
+
+    reader: IO[str]
+    writer: IO[str]
+
+    def send(self, message: dict[str, Any]) -> None:
+        """Write one message and flush."""
+        self.writer.write(json.dumps(message) + "\n")
+        self.writer.flush()
+
+    def measure(self, locations: np.ndarray) -> np.ndarray:
+        self.send({"type": "measure", "locations": np.round(locations, 6).tolist()})
+        line = self.reader.readline()
+        if not line:
+            raise DataError("the robot closed the link before answering a measure request")
+        try:
+            values = np.asarray(json.loads(line)["values"], dtype=np.float64).reshape(-1)
+        except (ValueError, KeyError, TypeError) as err:
+            raise DataError(f'bad reply from the robot ({err}); expected {{"values": [...]}}: {line.strip()!r}')
+        if values.shape[0] != len(locations):
+            raise DataError(f"the robot sent {values.shape[0]} values for {len(locations)} locations")
+        if not np.all(np.isfinite(values)):
+            raise DataError("the robot sent a value that is not finite (NaN or inf)")
+        return values
+
+
+@dataclass(frozen=True)
+class Deployment:
+    """What a field team chooses.
+
+    Attributes:
+        area: ``(x0, y0, x1, y1)`` in metres, the rectangle the robot may visit.
+        spacing: metres between neighbouring poses (0.5 m in the paper's field trial).
+        measurements: the move budget (the paper's 50 IPP iterations).
+        objective: ``entropy``, ``ei`` or ``pi``.
+        start: the start position in metres (default: the area's first corner).
+        sensor: ``point`` (a measurement at each pose) or ``along-path`` (also while moving).
+        depth: ``(z0, z1, levels)`` for an underwater robot (3-D, 6 moves); None for a 2-D robot.
+        value_range: the expected ``(low, high)`` of the sensor, mapped to [0, 1] as in training.
+        seed: seed of the random seed samples and the planner.
+    """
+
+    area: tuple[float, float, float, float]
+    spacing: float
+    measurements: int = 50
+    objective: str = "entropy"
+    start: tuple[float, ...] | None = None
+    sensor: str = "point"
+    depth: tuple[float, float, int] | None = None
+    value_range: tuple[float, float] = (0.0, 1.0)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        x0, y0, x1, y1 = self.area
+        if not (x1 > x0 and y1 > y0):
+            raise UsageError(f"area {self.area}: need x1 > x0 and y1 > y0")
+        if not (self.spacing > 0 and math.isfinite(self.spacing)):
+            raise UsageError(f"spacing={self.spacing} must be a positive number of metres")
+        if min(x1 - x0, y1 - y0) < self.spacing:
+            raise UsageError(f"area {self.area} is smaller than one spacing ({self.spacing} m)")
+        if self.sensor not in SENSORS:
+            raise UsageError(f"unknown sensor {self.sensor!r}; choose one of: {', '.join(SENSORS)}")
+        lo, hi = self.value_range
+        if not hi > lo:
+            raise UsageError(f"value_range {self.value_range}: need high > low")
+        if self.depth is not None and not (self.depth[1] > self.depth[0] and int(self.depth[2]) >= 2):
+            raise UsageError(f"depth {self.depth}: need z1 > z0 and at least 2 levels")
+
+    def lattice(self) -> Lattice:
+        """The pose lattice covering the area (all poses free)."""
+        x0, y0, x1, y1 = self.area
+        nx = int(math.floor((x1 - x0) / self.spacing + 1e-9)) + 1
+        ny = int(math.floor((y1 - y0) / self.spacing + 1e-9)) + 1
+        if self.depth is None:
+            return Lattice(origin=[x0, y0], spacing=[self.spacing, self.spacing], free=np.ones((nx, ny), bool))
+        z0, z1, levels = self.depth
+        dz = (z1 - z0) / (int(levels) - 1)
+        return Lattice(
+            origin=[x0, y0, z0], spacing=[self.spacing, self.spacing, dz], free=np.ones((nx, ny, int(levels)), bool)
+        )
+
+
+@dataclass
+class RobotField:
+    """A field whose values come from the robot, rescaled to [0, 1] by the deployment's value range."""
+
+    link: RobotLink
+    value_range: tuple[float, float]
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        lo, hi = self.value_range
+        return (self.link.measure(points) - lo) / (hi - lo)
+
+
+def deployment_world(spec: Deployment, link: RobotLink) -> World:
+    """The world of a real deployment: the area's lattice, the robot as the field, no ground truth."""
+    lattice = spec.lattice()
+    start_point = spec.start if spec.start is not None else lattice.origin
+    if len(start_point) != lattice.ndim or not lattice.contains(np.asarray([start_point], float))[0]:
+        raise UsageError(f"start {tuple(start_point)} is not inside the area {spec.area}")
+    sensor = Point() if spec.sensor == "point" else AlongPath()
+    info = {"scenario": "deployment", "ground_truth": False, "spacing": spec.spacing}
+    return World("deployment", RobotField(link, spec.value_range), lattice, sensor,
+                 lattice.nearest_free(np.asarray(start_point, float)), info)
+
+
+def deploy(spec: Deployment, link: RobotLink, method: str, options: MethodOptions | None = None) -> EpisodeTrace:
+    """Run ``method`` on the robot for ``spec.measurements`` moves and return the trace."""
+    policy = make_policy(method, options)
+    world = deployment_world(spec, link)
+    config = EpisodeConfig(steps=spec.measurements, objective=spec.objective)
+    return run_episode(world, policy, config, spec.seed)
