@@ -19,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``scenarios`` and ``simulate``."""
     p = sub.add_parser("scenarios", help="list the scenario families and their variants")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--split", action="store_true", help="also print each family's train/held-out split")
     p.set_defaults(func=cmd_scenarios)
 
     p = sub.add_parser("simulate", help="run one IPP episode and print its result")
@@ -48,6 +49,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     for row in rows:
         print(f"{row['name']:<18} variants: {', '.join(row['variants'])}")
         print(f"{'':<18} {row['description']}")
+    if args.split:
+        for name in SCENARIOS.names():
+            print()
+            print(SCENARIOS.get(name).describe_split())
     return 0
 
 

@@ -27,16 +27,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "deploy",
         help="run a planner or a trained policy on a real robot (JSON lines on stdin/stdout)",
-        description="The robot answers each {\"type\": \"measure\", \"locations\": [...]} line on stdout with "
-        "a {\"values\": [...]} line on stdin. See rlpomcp/deploy/robot.py for the protocol.",
+        description='The robot answers each {"type": "measure", "locations": [...]} line on stdout with '
+        'a {"values": [...]} line on stdin. See rlpomcp/deploy/robot.py for the protocol.',
     )
     p.add_argument("--area", required=True, help="x0,y0,x1,y1 in metres")
-    p.add_argument("--spacing", type=float, required=True, help="metres between poses (0.5 in the field trial)")
+    p.add_argument(
+        "--spacing", type=float, required=True, help="metres between poses (0.5 in the field trial)"
+    )
     p.add_argument("--measurements", type=int, default=50, help="the move budget (default 50)")
     p.add_argument("--objective", default="entropy", help="entropy, ei or pi")
-    p.add_argument("--method", default="naive-pomcp", help="e.g. gnn-rl-pomcp (with --checkpoint), naive-pomcp")
+    p.add_argument(
+        "--method", default="naive-pomcp", help="e.g. gnn-rl-pomcp (with --checkpoint), naive-pomcp"
+    )
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint for a learned method")
-    p.add_argument("--start", default=None, help="x,y (or x,y,depth) start position; default the first corner")
+    p.add_argument(
+        "--start", default=None, help="x,y (or x,y,depth) start position; default the first corner"
+    )
     p.add_argument("--sensor", default="point", help="point or along-path")
     p.add_argument("--depth", default=None, help="z0,z1,levels for an underwater robot (3-D lattice)")
     p.add_argument("--value-range", default="0,1", help="low,high of the sensor, mapped to [0, 1]")

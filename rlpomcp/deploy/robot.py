@@ -63,7 +63,9 @@ class JsonLinesLink:
         try:
             values = np.asarray(json.loads(line)["values"], dtype=np.float64).reshape(-1)
         except (ValueError, KeyError, TypeError) as err:
-            raise DataError(f'bad reply from the robot ({err}); expected {{"values": [...]}}: {line.strip()!r}')
+            raise DataError(
+                f'bad reply from the robot ({err}); expected {{"values": [...]}}: {line.strip()!r}'
+            ) from None
         if values.shape[0] != len(locations):
             raise DataError(f"the robot sent {values.shape[0]} values for {len(locations)} locations")
         if not np.all(np.isfinite(values)):
@@ -119,11 +121,15 @@ class Deployment:
         nx = int(math.floor((x1 - x0) / self.spacing + 1e-9)) + 1
         ny = int(math.floor((y1 - y0) / self.spacing + 1e-9)) + 1
         if self.depth is None:
-            return Lattice(origin=[x0, y0], spacing=[self.spacing, self.spacing], free=np.ones((nx, ny), bool))
+            return Lattice(
+                origin=[x0, y0], spacing=[self.spacing, self.spacing], free=np.ones((nx, ny), bool)
+            )
         z0, z1, levels = self.depth
         dz = (z1 - z0) / (int(levels) - 1)
         return Lattice(
-            origin=[x0, y0, z0], spacing=[self.spacing, self.spacing, dz], free=np.ones((nx, ny, int(levels)), bool)
+            origin=[x0, y0, z0],
+            spacing=[self.spacing, self.spacing, dz],
+            free=np.ones((nx, ny, int(levels)), bool),
         )
 
 
@@ -147,11 +153,19 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
         raise UsageError(f"start {tuple(start_point)} is not inside the area {spec.area}")
     sensor = Point() if spec.sensor == "point" else AlongPath()
     info = {"scenario": "deployment", "ground_truth": False, "spacing": spec.spacing}
-    return World("deployment", RobotField(link, spec.value_range), lattice, sensor,
-                 lattice.nearest_free(np.asarray(start_point, float)), info)
+    return World(
+        "deployment",
+        RobotField(link, spec.value_range),
+        lattice,
+        sensor,
+        lattice.nearest_free(np.asarray(start_point, float)),
+        info,
+    )
 
 
-def deploy(spec: Deployment, link: RobotLink, method: str, options: MethodOptions | None = None) -> EpisodeTrace:
+def deploy(
+    spec: Deployment, link: RobotLink, method: str, options: MethodOptions | None = None
+) -> EpisodeTrace:
     """Run ``method`` on the robot for ``spec.measurements`` moves and return the trace."""
     policy = make_policy(method, options)
     world = deployment_world(spec, link)

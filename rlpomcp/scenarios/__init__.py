@@ -22,12 +22,24 @@ SPLITS = ("train", "test")
 
 @dataclass(frozen=True)
 class ScenarioFamily:
-    """One family: a name, what it is, its variants and where its builder lives (``module:function``)."""
+    """One family: a name, what it is, its variants and where its builder lives (``module:function``).
+
+    ``split`` names a ``module:function`` returning a printable description of the train/held-out split
+    (for families whose split comes from the corpus).
+    """
 
     name: str
     description: str
     variants: tuple[str, ...]
     builder: str
+    split: str | None = None
+
+    def describe_split(self) -> str:
+        """The family's train/held-out split as text."""
+        if self.split is None:
+            return f"{self.name}: no corpus split (worlds are drawn by seed; see the builder's docstring)"
+        module, _, attr = self.split.partition(":")
+        return getattr(importlib.import_module(module), attr)()
 
     def build(self, variant: str | None, seed: int, split: str) -> World:
         """Build one world of this family."""
@@ -48,6 +60,7 @@ for _family in (
         "is drawn per episode",
         ("temperature", "salinity", "conductivity"),
         "rlpomcp.scenarios.ocean:build_ocean_ctd",
+        "rlpomcp.scenarios.ocean:describe_ocean_split",
     ),
     ScenarioFamily(
         "lake-chlorophyll",
@@ -55,6 +68,7 @@ for _family in (
         "along-path sensing",
         ("chlorophyll",),
         "rlpomcp.scenarios.lake:build_lake_chlorophyll",
+        "rlpomcp.scenarios.lake:describe_lake_split",
     ),
     ScenarioFamily(
         "bay-camera",

@@ -68,9 +68,26 @@ def test_deployment_spec_errors_name_the_problem(kwargs, message):
 
 
 def _start_cli(*extra: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "rlpomcp.cli", "deploy", "--area", "0,0,3,3", "--spacing", "1",
-           "--measurements", "4", "--method", "greedy", "--value-range", "0,30", *extra]
-    return subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "rlpomcp.cli",
+        "deploy",
+        "--area",
+        "0,0,3,3",
+        "--spacing",
+        "1",
+        "--measurements",
+        "4",
+        "--method",
+        "greedy",
+        "--value-range",
+        "0,30",
+        *extra,
+    ]
+    return subprocess.Popen(
+        cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def test_deploy_cli_speaks_json_lines_and_ends_with_a_summary():

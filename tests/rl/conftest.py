@@ -9,9 +9,9 @@ import pytest
 from . import toy
 
 
-@pytest.fixture(scope="session", autouse=True)
+@pytest.fixture(scope="package", autouse=True)
 def toy_scenario():
-    """Make ``make_world("toy[:2d]", ...)`` build the toy worlds during tests/rl (registries stay untouched)."""
+    """``make_world("toy[:2d]", ...)`` builds the toy worlds during tests/rl; the registry is untouched."""
     import rlpomcp.scenarios as scenarios
 
     real = scenarios.make_world
@@ -41,8 +41,8 @@ def ray_session():
     yield ray
 
 
-@pytest.fixture(scope="session")
-def toy_stats(tmp_path_factory) -> Path:
+@pytest.fixture(scope="package")
+def toy_stats(toy_scenario, tmp_path_factory) -> Path:
     """Reward statistics measured on the toy scenario (the command's function, not hand-typed numbers)."""
     from rlpomcp.rl.reward import measure_reward_stats
 
