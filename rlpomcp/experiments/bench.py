@@ -45,7 +45,10 @@ def bench_train(
     from rlpomcp.rl.envs import register_envs
 
     exp = load_experiment(config)
-    exp = replace(exp, scale=replace(exp.scale, num_env_runners=2))
+    fragment = exp.scale.rollout_fragment_length
+    if exp.scale.train_batch_size % (2 * fragment):
+        fragment = max(exp.scale.train_batch_size // 2, 1)
+    exp = replace(exp, scale=replace(exp.scale, num_env_runners=2, rollout_fragment_length=fragment))
     started = init_ray()
     try:
         register_envs()

@@ -235,6 +235,13 @@ def _check_consistency(exp: ExperimentConfig) -> None:
             f"evaluation.baseline: unknown method {exp.evaluation.baseline!r}; "
             f"known: {', '.join(METHODS.names())}"
         )
+    s = exp.scale
+    per_round = s.rollout_fragment_length * max(s.num_env_runners, 1) * s.num_envs_per_env_runner
+    if s.train_batch_size % per_round:
+        raise UsageError(
+            f"scale.train_batch_size={s.train_batch_size} must be a multiple of rollout_fragment_length x "
+            f"env runners x envs per runner = {per_round} (RLlib samples whole fragments)"
+        )
     if exp.scale.minibatch_size > exp.scale.train_batch_size:
         raise UsageError(
             f"scale.minibatch_size={exp.scale.minibatch_size} exceeds "

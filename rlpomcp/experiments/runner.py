@@ -1,5 +1,11 @@
 """``rlpomcp experiment NAME``: train the Tune grid, evaluate against the baseline, log it all to MLflow.
 
+How to run: ``make experiment NAME=quickstart`` (or ``rlpomcp experiment quickstart``; ``--resume``
+continues an interrupted run). Results to expect for ``quickstart`` on a 2-core machine: 10 PPO updates of
+200 env steps (one line each on stderr), then a 6-row table (naive-pomcp and gnn-rl-pomcp on entropy, EI
+and PI over 3 held-out Ocean-CTD windows), in about 8 to 10 minutes. So few updates do not make a good
+policy: the table shows the pipeline works, not the paper's result (that is ``tune_configs/paper.yaml``).
+
 Outputs, under the project root (the current directory by default):
 
 * ``runs/<name>/`` -- the Tune experiment: one directory per trial with ``checkpoint_000000`` ... (each an

@@ -49,6 +49,17 @@ def default_tracking_uri(root: Path) -> str:
     return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
 
 
+def ensure_mlflow_experiment(uri: str, name: str, root: Path) -> None:
+    """Create the MLflow experiment, with its artifacts under ``<root>/mlruns/artifacts`` for a SQLite store
+    (MLflow would otherwise put them under the current directory)."""
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri)
+    if client.get_experiment_by_name(name) is None:
+        location = (root / "mlruns" / "artifacts").resolve().as_uri() if uri.startswith("sqlite:") else None
+        client.create_experiment(name, artifact_location=location)
+
+
 def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
     """The trial's ``env_config``: the experiment's env overrides plus the method's encoder."""
     from rlpomcp.rl.envs import EnvConfig
@@ -144,6 +155,7 @@ def train(
     storage = (root / "runs").resolve()
     exp_dir = storage / exp.name
     uri = tracking_uri or default_tracking_uri(root)
+    ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
     callbacks: list[Any] = [
         MLflowLoggerCallback(tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", save_artifact=False),
     ]

@@ -46,6 +46,10 @@ def test_ablations_grid_covers_the_six_trainable_methods():
         ({"seeds": ["a"]}, "seeds"),
         ({"lr": 0.1}, "lr"),
         ({"scale": {"minibatch_size": 500, "train_batch_size": 100}}, "scale.minibatch_size"),
+        (
+            {"scale": {"num_env_runners": 3, "rollout_fragment_length": 50, "train_batch_size": 200}},
+            "scale.train_batch_size",
+        ),
     ],
 )
 def test_bad_values_name_the_key(raw, key):

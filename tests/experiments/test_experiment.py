@@ -123,3 +123,32 @@ def test_resume_restores_the_finished_experiment(smoke_run):
     again = run_experiment(exp, root, resume=True, tracking_uri=report.tracking_uri, progress=False)
     assert [t.checkpoint for t in again.trials] == [t.checkpoint for t in report.trials]
     assert again.trials[0].metrics["iterations"] == 2
+
+
+def test_one_tune_grid_over_methods_and_seeds(ray_session, tmp_path):
+    from rlpomcp.experiments.config import parse_experiment
+    from rlpomcp.experiments.runner import run_experiment
+
+    exp = parse_experiment(
+        {
+            "methods": ["metadata-rl-pomcp", "lstm-rl"],
+            "seeds": [0, 1],
+            "env": {"world_pool": 1, "steps": 5},
+            "model": {"lstm-rl": {"max_seq_len": 5}},
+            "scale": {
+                "num_env_runners": 0,
+                "rollout_fragment_length": 5,
+                "train_batch_size": 10,
+                "minibatch_size": 10,
+                "num_epochs": 1,
+                "max_concurrent_trials": 2,
+            },
+            "run": {"iterations": 1, "checkpoint_every": 0, "max_failures": 0},
+            "evaluation": {"enabled": False},
+        },
+        "grid",
+    )
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    report = run_experiment(exp, tmp_path, tracking_uri=uri, progress=False)
+    got = sorted((t.method, t.seed, t.error is None, t.checkpoint is not None) for t in report.trials)
+    assert got == [(m, s, True, True) for m in ("lstm-rl", "metadata-rl-pomcp") for s in (0, 1)]

@@ -20,7 +20,7 @@ def _tiny(stats, method: str):
                 "num_env_runners": 0,
                 "rollout_fragment_length": 10,
                 "train_batch_size": 20,
-                "minibatch_size": 10,
+                "minibatch_size": 20,
                 "num_epochs": 1,
             },
             "run": {"iterations": 2},
