@@ -1,12 +1,13 @@
-"""Shared fixtures. One Ray session per test run lives in tests/rl/conftest.py."""
+"""Shared fixtures: the one local Ray session of a test run, and a private corpus store."""
 
 from __future__ import annotations
 
 import os
 
+import pytest
+
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
 os.environ.setdefault("MPLBACKEND", "Agg")
-
 
 
 def pytest_configure(config) -> None:
@@ -22,3 +23,17 @@ def pytest_configure(config) -> None:
     store = tempfile.mkdtemp(prefix="rlpomcp-test-store-")
     os.environ["RLPOMCP_STORE"] = store
     atexit.register(shutil.rmtree, store, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def ray_session():
+    """The local Ray session every test that needs Ray shares: started once per run (2 CPUs, no dashboard)."""
+    import ray
+
+    from rlpomcp.rl.envs import register_envs
+
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    register_envs()
+    yield ray
+    ray.shutdown()

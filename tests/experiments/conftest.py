@@ -1,20 +1,10 @@
-"""Experiment fixtures: the Ray session (shared with tests/rl) and one tiny real experiment per test run."""
+"""Experiment fixtures: one tiny real experiment per test run (the Ray session is in tests/conftest.py)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
-
-
-@pytest.fixture(scope="session")
-def ray_session():
-    """A local Ray session (2 CPUs, no dashboard), started once per test run."""
-    import ray
-
-    if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    yield ray
 
 
 @pytest.fixture(scope="session")

@@ -14,21 +14,21 @@ from rlpomcp.rl.reward import ObjectiveStats, RewardStats, shaped_reward
 
 
 def _cfg(stats, **kw):
-    return {"scenario": "toy", "steps": 10, "world_pool": 2, "reward_stats": str(stats)} | kw
+    return {"scenario": "ocean-ctd", "steps": 10, "world_pool": 2, "reward_stats": str(stats)} | kw
 
 
 @pytest.mark.parametrize("encoder", ENCODERS.names())
-def test_end_to_end_env_checks(toy_stats, encoder):
-    check_env(EndToEndEnv(_cfg(toy_stats, encoder=encoder)), skip_render_check=True)
+def test_end_to_end_env_checks(reward_stats, encoder):
+    check_env(EndToEndEnv(_cfg(reward_stats, encoder=encoder)), skip_render_check=True)
 
 
 @pytest.mark.parametrize("encoder", ["graph", "last-sample"])
-def test_parameter_selection_env_checks(toy_stats, encoder):
-    check_env(ParameterSelectionEnv(_cfg(toy_stats, encoder=encoder)), skip_render_check=True)
+def test_parameter_selection_env_checks(reward_stats, encoder):
+    check_env(ParameterSelectionEnv(_cfg(reward_stats, encoder=encoder)), skip_render_check=True)
 
 
-def test_2d_world_masks_the_vertical_moves(toy_stats):
-    env = EndToEndEnv(_cfg(toy_stats, scenario="toy:2d", encoder="metadata"))
+def test_2d_world_masks_the_vertical_moves(reward_stats):
+    env = EndToEndEnv(_cfg(reward_stats, scenario="light-field", encoder="metadata"))
     obs, _ = env.reset(seed=0)
     for _ in range(10):
         assert obs["action_mask"][4:].sum() == 0
@@ -39,15 +39,15 @@ def test_2d_world_masks_the_vertical_moves(toy_stats):
             break
 
 
-def test_illegal_action_is_replaced_and_reported(toy_stats):
-    env = EndToEndEnv(_cfg(toy_stats, scenario="toy:2d", encoder="metadata"))
+def test_illegal_action_is_replaced_and_reported(reward_stats):
+    env = EndToEndEnv(_cfg(reward_stats, scenario="light-field", encoder="metadata"))
     env.reset(seed=0)
     _, _, _, _, info = env.step(5)
     assert info["illegal_action"] and env.episode.step_index == 1
 
 
-def test_parameter_selection_episode_ends_at_the_move_budget(toy_stats):
-    env = ParameterSelectionEnv(_cfg(toy_stats, encoder="metadata"))
+def test_parameter_selection_episode_ends_at_the_move_budget(reward_stats):
+    env = ParameterSelectionEnv(_cfg(reward_stats, encoder="metadata"))
     env.reset(seed=3)
     done, steps = False, 0
     while not done:
@@ -56,8 +56,8 @@ def test_parameter_selection_episode_ends_at_the_move_budget(toy_stats):
     assert env.episode.step_index == 10 and 1 <= steps <= 10 and info["param_rollouts"] == 300
 
 
-def test_graph_encoder_drops_the_oldest_and_says_so(toy_stats, caplog):
-    env = EndToEndEnv(_cfg(toy_stats, encoder="graph", max_points=8))
+def test_graph_encoder_drops_the_oldest_and_says_so(reward_stats, caplog):
+    env = EndToEndEnv(_cfg(reward_stats, encoder="graph", max_points=8))
     env.reset(seed=0)
     with caplog.at_level(logging.WARNING, logger="rlpomcp.rl.encoders"):
         for _ in range(3):
@@ -68,8 +68,8 @@ def test_graph_encoder_drops_the_oldest_and_says_so(toy_stats, caplog):
     assert "oldest are dropped" in caplog.text
 
 
-def test_graph_padding_is_zero(toy_stats):
-    env = EndToEndEnv(_cfg(toy_stats, encoder="graph"))
+def test_graph_padding_is_zero(reward_stats):
+    env = EndToEndEnv(_cfg(reward_stats, encoder="graph"))
     obs, _ = env.reset(seed=0)
     n = int(obs["mask"].sum())
     assert n == 5 and not obs["points"][n:].any()

@@ -14,7 +14,7 @@ def _tiny(stats, method: str):
     exp = parse_experiment(
         {
             "methods": [method],
-            "env": {"scenario": "toy", "steps": 10, "world_pool": 2, "reward_stats": str(stats)},
+            "env": {"scenario": "ocean-ctd", "steps": 10, "world_pool": 2, "reward_stats": str(stats)},
             "model": {method: {"max_seq_len": 10} if "lstm" in method else {}},
             "scale": {
                 "num_env_runners": 0,
@@ -45,13 +45,14 @@ def test_classical_methods_run_without_training(method):
     from rlpomcp.methods import make_policy
     from rlpomcp.scenarios import make_world
 
-    trace = run_episode(make_world("toy", 0, "test"), make_policy(method), EpisodeConfig(steps=5), seed=0)
+    world = make_world("ocean-ctd", 0, "test")
+    trace = run_episode(world, make_policy(method), EpisodeConfig(steps=5), seed=0)
     assert trace.steps == 5
 
 
 @pytest.mark.parametrize("method", trainable_methods())
-def test_two_ppo_updates(ray_session, toy_stats, method):
-    algo = _tiny(toy_stats, method).build_algo()
+def test_two_ppo_updates(ray_session, reward_stats, method):
+    algo = _tiny(reward_stats, method).build_algo()
     try:
         for _ in range(2):
             result = algo.train()
@@ -63,12 +64,12 @@ def test_two_ppo_updates(ray_session, toy_stats, method):
 
 
 @pytest.mark.parametrize("method", ["gnn-rl-pomcp", "lstm-rl"])
-def test_checkpoint_restores_identical_actions(ray_session, toy_stats, tmp_path, method):
+def test_checkpoint_restores_identical_actions(ray_session, reward_stats, tmp_path, method):
     from rlpomcp.ipp import Episode, EpisodeConfig
     from rlpomcp.rl.inference import ModuleActor, load_module
     from rlpomcp.scenarios import make_world
 
-    algo = _tiny(toy_stats, method).build_algo()
+    algo = _tiny(reward_stats, method).build_algo()
     try:
         algo.train()
         path = algo.save(str(tmp_path / "ckpt")).checkpoint.path
@@ -78,7 +79,7 @@ def test_checkpoint_restores_identical_actions(ray_session, toy_stats, tmp_path,
     spec = LEARNING_METHODS.get(method)
     restored = ModuleActor(load_module(path), spec)
     trained = ModuleActor(live, spec)
-    episode = Episode(make_world("toy", 1, "test"), EpisodeConfig(steps=10), seed=1)
+    episode = Episode(make_world("ocean-ctd", 1, "test"), EpisodeConfig(steps=10), seed=1)
     extra = {"action_mask": np.ones(6, np.float32)} if spec.env == "EndToEnd" else {}
     for _ in range(3):
         obs = restored.encoder.encode(episode) | extra
