@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -65,6 +66,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         json.dump(exp.to_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
+    # Tune warns whenever a callback takes over 0.5 s; the MLflow logger's per-iteration SQLite writes take
+    # ~1-2 s against iterations of ~20 s, so warn only past 5 s (read when ray.tune is first imported).
+    os.environ.setdefault("TUNE_WARN_THRESHOLD_S", "5")
     from rlpomcp.experiments.runner import run_experiment
 
     report = run_experiment(exp, args.root, resume=args.resume, progress=not args.quiet)

@@ -68,7 +68,10 @@ def init_ray() -> bool:
 
     if ray.is_initialized():
         return False
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    if not os.environ.get("RAY_ADDRESS"):
+        # A session of our own on this machine: no token to share. On a cluster (RAY_ADDRESS set, e.g.
+        # under `ray job submit`) the cluster's own authentication mode applies.
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     num_cpus = os.environ.get("RLPOMCP_NUM_CPUS")
     ray.init(
         num_cpus=int(num_cpus) if num_cpus else None,

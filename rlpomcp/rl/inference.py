@@ -33,6 +33,7 @@ def resolve_module_dir(checkpoint: Path | str) -> Path:
     path = Path(checkpoint)
     if not path.exists():
         raise UsageError(f"checkpoint {path} does not exist")
+    path = path.resolve()  # RLlib reads checkpoints through pyarrow, which needs an absolute path
     if (path / MODULE_SUBDIR).exists():
         return path / MODULE_SUBDIR
     if (path / "class_and_ctor_args.pkl").exists() and path.name == MODULE_SUBDIR.name:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -95,15 +96,15 @@ def test_mlflow_server_serves_the_run(smoke_run):
 
 
 def test_simulate_runs_the_checkpoint_without_ray(smoke_run):
-    report, _ = smoke_run
-    ckpt = report.trials[0].checkpoint
+    report, root = smoke_run
+    ckpt = os.path.relpath(report.trials[0].checkpoint, root)  # as a user types it, relative to the project
     code = (
         "import sys; from rlpomcp.cli import main; "
         f"rc = main(['simulate', '--method', 'gnn-rl-pomcp', '--checkpoint', {str(ckpt)!r}, '--scenario', "
         "'ocean-ctd', '--objective', 'ei', '--steps', '50', '--seed', '0', '--json']); "
         "import ray; assert not ray.is_initialized(); sys.exit(rc)"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=root)
     assert proc.returncode == 0, proc.stderr
     trace = json.loads(proc.stdout)
     assert (

@@ -22,9 +22,10 @@ from ray.rllib.core.rl_module.apis.value_function_api import ValueFunctionAPI
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 from torch import nn
-from torch_geometric.nn import GMMConv, global_add_pool
+from torch_geometric.nn import global_add_pool
 
 from rlpomcp.rl.encoders import POS_SCALE
+from rlpomcp.rl.modules.gmm import DenseGMMConv
 from rlpomcp.rl.modules.common import config_from_model_config, mask_logits, policy_output_dim
 
 _TIE_BREAK = torch.tensor([0.5773, 0.3183, 0.7548])
@@ -54,14 +55,18 @@ class GNNConfig:
     dense: int = 256
 
 
-def knn_graph_batch(
+def knn_neighbours(
     pos: torch.Tensor, mask: torch.Tensor, k: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """k-NN edges of a padded batch of point sets, over the real points only.
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """k-NN neighbourhoods of a padded batch of point sets, over the real points only, as fixed-degree rows.
 
-    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``edge_index`` ``(2, E)`` (source
-    neighbour, target node) into the compacted real nodes, ``edge_attr`` ``(E, 3)`` offsets
-    ``pos[source] - pos[target]``, and ``batch`` ``(n_real,)`` graph index of each real node.
+    Every real node gets ``kk = max(min(k, N - 1), 1)`` neighbour slots; a slot is invalid only when its
+    graph has fewer than ``kk + 1`` real nodes.
+
+    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``nbr`` ``(n_real, kk)`` neighbour index
+    into the compacted real nodes (the node itself in an invalid slot), ``valid`` ``(n_real, kk)`` bool,
+    ``offset`` ``(n_real, kk, 3)`` ``pos[neighbour] - pos[node]`` (0 in an invalid slot), and ``batch``
+    ``(n_real,)`` graph index of each real node.
     """
     B, N, _ = pos.shape
     dist = torch.cdist(pos, pos, compute_mode="donot_use_mm_for_euclid_dist")
@@ -70,17 +75,31 @@ def knn_graph_batch(
     dist = dist.masked_fill(~mask[:, None, :] | eye, float("inf"))
     kk = max(min(k, N - 1), 1)
     values, nbr = dist.topk(kk, dim=-1, largest=False)
-    ok = torch.isfinite(values) & mask[:, :, None]
-    b, i, j = ok.nonzero(as_tuple=True)
-    src_local = nbr[b, i, j]
     flat_mask = mask.reshape(-1)
+    valid = torch.isfinite(values).reshape(B * N, kk)[flat_mask]
+    self_id = torch.arange(N, device=pos.device)[None, :, None]
+    nbr = torch.where(torch.isfinite(values), nbr, self_id)
+    src = (nbr + N * torch.arange(B, device=pos.device)[:, None, None]).reshape(B * N, kk)[flat_mask]
     new_id = torch.cumsum(flat_mask.long(), 0) - 1
-    src, dst = b * N + src_local, b * N + i
-    edge_index = torch.stack([new_id[src], new_id[dst]])
     flat_pos = pos.reshape(-1, pos.shape[-1])
-    edge_attr = flat_pos[src] - flat_pos[dst]
+    real_pos = flat_pos[flat_mask]
+    offset = flat_pos[src] - real_pos[:, None, :]
     batch = torch.arange(B, device=pos.device).repeat_interleave(N)[flat_mask]
-    return edge_index, edge_attr, batch
+    return new_id[src], valid, offset, batch
+
+
+def knn_graph_batch(
+    pos: torch.Tensor, mask: torch.Tensor, k: int
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`knn_neighbours` as a PyG edge list.
+
+    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``edge_index`` ``(2, E)`` (source
+    neighbour, target node) into the compacted real nodes, ``edge_attr`` ``(E, 3)`` offsets
+    ``pos[source] - pos[target]``, and ``batch`` ``(n_real,)`` graph index of each real node.
+    """
+    nbr, valid, offset, batch = knn_neighbours(pos, mask, k)
+    node, slot = valid.nonzero(as_tuple=True)
+    return torch.stack([nbr[node, slot], node]), offset[node, slot], batch
 
 
 class GNNModule(TorchRLModule, ValueFunctionAPI):
@@ -97,7 +116,7 @@ class GNNModule(TorchRLModule, ValueFunctionAPI):
         width = 1
         self._convs = nn.ModuleList()
         for _ in range(cfg.conv_layers):
-            self._convs.append(GMMConv(width, cfg.conv_channels, dim=3, kernel_size=cfg.kernel_size))
+            self._convs.append(DenseGMMConv(width, cfg.conv_channels, dim=3, kernel_size=cfg.kernel_size))
             width = cfg.conv_channels
         self._graph_dense = nn.Sequential(nn.Linear(width, cfg.graph_dense), nn.ReLU())
         meta_dim = int(self.observation_space["meta"].shape[0])
@@ -113,10 +132,10 @@ class GNNModule(TorchRLModule, ValueFunctionAPI):
         width = int(used.max()) + 1 if len(used) else 1
         points, mask = obs["points"][:, :width].float(), mask[:, :width]
         pos = points[..., :3] * POS_SCALE
-        edge_index, edge_attr, graph = knn_graph_batch(pos, mask, self._k)
+        nbr, valid, offset, graph = knn_neighbours(pos, mask, self._k)
         h = points[..., 3:4].reshape(-1, 1)[mask.reshape(-1)]
         for conv in self._convs:
-            h = torch.relu(conv(h, edge_index, edge_attr))
+            h = torch.relu(conv(h, nbr, valid, offset))
         pooled = global_add_pool(h, graph, size=points.shape[0])
         joint = torch.cat([self._graph_dense(pooled), self._meta_dense(obs["meta"].float())], dim=-1)
         return self._dense(joint)
