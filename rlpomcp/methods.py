@@ -6,6 +6,7 @@ The paper's Table I methods map onto (env, encoder, module) triples in :mod:`rlp
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +26,18 @@ class MethodOptions:
 
     checkpoint: Path | None = None
     params: PlannerParams | None = None
+
+
+def _learned(name: str) -> Callable[[MethodOptions], MovePolicy]:
+    """Factory of a learned method: loads its checkpoint (importing torch only when it is called)."""
+
+    def factory(options: MethodOptions) -> MovePolicy:
+        from rlpomcp.rl.inference import make_learned
+
+        return make_learned(name, options)
+
+    factory.__name__ = f"make_{name.replace('-', '_')}"
+    return factory
 
 
 METHODS: Registry = Registry("method")
@@ -52,7 +65,7 @@ for _name, _help in (
     ("gnn-rl", "GNN RL: a trained GNN picks the moves, no planner (needs --checkpoint)"),
     ("lstm-rl", "LSTM RL: a trained LSTM picks the moves, no planner (needs --checkpoint)"),
 ):
-    METHODS.register(_name, f"rlpomcp.rl.inference:make_{_name.replace('-', '_')}", _help)
+    METHODS.register(_name, _learned(_name), _help)
 
 
 def make_policy(name: str, options: MethodOptions | None = None) -> MovePolicy:

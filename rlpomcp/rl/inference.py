@@ -148,33 +148,3 @@ def make_learned(name: str, options: MethodOptions):
     from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
 
     return PlannerPolicy(POMCPPlanner(POMCPConfig()), LearnedParameterPolicy(module, method), name)
-
-
-def make_gnn_rl_pomcp(options: MethodOptions):
-    """GNN RL-POMCP from a checkpoint."""
-    return make_learned("gnn-rl-pomcp", options)
-
-
-def make_lstm_rl_pomcp(options: MethodOptions):
-    """LSTM RL-POMCP from a checkpoint."""
-    return make_learned("lstm-rl-pomcp", options)
-
-
-def make_metadata_rl_pomcp(options: MethodOptions):
-    """Metadata RL-POMCP from a checkpoint."""
-    return make_learned("metadata-rl-pomcp", options)
-
-
-def make_fixed_length_rl_pomcp(options: MethodOptions):
-    """Fixed-Length RL-POMCP from a checkpoint."""
-    return make_learned("fixed-length-rl-pomcp", options)
-
-
-def make_gnn_rl(options: MethodOptions):
-    """GNN RL (end-to-end) from a checkpoint."""
-    return make_learned("gnn-rl", options)
-
-
-def make_lstm_rl(options: MethodOptions):
-    """LSTM RL (end-to-end) from a checkpoint."""
-    return make_learned("lstm-rl", options)
