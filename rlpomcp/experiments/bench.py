@@ -7,6 +7,7 @@ runners. Figures:
   and learning included;
 * ``sample_steps_per_s_per_runner``: env steps per second of one runner while sampling;
 * ``learn_ms_per_sample_epoch``: learner time per sample per SGD epoch;
+* ``learner_threads``: torch intra-op threads the learner ran with (see :mod:`rlpomcp.experiments.train`);
 * ``projected_paper_h_here``: the paper's 400,000 planning steps sampled by the 2 runners here, plus the
   learning of ``tune_configs/paper.yaml`` (its epochs over every sample) on this machine's learner;
 * ``projected_paper_h_32_workers``: the same with 32 runners sampling in parallel (one core each) and the
@@ -38,6 +39,7 @@ def bench_train(
 ) -> dict[str, Any]:
     """Measure and project; starts and stops its own Ray session."""
     import ray
+    import torch
 
     from rlpomcp.experiments.config import load_experiment
     from rlpomcp.experiments.runner import init_ray
@@ -53,6 +55,7 @@ def bench_train(
     try:
         register_envs()
         algo = ppo_config(exp, method, 0).build_algo()
+        threads = torch.get_num_threads()
         algo.train()
         steps0 = algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0)
         t0 = time.monotonic()
@@ -90,6 +93,7 @@ def bench_train(
         "env_steps_per_s": round(rate, 2),
         "sample_steps_per_s_per_runner": round(per_runner, 2),
         "learn_ms_per_sample_epoch": round(learn_ms, 3),
+        "learner_threads": threads,
         "paper_planning_steps": PAPER_STEPS,
         "paper_num_epochs": paper.scale.num_epochs,
         "projected_paper_sample_h_here": round(PAPER_STEPS / (2 * per_runner) / 3600.0, 2),

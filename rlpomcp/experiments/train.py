@@ -6,6 +6,12 @@ so methods with different environments and modules share one Tuner, one experime
 MLflow experiment. Checkpoints every ``run.checkpoint_every`` updates and at the end; ``resume=True``
 continues an interrupted experiment from its directory; failed env runners are restarted by RLlib and a
 failed trial is retried ``run.max_failures`` times by Tune.
+
+Learner threads: Ray starts a trial's process with ``OMP_NUM_THREADS`` = its ``num_cpus_for_main_process``
+(1), so torch would learn on one thread although PPO's env runners sit idle while the learner updates. The
+trial's learner therefore sets torch's intra-op threads to every CPU the trial reserves
+(``num_cpus_for_main_process + num_env_runners x num_cpus_per_env_runner``, at most the CPUs of its
+machine); the environment variable ``RLPOMCP_LEARNER_THREADS`` overrides it (``0``: keep Ray's setting).
 """
 
 from __future__ import annotations
@@ -15,10 +21,37 @@ import os
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from rlpomcp.experiments.config import ExperimentConfig
+import torch
+from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
+
+from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
 from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod, module_class
 
 logger = logging.getLogger(__name__)
+
+#: Environment variable overriding the learner's torch threads (``0``: keep what Ray set).
+LEARNER_THREADS_ENV = "RLPOMCP_LEARNER_THREADS"
+
+
+def learner_threads(scale: ScaleConfig) -> int:
+    """Torch threads for a trial's learner: ``RLPOMCP_LEARNER_THREADS`` if set, else the trial's CPUs."""
+    raw = os.environ.get(LEARNER_THREADS_ENV)
+    if raw is not None and raw.strip():
+        return max(int(raw), 0)
+    runners = scale.num_env_runners * scale.num_cpus_per_env_runner
+    return max(int(scale.num_cpus_for_main_process + runners), 1)
+
+
+class ThreadedPPOTorchLearner(PPOTorchLearner):
+    """PPO's torch learner with ``learner_config_dict["torch_threads"]`` intra-op threads (0: unchanged),
+    capped at the CPUs of its machine."""
+
+    def build(self) -> None:
+        """Set the threads, then build as PPO does."""
+        threads = int(self.config.learner_config_dict.get("torch_threads", 0))
+        if threads > 0:
+            torch.set_num_threads(min(threads, os.cpu_count() or threads))
+        super().build()
 
 
 class TrialOutcome(NamedTuple):
@@ -93,7 +126,12 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             rollout_fragment_length=s.rollout_fragment_length,
         )
         .resources(num_cpus_for_main_process=s.num_cpus_for_main_process)
-        .learners(num_learners=s.num_learners, num_gpus_per_learner=s.num_gpus_per_learner)
+        .learners(
+            num_learners=s.num_learners,
+            num_gpus_per_learner=s.num_gpus_per_learner,
+            learner_class=ThreadedPPOTorchLearner,
+            learner_config_dict={"torch_threads": learner_threads(s)},
+        )
         .training(
             train_batch_size_per_learner=s.train_batch_size,
             minibatch_size=s.minibatch_size,

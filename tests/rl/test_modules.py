@@ -1,4 +1,5 @@
-"""The RLModules: the GNN ignores sample order and padding, the LSTM carries and resets its state."""
+"""The RLModules: the GNN ignores sample order and padding and its dense GMMConv equals PyG's, the LSTM
+carries and resets its state."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from ray.rllib.core.columns import Columns
 
 from rlpomcp.rl.encoders import GraphEncoder, LastSampleEncoder
 from rlpomcp.rl.modules import GNNModule, LSTMModule, MLPModule
-from rlpomcp.rl.modules.gnn import knn_graph_batch
+from rlpomcp.rl.modules.gmm import DenseGMMConv
+from rlpomcp.rl.modules.gnn import knn_graph_batch, knn_neighbours
 
 BOX = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
 
@@ -127,3 +129,69 @@ def test_unknown_model_config_key_names_it():
         MLPModule(
             observation_space=LastSampleEncoder().space(), action_space=BOX, model_config={"hidden_size": 3}
         )
+
+
+def _pyg_and_dense_gmm(in_channels: int, seed: int):
+    """PyG's GMMConv (random bias) and a DenseGMMConv holding a copy of its parameters."""
+    from torch_geometric.nn import GMMConv
+
+    torch.manual_seed(seed)
+    pyg = GMMConv(in_channels, 16, dim=3, kernel_size=3)
+    with torch.no_grad():
+        pyg.bias.normal_()
+    dense = DenseGMMConv(in_channels, 16, dim=3, kernel_size=3)
+    dense.load_state_dict(pyg.state_dict())
+    return pyg, dense
+
+
+@pytest.mark.parametrize("n_nodes", [1, 2, 4, 7, 40])
+@pytest.mark.parametrize("in_channels", [1, 5])
+def test_dense_gmm_conv_equals_pyg_gmm_conv(n_nodes, in_channels):
+    """Outputs and gradients on k-NN graphs; graph 0 has ``n_nodes`` real nodes (< k + 1 for most)."""
+    pyg, dense = _pyg_and_dense_gmm(in_channels, n_nodes)
+    pos = torch.rand(2, n_nodes + 3, 3) * 4
+    mask = torch.ones(2, n_nodes + 3, dtype=torch.bool)
+    mask[0, n_nodes:] = False
+    nbr, valid, offset, _ = knn_neighbours(pos, mask, k=6)
+    edge_index, edge_attr, _ = knn_graph_batch(pos, mask, k=6)
+    x = torch.randn(len(nbr), in_channels, requires_grad=True)
+    x2 = x.detach().clone().requires_grad_(True)
+    expected = pyg(x, edge_index, edge_attr)
+    got = dense(x2, nbr, valid, offset)
+    assert torch.allclose(got, expected, atol=1e-5, rtol=1e-5)
+    expected.pow(2).sum().backward()
+    got.pow(2).sum().backward()
+    assert torch.allclose(x2.grad, x.grad, atol=1e-4, rtol=1e-4)
+    dense_params = dict(dense.named_parameters())
+    assert set(dense_params) == {name for name, _ in pyg.named_parameters()}
+    for name, p in pyg.named_parameters():
+        assert torch.allclose(dense_params[name].grad, p.grad, atol=1e-4, rtol=1e-4), name
+
+
+def test_dense_gmm_conv_equals_pyg_on_random_fixed_degree_graphs():
+    pyg, dense = _pyg_and_dense_gmm(4, 0)
+    n, k = 30, 6
+    nbr = torch.randint(0, n, (n, k))
+    valid = torch.rand(n, k) > 0.3
+    valid[0] = False
+    offset = torch.randn(n, k, 3) * valid[..., None]
+    node, slot = valid.nonzero(as_tuple=True)
+    x = torch.randn(n, 4)
+    expected = pyg(x, torch.stack([nbr[node, slot], node]), offset[node, slot])
+    assert torch.allclose(dense(x, nbr, valid, offset), expected, atol=1e-5, rtol=1e-5)
+
+
+def test_knn_grouped_by_size_equals_one_graph_at_a_time():
+    rng = np.random.default_rng(3)
+    sizes = rng.integers(1, 40, 24)
+    pos = torch.tensor(rng.integers(0, 30, (24, 48, 3)) / 10.0, dtype=torch.float32)
+    mask = torch.arange(48)[None, :] < torch.tensor(sizes)[:, None]
+    nbr, valid, offset, batch = knn_neighbours(pos, mask, k=6)
+    start = 0
+    for b, n in enumerate(sizes.tolist()):
+        one_nbr, one_valid, one_offset, _ = knn_neighbours(pos[b : b + 1], mask[b : b + 1], k=6)
+        assert torch.equal(nbr[start : start + n] - start, one_nbr)
+        assert torch.equal(valid[start : start + n], one_valid)
+        assert torch.equal(offset[start : start + n], one_offset)
+        assert torch.equal(batch[start : start + n], torch.full((n,), b))
+        start += n

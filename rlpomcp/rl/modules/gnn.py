@@ -2,8 +2,12 @@
 
 Graph side: each sample is a node (feature: its value) with edges from its ``k = 6`` nearest samples
 (computed with ``torch.cdist`` + ``topk``, no torch-cluster) whose edge features are the local Cartesian
-offsets ``pos_j - pos_i`` in lattice cells; three ``GMMConv`` layers (kernel size 3), global add pool,
+offsets ``pos_j - pos_i`` in lattice cells; three GMMConv layers (kernel size 3), global add pool,
 dense 192. Metadata side: dense 92. Both concatenated, dense 256, then the policy and value heads.
+
+The GMMConv layers are :class:`~rlpomcp.rl.modules.gmm.DenseGMMConv`: PyG's ``GMMConv`` (same parameters
+and state-dict keys, same function) on the fixed-degree k-NN rows, about 3x faster on CPU than PyG's
+gather/scatter over an edge list.
 
 Padding rows (``mask == 0``) are removed before message passing (and padding columns no sample of the
 batch uses are cut first, which saves the k-NN search most of its work), so padding changes nothing; distance
@@ -25,11 +29,13 @@ from torch import nn
 from torch_geometric.nn import global_add_pool
 
 from rlpomcp.rl.encoders import POS_SCALE
-from rlpomcp.rl.modules.gmm import DenseGMMConv
 from rlpomcp.rl.modules.common import config_from_model_config, mask_logits, policy_output_dim
+from rlpomcp.rl.modules.gmm import DenseGMMConv
 
 _TIE_BREAK = torch.tensor([0.5773, 0.3183, 0.7548])
 _TIE_EPS = 1e-5
+#: Size groups the k-NN search of a batch is split into.
+_KNN_GROUPS = 8
 
 
 @dataclass(frozen=True)
@@ -55,13 +61,27 @@ class GNNConfig:
     dense: int = 256
 
 
+def _nearest(pos: torch.Tensor, mask: torch.Tensor, kk: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The ``kk`` nearest real points of every point (``inf`` distance where there are fewer).
+
+    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> distances and indices ``(B, N, kk)``.
+    """
+    N = pos.shape[1]
+    dist = torch.cdist(pos, pos, compute_mode="donot_use_mm_for_euclid_dist")
+    dist = dist + _TIE_EPS * (pos @ _TIE_BREAK.to(pos))[:, None, :]
+    eye = torch.eye(N, dtype=torch.bool, device=pos.device)[None]
+    dist = dist.masked_fill(~mask[:, None, :] | eye, float("inf"))
+    return dist.topk(kk, dim=-1, largest=False)
+
+
 def knn_neighbours(
     pos: torch.Tensor, mask: torch.Tensor, k: int
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """k-NN neighbourhoods of a padded batch of point sets, over the real points only, as fixed-degree rows.
 
     Every real node gets ``kk = max(min(k, N - 1), 1)`` neighbour slots; a slot is invalid only when its
-    graph has fewer than ``kk + 1`` real nodes.
+    graph has fewer than ``kk + 1`` real nodes. The graphs are searched in :data:`_KNN_GROUPS` groups of
+    similar size, each cut to its own width, which gives the same neighbours for less work.
 
     Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``nbr`` ``(n_real, kk)`` neighbour index
     into the compacted real nodes (the node itself in an invalid slot), ``valid`` ``(n_real, kk)`` bool,
@@ -69,21 +89,24 @@ def knn_neighbours(
     ``(n_real,)`` graph index of each real node.
     """
     B, N, _ = pos.shape
-    dist = torch.cdist(pos, pos, compute_mode="donot_use_mm_for_euclid_dist")
-    dist = dist + _TIE_EPS * (pos @ _TIE_BREAK.to(pos))[:, None, :]
-    eye = torch.eye(N, dtype=torch.bool, device=pos.device)[None]
-    dist = dist.masked_fill(~mask[:, None, :] | eye, float("inf"))
     kk = max(min(k, N - 1), 1)
-    values, nbr = dist.topk(kk, dim=-1, largest=False)
+    if B < 2 * _KNN_GROUPS:
+        values, nbr = _nearest(pos, mask, kk)
+    else:
+        widths = torch.where(mask, torch.arange(1, N + 1, device=pos.device), 0).amax(1)
+        values = pos.new_full((B, N, kk), float("inf"))
+        nbr = torch.zeros((B, N, kk), dtype=torch.long, device=pos.device)
+        for group in widths.argsort().chunk(_KNN_GROUPS):
+            w = min(max(int(widths[group].max()), kk + 1), N)
+            values[group, :w], nbr[group, :w] = _nearest(pos[group, :w], mask[group, :w], kk)
+    found = torch.isfinite(values)
     flat_mask = mask.reshape(-1)
-    valid = torch.isfinite(values).reshape(B * N, kk)[flat_mask]
-    self_id = torch.arange(N, device=pos.device)[None, :, None]
-    nbr = torch.where(torch.isfinite(values), nbr, self_id)
+    valid = found.reshape(B * N, kk)[flat_mask]
+    nbr = torch.where(found, nbr, torch.arange(N, device=pos.device)[None, :, None])
     src = (nbr + N * torch.arange(B, device=pos.device)[:, None, None]).reshape(B * N, kk)[flat_mask]
     new_id = torch.cumsum(flat_mask.long(), 0) - 1
     flat_pos = pos.reshape(-1, pos.shape[-1])
-    real_pos = flat_pos[flat_mask]
-    offset = flat_pos[src] - real_pos[:, None, :]
+    offset = flat_pos[src] - flat_pos[flat_mask][:, None, :]
     batch = torch.arange(B, device=pos.device).repeat_interleave(N)[flat_mask]
     return new_id[src], valid, offset, batch
 
