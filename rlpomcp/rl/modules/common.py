@@ -1,4 +1,5 @@
-"""Pieces shared by the RLModules: typed model configs, the policy-head size, action masking, flattening."""
+"""Pieces shared by the RLModules: typed model configs, the policy-head size, action masking, flattening,
+and the policy/value heads over an embedding (:class:`EmbeddingHeadsModule`)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,10 @@ from typing import Any, TypeVar
 
 import gymnasium as gym
 import torch
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.apis.value_function_api import ValueFunctionAPI
+from ray.rllib.core.rl_module.torch import TorchRLModule
+from ray.rllib.utils.annotations import override
 
 from rlpomcp.errors import UsageError
 
@@ -77,3 +82,35 @@ def input_dim(space: gym.spaces.Dict) -> int:
                 n *= int(s)
             total += n
     return total
+
+
+class EmbeddingHeadsModule(TorchRLModule, ValueFunctionAPI):
+    """A stateless module whose subclass builds ``_embed``, ``_pi`` and ``_vf``; the heads live here.
+
+    The training pass returns its embeddings so that ``compute_values`` reuses them (message passing runs
+    once per training batch, not twice).
+
+    Shapes: ``_embed(batch)`` ``(B, E)`` -> ``ACTION_DIST_INPUTS`` ``(B, A)``, values ``(B,)``.
+    """
+
+    def _embed(self, batch: dict[str, Any]) -> torch.Tensor:
+        raise NotImplementedError
+
+    @override(TorchRLModule)
+    def _forward(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
+        emb = self._embed(batch)
+        return {Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS])}
+
+    @override(TorchRLModule)
+    def _forward_train(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
+        emb = self._embed(batch)
+        return {
+            Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS]),
+            Columns.EMBEDDINGS: emb,
+        }
+
+    @override(ValueFunctionAPI)
+    def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:
+        if embeddings is None:
+            embeddings = self._embed(batch)
+        return self._vf(embeddings).squeeze(-1)

@@ -22,14 +22,17 @@ from typing import Any
 
 import torch
 from ray.rllib.core.columns import Columns
-from ray.rllib.core.rl_module.apis.value_function_api import ValueFunctionAPI
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 from torch import nn
 from torch_geometric.nn import global_add_pool
 
 from rlpomcp.rl.encoders import POS_SCALE
-from rlpomcp.rl.modules.common import config_from_model_config, mask_logits, policy_output_dim
+from rlpomcp.rl.modules.common import (
+    EmbeddingHeadsModule,
+    config_from_model_config,
+    policy_output_dim,
+)
 from rlpomcp.rl.modules.gmm import DenseGMMConv
 
 _TIE_BREAK = torch.tensor([0.5773, 0.3183, 0.7548])
@@ -125,7 +128,7 @@ def knn_graph_batch(
     return torch.stack([nbr[node, slot], node]), offset[node, slot], batch
 
 
-class GNNModule(TorchRLModule, ValueFunctionAPI):
+class GNNModule(EmbeddingHeadsModule):
     """GMMConv graph side + metadata side -> dense 256 -> policy and value heads.
 
     Shapes: ``obs["points"]`` ``(B, N, 4)`` rows ``[x, y, z, value]``, ``obs["mask"]`` ``(B, N)``,
@@ -162,22 +165,3 @@ class GNNModule(TorchRLModule, ValueFunctionAPI):
         pooled = global_add_pool(h, graph, size=points.shape[0])
         joint = torch.cat([self._graph_dense(pooled), self._meta_dense(obs["meta"].float())], dim=-1)
         return self._dense(joint)
-
-    @override(TorchRLModule)
-    def _forward(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
-        emb = self._embed(batch)
-        return {Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS])}
-
-    @override(TorchRLModule)
-    def _forward_train(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
-        emb = self._embed(batch)
-        return {
-            Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS]),
-            Columns.EMBEDDINGS: emb,
-        }
-
-    @override(ValueFunctionAPI)
-    def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:
-        if embeddings is None:
-            embeddings = self._embed(batch)
-        return self._vf(embeddings).squeeze(-1)

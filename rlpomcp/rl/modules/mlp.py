@@ -7,16 +7,15 @@ from typing import Any
 
 import torch
 from ray.rllib.core.columns import Columns
-from ray.rllib.core.rl_module.apis.value_function_api import ValueFunctionAPI
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 from torch import nn
 
 from rlpomcp.rl.modules.common import (
+    EmbeddingHeadsModule,
     config_from_model_config,
     flat_inputs,
     input_dim,
-    mask_logits,
     policy_output_dim,
 )
 
@@ -32,7 +31,7 @@ class MLPConfig:
     hiddens: tuple[int, ...] = (256, 256)
 
 
-class MLPModule(TorchRLModule, ValueFunctionAPI):
+class MLPModule(EmbeddingHeadsModule):
     """Dense layers over the concatenated observation entries, then policy and value heads.
 
     Shapes: observation entries ``(B, ...)`` -> ``ACTION_DIST_INPUTS`` ``(B, A)``, values ``(B,)``.
@@ -52,22 +51,3 @@ class MLPModule(TorchRLModule, ValueFunctionAPI):
 
     def _embed(self, batch: dict[str, Any]) -> torch.Tensor:
         return self._trunk(flat_inputs(batch[Columns.OBS]))
-
-    @override(TorchRLModule)
-    def _forward(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
-        emb = self._embed(batch)
-        return {Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS])}
-
-    @override(TorchRLModule)
-    def _forward_train(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
-        emb = self._embed(batch)
-        return {
-            Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS]),
-            Columns.EMBEDDINGS: emb,
-        }
-
-    @override(ValueFunctionAPI)
-    def compute_values(self, batch: dict[str, Any], embeddings: torch.Tensor | None = None) -> torch.Tensor:
-        if embeddings is None:
-            embeddings = self._embed(batch)
-        return self._vf(embeddings).squeeze(-1)
