@@ -49,14 +49,21 @@ class SummaryRow(NamedTuple):
     change_pct: float
 
 
-def run_method(name: str, checkpoint: Path | None, seed: int, cfg: EvalConfig) -> list[EvalRow]:
-    """Evaluate one method (a trained checkpoint, or a classical method without one)."""
+def run_method(
+    name: str, checkpoint: Path | None, seed: int, cfg: EvalConfig, progress: bool = False
+) -> list[EvalRow]:
+    """Evaluate one method (a trained checkpoint, or a classical method without one) on the held-out
+    windows; ``progress`` shows a bar of episodes done on stderr."""
+    from tqdm import tqdm
+
     from rlpomcp.ipp import EpisodeConfig, run_episode
     from rlpomcp.methods import MethodOptions, make_policy
     from rlpomcp.scenarios import make_world
 
     policy = make_policy(name, MethodOptions(checkpoint=checkpoint))
     rows = []
+    episodes = cfg.windows * len(cfg.objectives)
+    bar = tqdm(total=episodes, desc=f"eval {name}", unit="episode", disable=not progress)
     for window in range(cfg.windows):
         world = make_world(cfg.scenario, window, "test")
         for objective in cfg.objectives:
@@ -66,6 +73,8 @@ def run_method(name: str, checkpoint: Path | None, seed: int, cfg: EvalConfig) -
             rows.append(
                 EvalRow(name, seed, objective, window, float(trace.cumulative_reward), trace.generator_calls)
             )
+            bar.update()
+    bar.close()
     return rows
 
 

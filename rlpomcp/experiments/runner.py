@@ -106,10 +106,10 @@ def run_experiment(
     files: list[Path] = []
     rows: list[EvalRow] = []
     if exp.evaluation.enabled:
-        rows = run_method(exp.evaluation.baseline, None, -1, exp.evaluation)
+        rows = run_method(exp.evaluation.baseline, None, -1, exp.evaluation, progress)
         for outcome in outcomes:
             if outcome.checkpoint is not None:
-                rows += run_method(outcome.method, outcome.checkpoint, outcome.seed, exp.evaluation)
+                rows += run_method(outcome.method, outcome.checkpoint, outcome.seed, exp.evaluation, progress)
         summary = summarise(rows, exp.evaluation.baseline)
         files = write_outputs(rows, summary, exp_dir / "eval")
     table = format_table(summary, exp.evaluation.baseline) if summary else "(evaluation disabled)"
