@@ -11,6 +11,7 @@ from rlpomcp.errors import UsageError
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
+from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.scenarios import SCENARIOS, SPLITS, make_world
 
@@ -32,6 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
     p.add_argument("--rollout-budget", type=int, default=5000, help="planner rollouts for the whole episode")
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint (learned methods)")
+    p.add_argument(
+        "--params",
+        default=None,
+        help="fixed planner parameters for naive-pomcp / tuned-pomcp, e.g. "
+        "rollouts=200,gamma=0.95,ttest_p=0.05,max_depth=12 (unnamed ones keep the method's defaults)",
+    )
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
     p.add_argument("--plot", type=Path, default=None, help="draw the field, mask and path to this PNG")
     p.set_defaults(func=cmd_simulate)
@@ -67,6 +74,7 @@ def simulate(
     zscore: str = "textbook",
     rollout_budget: int = 5000,
     checkpoint: Path | None = None,
+    params: PlannerParams | None = None,
 ) -> tuple[EpisodeTrace, object]:
     """Build the world and the policy, run one episode; returns the trace and the world."""
     if split not in SPLITS:
@@ -76,9 +84,32 @@ def simulate(
     config = EpisodeConfig(
         steps=steps, objective=objective, zscore=zscore, rollout_budget=rollout_budget
     )
-    policy = make_policy(method, MethodOptions(checkpoint=checkpoint))
+    policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params))
     world = make_world(scenario, seed, split)
     return run_episode(world, policy, config, seed), world
+
+
+def parse_params(text: str | None, method: str) -> PlannerParams | None:
+    """``name=value,...`` over the planner's defaults (the method's own defaults stay where unnamed)."""
+    if text is None:
+        return None
+    from rlpomcp.planner.methods import NAIVE_PARAMS, TUNED_PARAMS
+
+    if method not in ("naive-pomcp", "tuned-pomcp"):
+        raise UsageError(f"--params applies to naive-pomcp and tuned-pomcp, not {method!r}")
+    values = (TUNED_PARAMS if method == "tuned-pomcp" else NAIVE_PARAMS).as_dict()
+    for item in text.split(","):
+        name, _, raw = item.partition("=")
+        name = name.strip()
+        if name not in PARAM_RANGES or not raw:
+            known = ", ".join(PARAM_RANGES)
+            raise UsageError(f"--params {item!r}: expected name=value with name one of {known}")
+        try:
+            value = float(raw)
+        except ValueError:
+            raise UsageError(f"--params {item!r}: {raw!r} is not a number") from None
+        values[name] = int(value) if value.is_integer() and name in ("rollouts", "max_depth") else value
+    return PlannerParams(**values)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -93,6 +124,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         zscore=args.zscore,
         rollout_budget=args.rollout_budget,
         checkpoint=args.checkpoint,
+        params=parse_params(args.params, args.method),
     )
     if args.plot is not None:
         from rlpomcp.plot import plot_episode

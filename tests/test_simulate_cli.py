@@ -59,8 +59,20 @@ def test_a_missing_checkpoint_exits_2(capsys, tmp_path):
 
 
 def test_json_output_is_identical_twice_in_a_row(capsys):
-    argv = ["simulate", "--scenario", "light-field", "--method", "greedy", "--objective", "ei",
-            "--steps", "6", "--seed", "3", "--json"]
+    argv = [
+        "simulate",
+        "--scenario",
+        "light-field",
+        "--method",
+        "greedy",
+        "--objective",
+        "ei",
+        "--steps",
+        "6",
+        "--seed",
+        "3",
+        "--json",
+    ]
     assert main(argv) == 0
     first = capsys.readouterr().out
     assert main(argv) == 0
@@ -81,3 +93,50 @@ def test_plot_writes_a_png(tmp_path, capsys):
     argv = ["simulate", "--scenario", "light-field", "--method", "random", "--steps", "5"]
     assert main([*argv, "--plot", str(path)]) == 0
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ("rollouts=500", "must lie in [10, 300]"),
+        ("gamma=1.5", "must lie in [0.1, 0.99]"),
+        ("ttest_p=0", "must lie in [0.001, 0.4]"),
+        ("max_depth=2", "must lie in [3, 15]"),
+        ("depth=5", "name one of rollouts, gamma, ttest_p, max_depth"),
+        ("gamma=high", "is not a number"),
+    ],
+)
+def test_planner_parameters_out_of_range_exit_2_with_one_line(capsys, params, message):
+    argv = [
+        "simulate",
+        "--scenario",
+        "light-field",
+        "--method",
+        "naive-pomcp",
+        "--steps",
+        "2",
+        "--params",
+        params,
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_planner_parameters_given_on_the_command_line_are_used(capsys):
+    argv = [
+        "simulate",
+        "--scenario",
+        "light-field",
+        "--method",
+        "naive-pomcp",
+        "--steps",
+        "3",
+        "--json",
+        "--params",
+        "rollouts=20,gamma=0.5",
+    ]
+    assert main(argv) == 0
+    trace = json.loads(capsys.readouterr().out)
+    assert trace["params"] and all(p["rollouts"] == 20 and p["gamma"] == 0.5 for p in trace["params"])
+    assert all(p["max_depth"] == 10 for p in trace["params"])  # naive-pomcp's default where unnamed
