@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -45,11 +46,25 @@ def resolve_module_dir(checkpoint: Path | str) -> Path:
     raise UsageError(f"{path} holds no RLlib checkpoint (no {MODULE_SUBDIR})")
 
 
+class _DropRLModuleConfigNotice(logging.Filter):
+    """RLlib 2.60 builds a deprecated ``RLModuleConfig`` inside every ``RLModule.__init__`` and warns about
+    it; the notice is about RLlib's own code, not the user's checkpoint, so loading keeps it quiet."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "RLModuleConfig" not in record.getMessage()
+
+
 def load_module(checkpoint: Path | str):
     """The inference RLModule of ``checkpoint`` (no Ray session needed)."""
     from ray.rllib.core.rl_module.rl_module import RLModule
 
-    module = RLModule.from_checkpoint(str(resolve_module_dir(checkpoint)))
+    notices = logging.getLogger("ray._common.deprecation")
+    quiet = _DropRLModuleConfigNotice()
+    notices.addFilter(quiet)
+    try:
+        module = RLModule.from_checkpoint(str(resolve_module_dir(checkpoint)))
+    finally:
+        notices.removeFilter(quiet)
     module.eval()
     return module
 
