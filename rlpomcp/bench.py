@@ -192,14 +192,10 @@ def _run(args: argparse.Namespace) -> PlannerBench:
 
 def cmd_bench_planner(args: argparse.Namespace) -> int:
     """Run the planner benchmark on one core and print its figures."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl ships with scikit-learn
-        threadpool_limits = None
-    if threadpool_limits is not None:
-        with threadpool_limits(1):
-            result = _run(args)
-    else:
+    from threadpoolctl import threadpool_limits
+
+    # One core for both paths: the reference's BLAS would otherwise use every core and skew the speedup.
+    with threadpool_limits(1):
         result = _run(args)
     if args.json:
         json.dump(result.to_dict(), sys.stdout, indent=2)
