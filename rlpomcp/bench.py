@@ -58,11 +58,11 @@ class PlannerBench:
         return asdict(self)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register_bench(bench: argparse._SubParsersAction) -> None:
     """Add ``bench planner``."""
-    p = sub.add_parser("bench", help="benchmarks")
-    bsub = p.add_subparsers(dest="bench", required=True)
-    q = bsub.add_parser("planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)")
+    q = bench.add_parser(
+        "planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)"
+    )
     q.add_argument("--scenario", default="ocean-ctd", help="world to plan in (default ocean-ctd)")
     q.add_argument("--seed", type=int, default=0, help="world and belief seed")
     q.add_argument("--samples", type=int, default=200, help="samples in the belief (default 200)")

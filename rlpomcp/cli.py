@@ -1,7 +1,8 @@
 """The ``rlpomcp`` command line.
 
 Each area registers its own subcommands through a ``register(subparsers)`` function in the modules of
-:data:`COMMAND_MODULES`; those modules import nothing heavy at import time. A user-facing error
+:data:`COMMAND_MODULES`, and its benchmarks under ``rlpomcp bench`` through ``register_bench(subparsers)``;
+those modules import nothing heavy at import time. A user-facing error
 (:class:`~rlpomcp.errors.RlpomcpError`) is printed as one line and the process exits with its code
 (2 for usage errors).
 """
@@ -43,8 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"rlpomcp {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    bench = sub.add_parser("bench", help="benchmark figures (planner, training)")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True, parser_class=_Parser)
     for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+        module = importlib.import_module(name)
+        if hasattr(module, "register"):
+            module.register(sub)
+        if hasattr(module, "register_bench"):
+            module.register_bench(bench_sub)
     return parser
 
 

@@ -12,20 +12,8 @@ import sys
 from pathlib import Path
 
 
-def _bench_subparsers(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
-    """The ``bench`` command's subcommands, creating ``bench`` if no earlier module did."""
-    bench = sub.choices.get("bench")
-    if bench is None:
-        bench = sub.add_parser("bench", help="benchmark figures")
-        return bench.add_subparsers(dest="bench_command", required=True)
-    for action in bench._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            return action
-    return bench.add_subparsers(dest="bench_command", required=True)
-
-
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``experiment``, ``bench train`` and ``rl reward-stats``."""
+    """Add ``experiment`` and ``rl reward-stats``."""
     p = sub.add_parser("experiment", help="train tune_configs/NAME.yaml with Ray Tune, then evaluate it")
     p.add_argument("name", help="experiment name (tune_configs/NAME.yaml) or a path to a YAML file")
     p.add_argument("--resume", action="store_true", help="continue an interrupted experiment")
@@ -37,16 +25,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=cmd_experiment)
 
-    bench = _bench_subparsers(sub)
-    p = bench.add_parser(
-        "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
-    )
-    p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
-    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
-    p.add_argument("--iterations", type=int, default=3, help="measured PPO updates (after one warm-up)")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_bench_train)
-
     rl = sub.add_parser("rl", help="RL utilities")
     rl_sub = rl.add_subparsers(dest="rl_command", required=True)
     p = rl_sub.add_parser("reward-stats", help="measure mu_obj, sigma_obj on the training windows")
@@ -55,6 +33,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=50, help="moves per episode")
     p.add_argument("--out", type=Path, default=None, help="file to write (default: the shipped one)")
     p.set_defaults(func=cmd_reward_stats)
+
+
+def register_bench(bench: argparse._SubParsersAction) -> None:
+    """Add ``bench train``."""
+    p = bench.add_parser(
+        "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
+    )
+    p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
+    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
+    p.add_argument("--iterations", type=int, default=3, help="measured PPO updates (after one warm-up)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_bench_train)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
