@@ -20,6 +20,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: current dir)"
     )
+    p.add_argument(
+        "--storage",
+        default=None,
+        help="where checkpoints and evaluation go: a folder or a pyarrow.fs URI (s3://, gs://, file://); "
+        "beats $RLPOMCP_STORAGE and run.storage (default: ROOT/runs)",
+    )
+    p.add_argument(
+        "--tracking-uri",
+        default=None,
+        help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///ROOT/mlruns/mlflow.db)",
+    )
     p.add_argument("--check", action="store_true", help="only validate the YAML and print it")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -59,9 +70,19 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     # Tune warns whenever a callback takes over 0.5 s; the MLflow logger's per-iteration SQLite writes take
     # ~1-2 s against iterations of ~20 s, so warn only past 5 s (read when ray.tune is first imported).
     os.environ.setdefault("TUNE_WARN_THRESHOLD_S", "5")
+    from rlpomcp.experiments.storage import storage_root
+
+    storage_root(exp.run.storage, args.root, args.storage)  # a bad URI fails here, before Ray starts
     from rlpomcp.experiments.runner import run_experiment
 
-    report = run_experiment(exp, args.root, resume=args.resume, progress=not args.quiet)
+    report = run_experiment(
+        exp,
+        args.root,
+        resume=args.resume,
+        tracking_uri=args.tracking_uri or None,
+        progress=not args.quiet,
+        storage=args.storage or None,
+    )
     if args.json:
         out = {
             "name": report.name,

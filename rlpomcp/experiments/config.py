@@ -36,6 +36,10 @@ class ScaleConfig:
         max_concurrent_trials: trials run at once (0: as many as the CPUs allow).
         num_learners: remote learner workers (0: learn in the trial's own process).
         num_gpus_per_learner: GPUs per learner (the GNN's SGD is the bottleneck on CPUs; see ``bench train``).
+            With ``num_learners: 0`` the GPU is requested for the trial's own process (its learner).
+        custom_resources_for_main_process: Ray custom resources the trial's process requests (e.g.
+            ``{worker_node: 0.01}`` to keep trials off a head that lacks it).
+        custom_resources_per_env_runner: Ray custom resources each env runner requests.
     """
 
     num_env_runners: int = 2
@@ -49,6 +53,8 @@ class ScaleConfig:
     max_concurrent_trials: int = 1
     num_learners: int = 0
     num_gpus_per_learner: float = 0.0
+    custom_resources_for_main_process: dict[str, float] = field(default_factory=dict)
+    custom_resources_per_env_runner: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,9 @@ class RunConfigSpec:
         max_failures: Tune retries of a failed trial (FailureConfig).
         restart_failed_env_runners: RLlib restarts env runners that crash.
         max_num_env_runner_restarts: restarts allowed per runner.
+        storage: Tune's ``storage_path``: a folder (relative: under the project root) or a ``pyarrow.fs`` URI
+            (``s3://``, ``gs://``, ``file://``); empty: ``runs/``. ``RLPOMCP_STORAGE`` and ``--storage``
+            override it (see :mod:`rlpomcp.experiments.storage`).
     """
 
     iterations: int = 4
@@ -68,6 +77,7 @@ class RunConfigSpec:
     max_failures: int = 1
     restart_failed_env_runners: bool = True
     max_num_env_runner_restarts: int = 10
+    storage: str = ""
 
 
 @dataclass(frozen=True)
@@ -176,8 +186,24 @@ def _typed(cls: type, raw: Any, where: str) -> Any:
                 raise UsageError(f"{where}.{key}={value} must be >= 1")
         elif isinstance(default, tuple):
             value = tuple(value) if isinstance(value, (list, tuple)) else (value,)
+        elif isinstance(default, str) and not isinstance(value, str):
+            raise UsageError(f"{where}.{key}={value!r} must be a string")
+        elif isinstance(default, dict):
+            value = _resources(value, f"{where}.{key}")
         values[key] = value
     return cls(**values)
+
+
+def _resources(raw: Any, where: str) -> dict[str, float]:
+    """A mapping of Ray custom resource names to non-negative amounts."""
+    if not isinstance(raw, dict):
+        raise UsageError(f"{where}: expected a mapping of resource name to amount, e.g. {{worker_node: 0.01}}")
+    for name, amount in raw.items():
+        if isinstance(amount, bool) or not isinstance(amount, (int, float)) or amount < 0:
+            raise UsageError(f"{where}.{name}={amount!r} must be a number >= 0")
+        if name in ("CPU", "GPU"):
+            raise UsageError(f"{where}.{name}: CPUs and GPUs have their own scale.num_* keys")
+    return {str(k): float(v) for k, v in raw.items()}
 
 
 def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:

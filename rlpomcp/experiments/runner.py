@@ -33,6 +33,7 @@ from rlpomcp.experiments.evaluate import (
     summarise,
     write_outputs,
 )
+from rlpomcp.experiments.storage import eval_uri, upload_files
 from rlpomcp.experiments.train import TrialOutcome, default_tracking_uri, train
 
 logger = logging.getLogger(__name__)
@@ -89,8 +90,12 @@ def run_experiment(
     resume: bool = False,
     tracking_uri: str | None = None,
     progress: bool = True,
+    storage: str | None = None,
 ) -> ExperimentReport:
-    """Train every (method, seed) of ``exp``, then evaluate and log; Ray is shut down if started here."""
+    """Train every (method, seed) of ``exp``, then evaluate and log; Ray is shut down if started here.
+
+    ``storage`` (``--storage``) picks the storage root (see :mod:`rlpomcp.experiments.storage`).
+    """
     import ray
 
     start = time.monotonic()
@@ -98,7 +103,9 @@ def run_experiment(
     uri = tracking_uri or default_tracking_uri(root)
     started = init_ray()
     try:
-        outcomes, exp_dir = train(exp, root, resume=resume, tracking_uri=uri, progress=progress)
+        outcomes, exp_dir = train(
+            exp, root, resume=resume, tracking_uri=uri, progress=progress, storage=storage
+        )
     finally:
         if started:
             ray.shutdown()
@@ -112,6 +119,7 @@ def run_experiment(
                 rows += run_method(outcome.method, outcome.checkpoint, outcome.seed, exp.evaluation, progress)
         summary = summarise(rows, exp.evaluation.baseline)
         files = write_outputs(rows, summary, exp_dir / "eval")
+        upload_files(files, eval_uri(exp, root, storage))
     table = format_table(summary, exp.evaluation.baseline) if summary else "(evaluation disabled)"
     log_to_mlflow(uri, f"rlpomcp/{exp.name}", outcomes, rows, summary, files, exp)
     return ExperimentReport(
@@ -147,7 +155,7 @@ def log_to_mlflow(
         client.set_tag(run_id, "seed", str(outcome.seed))
         client.set_tag(run_id, "experiment_config", exp.name)
         if outcome.checkpoint is not None:
-            client.set_tag(run_id, "checkpoint", str(outcome.checkpoint))
+            client.set_tag(run_id, "checkpoint", outcome.checkpoint_uri or str(outcome.checkpoint))
         mine = [r for r in rows if r.method == outcome.method and r.seed == outcome.seed]
         for s in summary:
             if s.method == outcome.method and mine:

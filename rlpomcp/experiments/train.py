@@ -61,9 +61,12 @@ class TrialOutcome(NamedTuple):
         method: Table I method.
         seed: training seed.
         trial: Tune's trial name (also the MLflow run name).
-        checkpoint: the last checkpoint directory (None if the trial failed before one).
+        checkpoint: the last checkpoint as a local directory (for a remote storage root, a copy under
+            ``<root>/runs/.cache``; None if the trial failed before one).
         metrics: the last reported result's headline metrics.
         error: the error text if the trial failed.
+        checkpoint_uri: the durable location of that checkpoint in the storage root (a path or URI; what
+            MLflow's ``checkpoint`` tag records).
     """
 
     method: str
@@ -72,6 +75,7 @@ class TrialOutcome(NamedTuple):
     checkpoint: Path | None
     metrics: dict[str, float]
     error: str | None = None
+    checkpoint_uri: str | None = None
 
 
 def default_tracking_uri(root: Path) -> str:
@@ -83,13 +87,16 @@ def default_tracking_uri(root: Path) -> str:
 
 
 def ensure_mlflow_experiment(uri: str, name: str, root: Path) -> None:
-    """Create the MLflow experiment, with its artifacts under ``<root>/mlruns/artifacts`` for a SQLite store
-    (MLflow would otherwise put them under the current directory)."""
+    """Create the MLflow experiment, with its artifacts in ``artifacts/`` beside a SQLite store's file
+    (MLflow would otherwise put them under the current directory, which under ``ray job submit`` is a
+    temporary copy of the working dir)."""
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
     if client.get_experiment_by_name(name) is None:
-        location = (root / "mlruns" / "artifacts").resolve().as_uri() if uri.startswith("sqlite:") else None
+        location = None
+        if uri.startswith("sqlite:///"):
+            location = (Path(uri.removeprefix("sqlite:///")).parent / "artifacts").resolve().as_uri()
         client.create_experiment(name, artifact_location=location)
 
 
@@ -124,8 +131,12 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             num_envs_per_env_runner=s.num_envs_per_env_runner,
             num_cpus_per_env_runner=s.num_cpus_per_env_runner,
             rollout_fragment_length=s.rollout_fragment_length,
+            custom_resources_per_env_runner=dict(s.custom_resources_per_env_runner),
         )
-        .resources(num_cpus_for_main_process=s.num_cpus_for_main_process)
+        .resources(
+            num_cpus_for_main_process=s.num_cpus_for_main_process,
+            custom_resources_for_main_process=dict(s.custom_resources_for_main_process),
+        )
         .learners(
             num_learners=s.num_learners,
             num_gpus_per_learner=s.num_gpus_per_learner,
@@ -177,21 +188,26 @@ def train(
     resume: bool = False,
     tracking_uri: str | None = None,
     progress: bool = True,
+    storage: str | None = None,
 ) -> tuple[list[TrialOutcome], Path]:
-    """Run the experiment's Tune grid; returns the trials' outcomes and the experiment directory.
+    """Run the experiment's Tune grid; returns the trials' outcomes and the experiment directory (local;
+    for a remote storage root, a local folder ``<root>/runs/<name>`` for files to upload to it).
 
     Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
+    ``storage`` (``--storage``) picks the storage root (see :mod:`rlpomcp.experiments.storage`).
     """
     from ray import tune
     from ray.air.integrations.mlflow import MLflowLoggerCallback
     from ray.rllib.algorithms.ppo import PPO
 
+    from rlpomcp.experiments import storage as store
     from rlpomcp.experiments.callbacks import ProgressCallback
     from rlpomcp.rl.envs import register_envs
 
     register_envs()
-    storage = (root / "runs").resolve()
-    exp_dir = storage / exp.name
+    storage_path = store.storage_root(exp.run.storage, root, storage)
+    exp_uri = store.join(storage_path, exp.name)
+    exp_dir = store.local_path(exp_uri) or (root / "runs" / exp.name).resolve()
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
     callbacks: list[Any] = [
@@ -201,7 +217,7 @@ def train(
         callbacks.append(ProgressCallback(exp.run.iterations))
     run_config = tune.RunConfig(
         name=exp.name,
-        storage_path=str(storage),
+        storage_path=storage_path,
         stop={"training_iteration": exp.run.iterations},
         checkpoint_config=tune.CheckpointConfig(
             checkpoint_frequency=exp.run.checkpoint_every, checkpoint_at_end=True, num_to_keep=None
@@ -210,14 +226,12 @@ def train(
         callbacks=callbacks,
         verbose=0,
     )
-    if resume and tune.Tuner.can_restore(str(exp_dir)):
-        logger.info("resuming %s", exp_dir)
-        tuner = tune.Tuner.restore(
-            str(exp_dir), trainable=PPO, resume_errored=True, param_space=_param_space(exp)
-        )
+    if resume and tune.Tuner.can_restore(exp_uri):
+        logger.info("resuming %s", exp_uri)
+        tuner = tune.Tuner.restore(exp_uri, trainable=PPO, resume_errored=True, param_space=_param_space(exp))
     else:
         if resume:
-            logger.warning("nothing to resume at %s; starting afresh", exp_dir)
+            logger.warning("nothing to resume at %s; starting afresh", exp_uri)
         tuner = tune.Tuner(
             PPO,
             param_space=_param_space(exp),
@@ -234,7 +248,10 @@ def train(
         cfg = result.config or {}
         method = str(cfg.get("env_config", {}).get("method", "?"))
         metrics = result.metrics or {}
-        ckpt = Path(result.checkpoint.path) if result.checkpoint is not None else None
+        ckpt_uri = ckpt = None
+        if result.checkpoint is not None:
+            ckpt_uri = store.to_uri(result.checkpoint.filesystem, result.checkpoint.path)
+            ckpt = store.local_copy(ckpt_uri, root / "runs" / ".cache")
         outcomes.append(
             TrialOutcome(
                 method=method,
@@ -243,6 +260,7 @@ def train(
                 checkpoint=ckpt,
                 metrics=headline(metrics),
                 error=str(result.error) if result.error is not None else None,
+                checkpoint_uri=ckpt_uri,
             )
         )
         if result.error is not None:

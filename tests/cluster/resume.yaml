@@ -1,0 +1,24 @@
+# resume: the cluster tests' kill-and-resume run: smoke's trial for 6 updates, a checkpoint after each,
+# no evaluation (the resume is what is tested).
+name: resume
+description: killed mid-training and resumed (tests/cluster)
+methods: [gnn-rl-pomcp]
+seeds: [0]
+env:
+  scenario: ocean-ctd
+  world_pool: 2
+  steps: 10
+scale:
+  num_env_runners: 0
+  num_cpus_per_env_runner: 0.5
+  num_cpus_for_main_process: 1
+  rollout_fragment_length: 20
+  train_batch_size: 20
+  minibatch_size: 10
+  num_epochs: 1
+run:
+  iterations: 6
+  checkpoint_every: 1
+  max_failures: 0
+evaluation:
+  enabled: false
