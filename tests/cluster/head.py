@@ -5,6 +5,7 @@ every Ray session of this user on the machine)."""
 from __future__ import annotations
 
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -120,5 +121,13 @@ def stop_head(head: Head, timeout: float = 20) -> None:
         except psutil.Error:
             pass
     deadline = time.monotonic() + 5
-    while time.monotonic() < deadline and any(p.is_running() and p.status() != "zombie" for p in alive):
+    while time.monotonic() < deadline and any(_alive(p) for p in alive):
         time.sleep(0.2)
+    shutil.rmtree(head.temp_dir, ignore_errors=True)
+
+
+def _alive(p: psutil.Process) -> bool:
+    try:
+        return p.is_running() and p.status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False

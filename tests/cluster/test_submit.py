@@ -63,6 +63,8 @@ def test_killed_job_resumes_from_its_checkpoint(head, tmp_path: Path):
         f"--tracking-uri {tracking} --quiet"
     )
     client = job_client(head)
+    t0 = time.monotonic()
+    start = time.time()
     job = client.submit_job(entrypoint=entry, runtime_env=_readme_runtime_env())
     exp_dir = store / "resume"
     deadline = time.monotonic() + 300
@@ -85,8 +87,11 @@ def test_killed_job_resumes_from_its_checkpoint(head, tmp_path: Path):
     assert trials == [trial], "resume started a new trial instead of continuing the killed one"
     assert (trial / "checkpoint_000000").stat().st_mtime < killed_at  # kept, not rewritten
     assert (trial / "checkpoint_000005").exists()  # the run went on to iteration 6
-    (run,) = _runs(tracking, "resume")
-    assert run.info.status == "FINISHED"
+    # MLflow's Tune logger opens a new run for the restored trial; the killed job's run stays as it was
+    runs = _runs(tracking, "resume")
+    assert runs[0].info.status == "FINISHED"  # newest first
+    assert {r.data.tags.get("trial_name") for r in runs} == {trial.name}
+    print(f"resume test: killed at {killed_at - start:.0f} s, done at {time.monotonic() - t0:.0f} s")
 
 
 def _readme_runtime_env() -> dict:

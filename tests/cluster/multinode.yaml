@@ -1,0 +1,30 @@
+# multinode: smoke's trial with one env runner, trial and runner pinned to nodes that have the custom resource
+# `worker_node` (the head has none), as a cluster keeps the head for the driver (tests/cluster).
+name: multinode
+description: trials and env runners on worker nodes only (tests/cluster)
+methods: [gnn-rl-pomcp]
+seeds: [0]
+env:
+  scenario: ocean-ctd
+  world_pool: 2
+  steps: 10
+scale:
+  num_env_runners: 1
+  num_cpus_per_env_runner: 0.5
+  num_cpus_for_main_process: 1
+  rollout_fragment_length: 20
+  train_batch_size: 20
+  minibatch_size: 10
+  num_epochs: 1
+  custom_resources_for_main_process: {worker_node: 0.01}
+  custom_resources_per_env_runner: {worker_node: 0.01}
+run:
+  iterations: 2
+  checkpoint_every: 1
+  max_failures: 0
+evaluation:
+  scenario: ocean-ctd
+  windows: 1
+  objectives: [ei]
+  steps: 10
+  baseline: naive-pomcp
