@@ -4,8 +4,8 @@
 #       --build-arg TORCH_INDEX=https://download.pytorch.org/whl/cu128 -t registry.example.com/rlpomcp:0.1.0-gpu .
 #   kubectl apply -f cluster/shared-pvc.yaml -f cluster/raycluster-gpu.yaml
 #   kubectl port-forward svc/rlpomcp-gpu-head-svc 8265:8265
-#   RAY_AUTH_TOKEN=$(kubectl get secret rlpomcp-gpu -o jsonpath='{.data.auth_token}' | base64 -d) \
-#     RAY_AUTH_MODE=token ray job submit --address http://127.0.0.1:8265 -- \
+#   export RAY_AUTH_TOKEN=...   # the token of authOptions.mode: token (from the Secret KubeRay keeps it in)
+#   RAY_AUTH_MODE=token ray job submit --address http://127.0.0.1:8265 -- \
 #     python -m rlpomcp experiment paper-gpu --storage /mnt/shared/rlpomcp/runs \
 #     --tracking-uri sqlite:////mnt/shared/rlpomcp/mlflow/mlflow.db
 # (no --runtime-env: the image holds the package and tune_configs/.) The trial's process holds the learner:

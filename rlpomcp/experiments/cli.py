@@ -72,7 +72,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     os.environ.setdefault("TUNE_WARN_THRESHOLD_S", "5")
     from rlpomcp.experiments.storage import storage_root
 
-    storage_root(exp.run.storage, args.root, args.storage)  # a bad URI fails here, before Ray starts
+    storage_root(exp.run.storage, args.root, args.storage or None)  # a bad URI fails before Ray starts
     from rlpomcp.experiments.runner import run_experiment
 
     report = run_experiment(

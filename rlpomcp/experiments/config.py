@@ -197,7 +197,9 @@ def _typed(cls: type, raw: Any, where: str) -> Any:
 def _resources(raw: Any, where: str) -> dict[str, float]:
     """A mapping of Ray custom resource names to non-negative amounts."""
     if not isinstance(raw, dict):
-        raise UsageError(f"{where}: expected a mapping of resource name to amount, e.g. {{worker_node: 0.01}}")
+        raise UsageError(
+            f"{where}: expected a mapping of resource name to amount, e.g. {{worker_node: 0.01}}"
+        )
     for name, amount in raw.items():
         if isinstance(amount, bool) or not isinstance(amount, (int, float)) or amount < 0:
             raise UsageError(f"{where}.{name}={amount!r} must be a number >= 0")

@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pyarrow.fs as pafs
 
@@ -32,6 +33,9 @@ from rlpomcp.errors import UsageError
 
 #: Environment variable holding the storage root (beats ``run.storage``, loses to ``--storage``).
 STORAGE_ENV = "RLPOMCP_STORAGE"
+
+#: URI schemes ``pyarrow.fs.FileSystem.from_uri`` understands (checked without contacting the store).
+SCHEMES = ("file", "local", "s3", "gs", "gcs", "hdfs", "viewfs", "abfs", "abfss")
 
 
 def is_uri(location: str) -> bool:
@@ -49,7 +53,12 @@ def storage_root(configured: str = "", root: Path | None = None, override: str |
     base = Path(root or Path.cwd()).resolve()
     chosen = override or os.environ.get(STORAGE_ENV, "").strip() or configured or str(base / "runs")
     if is_uri(chosen):
-        filesystem(chosen)  # fail now, with the reason, rather than inside Tune
+        scheme = urlsplit(chosen).scheme
+        if scheme not in SCHEMES:  # fail now, rather than inside Tune (no network: s3 would ask its region)
+            raise UsageError(
+                f"storage {chosen!r}: unknown URI scheme {scheme!r}; give a folder or a pyarrow.fs URI "
+                f"({', '.join(s + '://' for s in SCHEMES)}), e.g. s3://bucket/prefix"
+            )
         return chosen.rstrip("/")
     path = Path(chosen).expanduser()
     return str(path if path.is_absolute() else (base / path).resolve())

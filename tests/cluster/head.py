@@ -4,6 +4,7 @@ every Ray session of this user on the machine)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -110,16 +111,12 @@ def stop_head(head: Head, timeout: float = 20) -> None:
     """SIGTERM that head's processes, SIGKILL those left after ``timeout`` s."""
     procs = head_processes(head.temp_dir)
     for p in procs:
-        try:
+        with contextlib.suppress(psutil.Error):
             p.terminate()
-        except psutil.Error:
-            pass
     _, alive = psutil.wait_procs(list(procs), timeout=timeout)
     for p in alive:
-        try:
+        with contextlib.suppress(psutil.Error):
             p.kill()
-        except psutil.Error:
-            pass
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline and any(_alive(p) for p in alive):
         time.sleep(0.2)

@@ -23,7 +23,12 @@ def main(argv: list[str]) -> int:
     cli_args = argv[argv.index("--") + 1 :]
     cluster = Cluster(
         initialize_head=True,
-        head_node_args={"num_cpus": 1, "gcs_server_port": port, "temp_dir": temp_dir, "include_dashboard": False},
+        head_node_args={
+            "num_cpus": 1,
+            "gcs_server_port": port,
+            "temp_dir": temp_dir,
+            "include_dashboard": False,
+        },
     )
     try:
         for _ in range(2):

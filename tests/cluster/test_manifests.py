@@ -24,7 +24,8 @@ PLACEHOLDER = "registry.example.com/"
 def _crd_schema(kind: str) -> dict:
     """The v1 OpenAPI schema of a KubeRay CRD, made strict as ``kubectl apply`` (``--validate=strict``) is:
     every object with listed properties and no ``x-kubernetes-preserve-unknown-fields`` rejects others."""
-    crd = yaml.load(gzip.open(CRDS / f"ray.io_{kind}s.yaml.gz"), Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    with gzip.open(CRDS / f"ray.io_{kind}s.yaml.gz") as fh:
+        crd = yaml.load(fh, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     (v1,) = [v for v in crd["spec"]["versions"] if v["name"] == "v1"]
     schema = copy.deepcopy(v1["schema"]["openAPIV3Schema"])
 
@@ -151,7 +152,11 @@ def test_launcher_nodes_fit_the_trial():
 @pytest.mark.parametrize("name", ["rayjob.yaml", "raycluster-gpu.yaml", "ray-cluster.yaml"])
 def test_images_carry_the_registry_placeholder_the_readme_names(name):
     text = (REPO / "cluster" / name).read_text()
-    images = [line.split(":", 1)[1].strip() for line in text.splitlines() if line.strip().startswith(("image:", "worker_image:"))]
+    images = [
+        line.split(":", 1)[1].strip()
+        for line in text.splitlines()
+        if line.strip().startswith(("image:", "worker_image:"))
+    ]
     assert images and all(i.startswith(PLACEHOLDER) for i in images), images
     assert PLACEHOLDER.rstrip("/") in (REPO / "README.md").read_text()
 

@@ -32,7 +32,7 @@ def test_readme_submit_puts_checkpoints_eval_rows_and_mlflow_in_storage(head, tm
     start = time.monotonic()
     out = submit_cli(
         head, "python", "-m", "rlpomcp", "experiment", "smoke", "--storage", store_uri,
-        "--tracking-uri", tracking, "--quiet",
+        "--tracking-uri", tracking,
     )  # fmt: skip
     wall = time.monotonic() - start
     print(f"submit wall time: {wall:.1f} s")
@@ -42,7 +42,11 @@ def test_readme_submit_puts_checkpoints_eval_rows_and_mlflow_in_storage(head, tm
     exp_uri = storage.join(store_uri, "smoke")
     files = storage.list_files(exp_uri)
     assert any("/checkpoint_000001/" in f for f in files), files
-    rows = list(csv.DictReader(io.StringIO(storage.read_bytes(storage.join(exp_uri, "eval", "eval_episodes.csv")).decode())))
+    rows = list(
+        csv.DictReader(
+            io.StringIO(storage.read_bytes(storage.join(exp_uri, "eval", "eval_episodes.csv")).decode())
+        )
+    )
     assert {r["method"] for r in rows} == {"naive-pomcp", "gnn-rl-pomcp"}
 
     (run,) = _runs(tracking, "smoke")
@@ -95,7 +99,7 @@ def test_killed_job_resumes_from_its_checkpoint(head, tmp_path: Path):
 
 
 def _readme_runtime_env() -> dict:
-    """``--runtime-env cluster/runtime_env.yaml`` exactly as ``ray job submit`` reads it (from the checkout)."""
+    """``--runtime-env cluster/runtime_env.yaml`` as ``ray job submit`` reads it (from the checkout)."""
     import os
 
     from ray.dashboard.modules.dashboard_sdk import parse_runtime_env_args
