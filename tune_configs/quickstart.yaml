@@ -20,6 +20,8 @@ run:
   iterations: 10
   checkpoint_every: 5
   max_failures: 1
+  # storage: s3://bucket/rlpomcp   # Tune's storage_path (checkpoints, eval/); default runs/; RLPOMCP_STORAGE
+  #                                # and --storage override it (README "On a cluster")
 evaluation:
   scenario: ocean-ctd
   windows: 3
