@@ -1,8 +1,8 @@
 # rlpomcp image for a Ray cluster: head and workers run the same image (README "On a cluster").
-#   CPU:  docker build -f docker/Dockerfile -t <registry>/rlpomcp:0.1.0 .
+#   CPU:  docker build -f docker/Dockerfile -t registry.example.com/rlpomcp:0.1.0 .
 #   GPU learner (scale.num_gpus_per_learner: 1):
 #         docker build -f docker/Dockerfile --build-arg RAY_VARIANT=gpu \
-#             --build-arg TORCH_INDEX=https://download.pytorch.org/whl/cu128 -t <registry>/rlpomcp:0.1.0-gpu .
+#             --build-arg TORCH_INDEX=https://download.pytorch.org/whl/cu128 -t registry.example.com/rlpomcp:0.1.0-gpu .
 # Dependencies are installed at the exact versions the tests passed with (docker/constraints.txt, made by
 # docker/lock.py); torch comes from the CPU index unless TORCH_INDEX says otherwise (an unpinned index pulls a
 # multi-GB CUDA build). The build context is what .dockerignore lets through (pyproject, README, the package,
