@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "rlpomcp.simulate",
     "rlpomcp.bench",
     "rlpomcp.experiments.cli",
+    "rlpomcp.evaluation.cli",
     "rlpomcp.deploy.cli",
 )
 

@@ -183,9 +183,16 @@ class Episode:
         mean, _ = self.belief.predict(points)
         return float(np.sqrt(np.mean((mean - truth) ** 2)))
 
+    def world_max(self) -> float | None:
+        """The largest true value over the free lattice poses (None without ground truth)."""
+        if self.world.info.get("ground_truth", True) is False:
+            return None
+        return float(np.max(self.world.evaluation_points()[1]))
+
     def trace(self, method: str) -> EpisodeTrace:
         """The episode's record (call when done, or at any time for a partial one)."""
         rewards = [float(r.reward) for r in self.records]
+        found = max((float(np.max(r.values)) for r in self.records if len(r.values)), default=None)
         return EpisodeTrace(
             world=self.world.name,
             scenario=str(self.world.info.get("scenario", self.world.name.split("/")[0])),
@@ -208,6 +215,8 @@ class Episode:
             plans=len(self.decisions),
             params=[d.params.as_dict() for d in self.decisions if d.params is not None],
             n_samples=int(self.belief.n),
+            max_found=None if found is None else round(found, 10),
+            world_max=None if (top := self.world_max()) is None else round(top, 10),
             info={k: v for k, v in self.world.info.items() if isinstance(v, (str, int, float, bool))},
         )
 

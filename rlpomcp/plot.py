@@ -86,8 +86,19 @@ def _draw_slice(
         mid = ((path[1:] + path[:-1]) / 2.0)[moved][::every]
         unit = (step[moved] / np.linalg.norm(step[moved], axis=1, keepdims=True))[::every]
         ax.quiver(
-            mid[:, 0], mid[:, 1], unit[:, 0], unit[:, 1], color="crimson", angles="xy", pivot="middle",
-            scale_units="inches", scale=6.0, width=0.004, headwidth=4.5, headlength=5, headaxislength=4.5,
+            mid[:, 0],
+            mid[:, 1],
+            unit[:, 0],
+            unit[:, 1],
+            color="crimson",
+            angles="xy",
+            pivot="middle",
+            scale_units="inches",
+            scale=6.0,
+            width=0.004,
+            headwidth=4.5,
+            headlength=5,
+            headaxislength=4.5,
             zorder=3,
         )
     ax.plot(*path[0], "o", ms=10, mfc="white", mec="black", zorder=4, label="start")
@@ -147,3 +158,26 @@ def plot_episode(world: World, trace: EpisodeTrace, path: str | Path) -> Path:
     FigureCanvasAgg(fig)
     fig.savefig(out, dpi=110)
     return out
+
+
+def draw_plan_view(ax: Axes, world: World, start_pose: int, poses: list[int]) -> QuadMesh:
+    """Draw a path of lattice poses on the field's plan view (3-D: the slice at the path's median depth).
+
+    Used by the evaluation's example-path figure, one panel per method.
+    """
+    route = world.lattice.positions(np.asarray([start_pose, *poses], dtype=np.int64)).reshape(-1, world.ndim)
+    norm = colour_norm(world)
+    free = world.lattice.free
+    if world.ndim == 2:
+        image = _draw_slice(ax, world, (0, 1), {}, free, route, norm)
+    else:
+        lat = world.lattice
+        zi = int(
+            np.clip(np.rint((np.median(route[:, 2]) - lat.origin[2]) / lat.spacing[2]), 0, lat.shape[2] - 1)
+        )
+        z = float(lat.origin[2] + zi * lat.spacing[2])
+        image = _draw_slice(ax, world, (0, 1), {2: z}, free[:, :, zi], route[:, [0, 1]], norm)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    return image

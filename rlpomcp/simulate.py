@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 from rlpomcp.errors import UsageError
-from rlpomcp.ipp import EpisodeConfig, run_episode
+from rlpomcp.evaluation.settings import episode_config_for, resolve_method
+from rlpomcp.ipp import run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
@@ -25,13 +26,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("simulate", help="run one IPP episode and print its result")
     p.add_argument("--scenario", required=True, help="family[:variant], see `rlpomcp scenarios`")
-    p.add_argument("--method", required=True, help=f"one of: {', '.join(METHODS.names())}")
+    p.add_argument(
+        "--method",
+        default=None,
+        help=f"one of: {', '.join(METHODS.names())} (read from --checkpoint when one is given)",
+    )
     p.add_argument("--objective", default="entropy", help=f"one of: {', '.join(OBJECTIVES.names())}")
-    p.add_argument("--zscore", default="textbook", help=f"z-score of EI/PI: {' or '.join(ZSCORES)}")
-    p.add_argument("--steps", type=int, default=50, help="move budget (default 50)")
+    p.add_argument(
+        "--zscore", default=None, help=f"z-score of EI/PI: {' or '.join(ZSCORES)} (default textbook)"
+    )
+    p.add_argument("--steps", type=int, default=None, help="move budget (default 50, or the checkpoint's)")
     p.add_argument("--seed", type=int, default=0, help="seed of the world, the belief and the policy")
     p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
-    p.add_argument("--rollout-budget", type=int, default=5000, help="planner rollouts for the whole episode")
+    p.add_argument(
+        "--rollout-budget",
+        type=int,
+        default=None,
+        help="planner rollouts for the whole episode (default 5000, or the checkpoint's)",
+    )
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint (learned methods)")
     p.add_argument(
         "--params",
@@ -65,25 +77,30 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def simulate(
     scenario: str,
-    method: str,
+    method: str | None,
     objective: str = "entropy",
-    steps: int = 50,
+    steps: int | None = None,
     seed: int = 0,
     *,
     split: str = "test",
-    zscore: str = "textbook",
-    rollout_budget: int = 5000,
+    zscore: str | None = None,
+    rollout_budget: int | None = None,
     checkpoint: Path | None = None,
     params: PlannerParams | None = None,
 ) -> tuple[EpisodeTrace, object]:
-    """Build the world and the policy, run one episode; returns the trace and the world."""
+    """Build the world and the policy, run one episode; returns the trace and the world.
+
+    With a ``checkpoint`` the method and the episode settings are the ones it was trained with (run
+    settings); ``None`` settings take those or the defaults, and an explicit one that contradicts the
+    checkpoint is a UsageError.
+    """
     if split not in SPLITS:
         raise UsageError(f"unknown split {split!r}; choose one of: {', '.join(SPLITS)}")
     if checkpoint is not None and not Path(checkpoint).exists():
         raise UsageError(f"checkpoint {checkpoint} does not exist")
-    config = EpisodeConfig(
-        steps=steps, objective=objective, zscore=zscore, rollout_budget=rollout_budget
-    )
+    method = resolve_method(method, checkpoint)
+    overrides = {"zscore": zscore, "rollout_budget": rollout_budget}
+    config = episode_config_for(checkpoint, objective, steps, overrides)
     policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params))
     world = make_world(scenario, seed, split)
     return run_episode(world, policy, config, seed), world
@@ -124,7 +141,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         zscore=args.zscore,
         rollout_budget=args.rollout_budget,
         checkpoint=args.checkpoint,
-        params=parse_params(args.params, args.method),
+        params=parse_params(args.params, args.method or ""),
     )
     if args.plot is not None:
         from rlpomcp.plot import plot_episode

@@ -20,9 +20,7 @@ run:
   iterations: 250
   checkpoint_every: 25
   max_failures: 3
-evaluation:
-  scenario: ocean-ctd
-  windows: 30
+evaluation:                  # the paper's protocol: every environment, 50 moves (rlpomcp.evaluation.protocol)
+  size: paper
   objectives: [entropy, ei, pi]
-  steps: 50
-  baseline: naive-pomcp
+  methods: [lawnmower, random, greedy, naive-pomcp, tuned-pomcp]

@@ -20,9 +20,9 @@ run:
   iterations: 10
   checkpoint_every: 5
   max_failures: 1
-evaluation:
-  scenario: ocean-ctd
-  windows: 3
+evaluation:                  # rlpomcp.evaluation.protocol.EvalConfig (see `rlpomcp evaluate --help`)
+  size: quick                # named size: quick (3 held-out ocean windows ...) or paper (30 ...)
+  environments: [ocean-ctd]  # the quickstart evaluates on held-out ocean windows only
   objectives: [entropy, ei, pi]
-  steps: 50
-  baseline: naive-pomcp
+  methods: [lawnmower, random, greedy, naive-pomcp, tuned-pomcp]   # beside the trained policy
+  steps: 50                  # the paper's 50 moves

@@ -7,6 +7,10 @@ env:
   scenario: ocean-ctd
   world_pool: 2
   steps: 10
+  rollout_budget: 1200         # non-default episode and planner settings: the tests check that
+  seed_samples: 4              # evaluation and inference rebuild them from the checkpoint
+  zscore: paper
+  planner: {exploration: 0.7}
 scale:
   num_env_runners: 0
   num_cpus_per_env_runner: 0.5
@@ -19,9 +23,11 @@ run:
   iterations: 2
   checkpoint_every: 1
   max_failures: 0
-evaluation:
-  scenario: ocean-ctd
-  windows: 1
+evaluation:                  # rlpomcp.evaluation.protocol.EvalConfig
+  size: quick
+  environments: [ocean-ctd]
+  worlds: 1
   objectives: [ei]
+  methods: [random, naive-pomcp]
   steps: 10
-  baseline: naive-pomcp
+  workers: 1

@@ -37,7 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--measurements", type=int, default=50, help="the move budget (default 50)")
     p.add_argument("--objective", default="entropy", help="entropy, ei or pi")
     p.add_argument(
-        "--method", default="naive-pomcp", help="e.g. gnn-rl-pomcp (with --checkpoint), naive-pomcp"
+        "--method",
+        default=None,
+        help="e.g. naive-pomcp (the default), gnn-rl-pomcp (read from --checkpoint when one is given)",
     )
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint for a learned method")
     p.add_argument(
@@ -54,6 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_deploy(args: argparse.Namespace) -> int:
     """Run the deployment; the protocol goes over stdin/stdout, the summary ends it."""
     from rlpomcp.deploy.robot import Deployment, JsonLinesLink, deploy
+    from rlpomcp.evaluation.settings import resolve_method
     from rlpomcp.methods import MethodOptions
 
     if args.checkpoint is not None and not args.checkpoint.exists():
@@ -74,7 +77,10 @@ def cmd_deploy(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     link = JsonLinesLink(sys.stdin, sys.stdout)
-    trace = deploy(spec, link, args.method, MethodOptions(checkpoint=args.checkpoint))
+    method = (
+        resolve_method(args.method, args.checkpoint) if args.checkpoint else (args.method or "naive-pomcp")
+    )
+    trace = deploy(spec, link, method, MethodOptions(checkpoint=args.checkpoint))
     if args.log is not None:
         args.log.write_text(json.dumps(trace.to_dict(), indent=2) + "\n")
     link.send(

@@ -25,7 +25,8 @@ from typing import IO, Any, Protocol
 import numpy as np
 
 from rlpomcp.errors import DataError, UsageError
-from rlpomcp.ipp import EpisodeConfig, run_episode
+from rlpomcp.evaluation.settings import episode_config_for
+from rlpomcp.ipp import run_episode
 from rlpomcp.methods import MethodOptions, make_policy
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.world.base import World
@@ -169,5 +170,5 @@ def deploy(
     """Run ``method`` on the robot for ``spec.measurements`` moves and return the trace."""
     policy = make_policy(method, options)
     world = deployment_world(spec, link)
-    config = EpisodeConfig(steps=spec.measurements, objective=spec.objective)
+    config = episode_config_for(options.checkpoint, spec.objective, spec.measurements)
     return run_episode(world, policy, config, spec.seed)

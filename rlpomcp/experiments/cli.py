@@ -69,16 +69,19 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                 t._asdict() | {"checkpoint": str(t.checkpoint) if t.checkpoint else None}
                 for t in report.trials
             ],
-            "summary": [s._asdict() for s in report.summary],
+            "summary": [s._asdict() for s in report.evaluation.summary] if report.evaluation else [],
+            "report": str(report.evaluation.out_dir / "report.md") if report.evaluation else None,
             "experiment_dir": str(report.experiment_dir),
             "tracking_uri": report.tracking_uri,
             "mlflow_experiment": report.mlflow_experiment,
             "wall_s": round(report.wall_s, 1),
         }
-        json.dump(out, sys.stdout, indent=2)
+        json.dump(out, sys.stdout, indent=2, default=float)
         sys.stdout.write("\n")
     else:
         print(report.table)
+        if report.evaluation is not None:
+            print(f"report:      {report.evaluation.out_dir / 'report.md'}")
         print()
         for t in report.trials:
             state = f"checkpoint {t.checkpoint}" if t.checkpoint else f"FAILED: {t.error}"

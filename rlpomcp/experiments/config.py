@@ -13,7 +13,7 @@ from typing import Any
 import yaml
 
 from rlpomcp.errors import UsageError
-from rlpomcp.objectives import OBJECTIVES
+from rlpomcp.evaluation.protocol import EvalConfig
 from rlpomcp.rl.methods import LEARNING_METHODS
 
 #: Where ``rlpomcp experiment NAME`` looks for ``NAME.yaml``.
@@ -71,27 +71,6 @@ class RunConfigSpec:
 
 
 @dataclass(frozen=True)
-class EvalConfig:
-    """The short evaluation protocol after training.
-
-    Attributes:
-        scenario: scenario spec of the held-out windows.
-        windows: held-out windows (seeds 0 .. windows-1 of the test split).
-        objectives: objectives evaluated on every window.
-        steps: move budget per episode.
-        baseline: the method every trained policy is compared with.
-        enabled: run the evaluation at all.
-    """
-
-    scenario: str = "ocean-ctd"
-    windows: int = 3
-    objectives: tuple[str, ...] = ("entropy", "ei", "pi")
-    steps: int = 50
-    baseline: str = "naive-pomcp"
-    enabled: bool = True
-
-
-@dataclass(frozen=True)
 class ExperimentConfig:
     """One experiment: methods x seeds trained with PPO, then evaluated.
 
@@ -106,7 +85,7 @@ class ExperimentConfig:
         ppo: extra ``PPOConfig.training`` keyword arguments (RLlib's defaults otherwise).
         scale: compute per trial.
         run: stopping, checkpoints, fault tolerance.
-        evaluation: the short evaluation protocol.
+        evaluation: the evaluation protocol after training (:class:`~rlpomcp.evaluation.protocol.EvalConfig`).
     """
 
     name: str
@@ -144,8 +123,6 @@ _POSITIVE = {
     "minibatch_size",
     "num_epochs",
     "iterations",
-    "windows",
-    "steps",
 }
 
 
@@ -218,23 +195,12 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
 
 
 def _check_consistency(exp: ExperimentConfig) -> None:
-    from rlpomcp.methods import METHODS
     from rlpomcp.rl.envs import EnvConfig
 
     for key in ("method", "encoder"):
         if key in exp.env:
             raise UsageError(f"env.{key}: set by the method; remove it")
     EnvConfig.from_dict(dict(exp.env))
-    for o in exp.evaluation.objectives:
-        if o not in OBJECTIVES:
-            raise UsageError(
-                f"evaluation.objectives: unknown objective {o!r}; known: {', '.join(OBJECTIVES.names())}"
-            )
-    if exp.evaluation.baseline not in METHODS:
-        raise UsageError(
-            f"evaluation.baseline: unknown method {exp.evaluation.baseline!r}; "
-            f"known: {', '.join(METHODS.names())}"
-        )
     s = exp.scale
     per_round = s.rollout_fragment_length * max(s.num_env_runners, 1) * s.num_envs_per_env_runner
     if s.train_batch_size % per_round:

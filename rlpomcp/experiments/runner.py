@@ -2,18 +2,20 @@
 
 How to run: ``make experiment NAME=quickstart`` (or ``rlpomcp experiment quickstart``; ``--resume``
 continues an interrupted run). Results to expect for ``quickstart`` on a 2-core machine: 10 PPO updates of
-200 env steps (one line each on stderr), then a 6-row table (naive-pomcp and gnn-rl-pomcp on entropy, EI
-and PI over 3 held-out Ocean-CTD windows), in about 8 to 10 minutes. So few updates do not make a good
-policy: the table shows the pipeline works, not the paper's result (that is ``tune_configs/paper.yaml``).
+200 env steps (one line each on stderr), then the evaluation protocol's short table (every classical method
+and the trained policy on entropy, EI and PI over held-out Ocean-CTD windows, means with 95 % CIs and the
+normalised change against naive-pomcp). So few updates do not make a good policy: the table shows the
+pipeline works, not the paper's result (``rlpomcp report NAME`` evaluates at the paper's size).
 
 Outputs, under the project root (the current directory by default):
 
 * ``runs/<name>/`` -- the Tune experiment: one directory per trial with ``checkpoint_000000`` ... (each an
   RLlib algorithm checkpoint; the policy's module is ``learner_group/learner/rl_module/default_policy``);
-* ``runs/<name>/eval/`` -- ``eval_episodes.csv``, ``eval_summary.json``, ``eval_rewards.png``;
+* ``runs/<name>/eval/`` -- the evaluation (:mod:`rlpomcp.evaluation`): ``episodes.parquet``, ``report.md``
+  and its figures;
 * ``mlruns/mlflow.db`` -- the MLflow SQLite store (or ``MLFLOW_TRACKING_URI``): experiment
   ``rlpomcp/<name>``, one run per trial with its parameters, per-iteration metrics, the checkpoint path
-  (tag ``checkpoint``), ``eval/…`` metrics and the evaluation files as artifacts.
+  (tag ``checkpoint``) and ``eval/…`` metrics, plus one evaluation run holding the report and figures.
 """
 
 from __future__ import annotations
@@ -22,18 +24,13 @@ import logging
 import os
 import time
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from rlpomcp.experiments.config import ExperimentConfig
-from rlpomcp.experiments.evaluate import (
-    EvalRow,
-    SummaryRow,
-    format_table,
-    run_method,
-    summarise,
-    write_outputs,
-)
-from rlpomcp.experiments.train import TrialOutcome, default_tracking_uri, train
+from rlpomcp.experiments.train import TrialOutcome, artifact_root, default_tracking_uri, train
+
+if TYPE_CHECKING:
+    from rlpomcp.evaluation.pipeline import EvaluationResult
 
 logger = logging.getLogger(__name__)
 
@@ -44,8 +41,8 @@ class ExperimentReport(NamedTuple):
     Attributes:
         name: experiment name.
         trials: one outcome per trial.
-        summary: the evaluation table (empty when evaluation is off).
-        table: the table as text.
+        evaluation: the evaluation's result (None when evaluation is off).
+        table: the evaluation's short table as text.
         experiment_dir: the Tune experiment directory.
         tracking_uri: the MLflow tracking URI.
         mlflow_experiment: the MLflow experiment name.
@@ -54,7 +51,7 @@ class ExperimentReport(NamedTuple):
 
     name: str
     trials: list[TrialOutcome]
-    summary: list[SummaryRow]
+    evaluation: EvaluationResult | None
     table: str
     experiment_dir: Path
     tracking_uri: str
@@ -102,20 +99,26 @@ def run_experiment(
     finally:
         if started:
             ray.shutdown()
-    summary: list[SummaryRow] = []
-    files: list[Path] = []
-    rows: list[EvalRow] = []
+    result = None
     if exp.evaluation.enabled:
-        rows = run_method(exp.evaluation.baseline, None, -1, exp.evaluation, progress)
-        for outcome in outcomes:
-            if outcome.checkpoint is not None:
-                rows += run_method(outcome.method, outcome.checkpoint, outcome.seed, exp.evaluation, progress)
-        summary = summarise(rows, exp.evaluation.baseline)
-        files = write_outputs(rows, summary, exp_dir / "eval")
-    table = format_table(summary, exp.evaluation.baseline) if summary else "(evaluation disabled)"
-    log_to_mlflow(uri, f"rlpomcp/{exp.name}", outcomes, rows, summary, files, exp)
+        from rlpomcp.evaluation.pipeline import evaluate
+        from rlpomcp.evaluation.protocol import method_entries
+
+        checkpoints = [o.checkpoint for o in outcomes if o.checkpoint is not None]
+        result = evaluate(
+            exp.evaluation,
+            method_entries(exp.evaluation.methods, checkpoints),
+            exp_dir / "eval",
+            title=f"rlpomcp experiment {exp.name}",
+            tracking_uri=uri,
+            mlflow_experiment=f"rlpomcp/{exp.name}",
+            artifact_root=artifact_root(uri, root),
+            progress=progress,
+        )
+    table = result.table if result is not None else "(evaluation disabled)"
+    log_to_mlflow(uri, f"rlpomcp/{exp.name}", outcomes, exp, result)
     return ExperimentReport(
-        exp.name, outcomes, summary, table, exp_dir, uri, f"rlpomcp/{exp.name}", time.monotonic() - start
+        exp.name, outcomes, result, table, exp_dir, uri, f"rlpomcp/{exp.name}", time.monotonic() - start
     )
 
 
@@ -123,12 +126,11 @@ def log_to_mlflow(
     uri: str,
     experiment: str,
     outcomes: list[TrialOutcome],
-    rows: list[EvalRow],
-    summary: list[SummaryRow],
-    files: list[Path],
     exp: ExperimentConfig,
+    result: EvaluationResult | None,
 ) -> None:
-    """Add the checkpoint path, ``eval/…`` metrics and evaluation artifacts to each trial's MLflow run."""
+    """Tag each trial's MLflow run with its method, seed and durable checkpoint, and its ``eval/…`` metrics
+    (the evaluation's own run holds the report and figures)."""
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
@@ -148,11 +150,18 @@ def log_to_mlflow(
         client.set_tag(run_id, "experiment_config", exp.name)
         if outcome.checkpoint is not None:
             client.set_tag(run_id, "checkpoint", str(outcome.checkpoint))
-        mine = [r for r in rows if r.method == outcome.method and r.seed == outcome.seed]
-        for s in summary:
-            if s.method == outcome.method and mine:
-                client.log_metric(run_id, f"eval/{s.objective}/mean_reward", s.mean_reward)
-                client.log_metric(run_id, f"eval/{s.objective}/baseline_reward", s.baseline_reward)
-                client.log_metric(run_id, f"eval/{s.objective}/change_pct", s.change_pct)
-        for path in files:
-            client.log_artifact(run_id, str(path), artifact_path="eval")
+        if result is None or outcome.checkpoint is None:
+            continue
+        if result.mlflow_run:
+            client.set_tag(run_id, "evaluation_run", result.mlflow_run)
+        label = next(
+            (r.method for r in result.rows if r.checkpoint == str(outcome.checkpoint)), outcome.method
+        )
+        for s in result.summary:
+            if s.method == label:
+                client.log_metric(run_id, f"eval/{s.env}/{s.objective}/mean_reward", s.reward.value)
+        for p in result.pairs:
+            if p.method == label and p.baseline == "naive-pomcp" and p.change_pct.value == p.change_pct.value:
+                client.log_metric(
+                    run_id, f"eval/{p.env}/{p.objective}/change_pct_vs_naive", p.change_pct.value
+                )

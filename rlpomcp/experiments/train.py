@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import torch
+from ray.rllib.algorithms.ppo import PPO
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
@@ -54,6 +55,21 @@ class ThreadedPPOTorchLearner(PPOTorchLearner):
         super().build()
 
 
+class SettingsPPO(PPO):
+    """PPO whose every checkpoint carries the run settings (:mod:`rlpomcp.evaluation.settings`), so that
+    evaluation, inference and deployment rebuild the episodes and the planner it was trained with."""
+
+    def save_checkpoint(self, checkpoint_dir: str) -> None:
+        """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
+        from rlpomcp.evaluation.settings import RunSettings, write_settings
+
+        super().save_checkpoint(checkpoint_dir)
+        storage = getattr(self, "_storage", None)
+        name = str(getattr(storage, "experiment_dir_name", "") or "")
+        settings = RunSettings.from_env_config(dict(self.config.env_config), name, int(self.config.seed or 0))
+        write_settings(checkpoint_dir, settings)
+
+
 class TrialOutcome(NamedTuple):
     """What one finished trial left behind.
 
@@ -82,15 +98,19 @@ def default_tracking_uri(root: Path) -> str:
     return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
 
 
+def artifact_root(uri: str, root: Path) -> Path | None:
+    """Where a SQLite store's artifacts go: ``<root>/mlruns/artifacts`` (MLflow would otherwise put them under
+    the current directory); a tracking server keeps its own."""
+    return (root / "mlruns" / "artifacts") if uri.startswith("sqlite:") else None
+
+
 def ensure_mlflow_experiment(uri: str, name: str, root: Path) -> None:
-    """Create the MLflow experiment, with its artifacts under ``<root>/mlruns/artifacts`` for a SQLite store
-    (MLflow would otherwise put them under the current directory)."""
+    """Create the MLflow experiment (artifacts as :func:`artifact_root`), opening on the runs table."""
     from mlflow.tracking import MlflowClient
 
-    client = MlflowClient(tracking_uri=uri)
-    if client.get_experiment_by_name(name) is None:
-        location = (root / "mlruns" / "artifacts").resolve().as_uri() if uri.startswith("sqlite:") else None
-        client.create_experiment(name, artifact_location=location)
+    from rlpomcp.experiments.tracking import ensure_experiment
+
+    ensure_experiment(MlflowClient(tracking_uri=uri), name, artifact_root(uri, root))
 
 
 def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
@@ -183,10 +203,9 @@ def train(
     Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
     """
     from ray import tune
-    from ray.air.integrations.mlflow import MLflowLoggerCallback
-    from ray.rllib.algorithms.ppo import PPO
 
     from rlpomcp.experiments.callbacks import ProgressCallback
+    from rlpomcp.experiments.tracking import ExperimentMLflowCallback, flatten
     from rlpomcp.rl.envs import register_envs
 
     register_envs()
@@ -195,7 +214,9 @@ def train(
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
     callbacks: list[Any] = [
-        MLflowLoggerCallback(tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", save_artifact=False),
+        ExperimentMLflowCallback(
+            tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
+        ),
     ]
     if progress:
         callbacks.append(ProgressCallback(exp.run.iterations))
@@ -213,13 +234,13 @@ def train(
     if resume and tune.Tuner.can_restore(str(exp_dir)):
         logger.info("resuming %s", exp_dir)
         tuner = tune.Tuner.restore(
-            str(exp_dir), trainable=PPO, resume_errored=True, param_space=_param_space(exp)
+            str(exp_dir), trainable=SettingsPPO, resume_errored=True, param_space=_param_space(exp)
         )
     else:
         if resume:
             logger.warning("nothing to resume at %s; starting afresh", exp_dir)
         tuner = tune.Tuner(
-            PPO,
+            SettingsPPO,
             param_space=_param_space(exp),
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=exp.scale.max_concurrent_trials or None,

@@ -154,12 +154,19 @@ def _checkpoint(options: MethodOptions, name: str) -> Path:
 
 
 def make_learned(name: str, options: MethodOptions):
-    """The move policy of learned method ``name`` from ``options.checkpoint``."""
+    """The move policy of learned method ``name`` from ``options.checkpoint``, with the planner settings the
+    checkpoint was trained with (its run settings; a checkpoint of another method is a UsageError)."""
+    from rlpomcp.evaluation.settings import read_settings, resolve_method
+
+    checkpoint = _checkpoint(options, name)
+    resolve_method(name, checkpoint)
+    settings = read_settings(checkpoint)
     method = LEARNING_METHODS.get(name)
-    module = load_module(_checkpoint(options, name))
+    module = load_module(checkpoint)
     if method.env == "EndToEnd":
         return LearnedMovePolicy(module, method)
     from rlpomcp.planner.methods import PlannerPolicy
-    from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
+    from rlpomcp.planner.pomcp import POMCPPlanner
 
-    return PlannerPolicy(POMCPPlanner(POMCPConfig()), LearnedParameterPolicy(module, method), name)
+    planner = POMCPPlanner(settings.planner_config())
+    return PlannerPolicy(planner, LearnedParameterPolicy(module, method), name)

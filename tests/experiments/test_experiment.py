@@ -18,9 +18,29 @@ def test_experiment_leaves_a_checkpoint_and_a_table(smoke_run):
     assert [t.error for t in report.trials] == [None]
     ckpt = report.trials[0].checkpoint
     assert ckpt is not None and (ckpt / "learner_group" / "learner" / "rl_module" / "default_policy").exists()
-    assert "naive-pomcp" in report.table and "gnn-rl-pomcp" in report.table
-    assert (report.experiment_dir / "eval" / "eval_summary.json").exists()
+    assert "naive-pomcp" in report.table and "gnn-rl-pomcp" in report.table and "[" in report.table
+    assert (report.experiment_dir / "eval" / "report.md").exists()
+    assert (report.experiment_dir / "eval" / "episodes.parquet").exists()
     assert report.experiment_dir.parent == (root / "runs").resolve()
+
+
+def test_checkpoint_carries_the_run_settings_and_evaluation_uses_them(smoke_run):
+    from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.methods import MethodOptions, make_policy
+
+    report, _ = smoke_run
+    ckpt = report.trials[0].checkpoint
+    settings = read_settings(ckpt)
+    assert settings.method == "gnn-rl-pomcp" and settings.experiment == {"name": "smoke", "seed": 0}
+    assert settings.episode == {"steps": 10, "seed_samples": 4, "rollout_budget": 1200, "zscore": "paper"}
+    assert settings.planner["exploration"] == 0.7 and settings.commit
+    policy = make_policy("gnn-rl-pomcp", MethodOptions(checkpoint=ckpt))
+    assert policy.planner.config.exploration == 0.7
+    rows = report.evaluation.rows
+    assert {r.method for r in rows} == {"random", "naive-pomcp", "gnn-rl-pomcp"}
+    assert {r.rollout_budget for r in rows} == {1200}  # every method ran the trained episode settings
+    learned = [r for r in rows if r.method == "gnn-rl-pomcp"]
+    assert learned and all(r.rollouts_used <= 1200 and len(r.rollouts) == r.plans for r in learned)
 
 
 def _client(uri: str):
@@ -31,15 +51,26 @@ def _client(uri: str):
 
 def _check_run(client) -> None:
     exp = client.get_experiment_by_name("rlpomcp/smoke")
-    assert exp is not None
+    assert exp is not None and exp.tags.get("mlflow.experimentKind") == "custom_model_development"
     runs = client.search_runs([exp.experiment_id])
-    assert len(runs) == 1
-    run = runs[0]
+    trials = [r for r in runs if "method" in r.data.tags]
+    evaluations = [r for r in runs if r.data.tags.get("rlpomcp.kind") == "evaluation"]
+    assert len(trials) == 1 and len(evaluations) == 1
+    run = trials[0]
     assert run.data.tags["method"] == "gnn-rl-pomcp" and Path(run.data.tags["checkpoint"]).exists()
     history = client.get_metric_history(run.info.run_id, "train/episode_return_mean")
     assert len(history) == 2
-    assert "eval/ei/mean_reward" in run.data.metrics and "eval/ei/change_pct" in run.data.metrics
+    assert "eval/ocean-ctd/ei/mean_reward" in run.data.metrics
+    assert "eval/ocean-ctd/ei/change_pct_vs_naive" in run.data.metrics
     assert any(k.startswith("planner/") for k in run.data.metrics)
+    # the experiment's own settings are the parameters; RLlib's config constants are neither
+    assert run.data.params["env.rollout_budget"] == "1200" and run.data.params["scale.num_epochs"] == "1"
+    assert "lr" not in run.data.params and "train_batch_size_per_learner" not in run.data.params
+    assert len(run.data.metrics) < 60, sorted(run.data.metrics)
+    evaluation = evaluations[0]
+    assert evaluation.info.status == "FINISHED"
+    artifacts = {a.path for a in client.list_artifacts(evaluation.info.run_id, "evaluation")}
+    assert "evaluation/report.md" in artifacts and "evaluation/episodes.parquet" in artifacts
 
 
 def test_mlflow_sqlite_store_has_the_run(smoke_run):
@@ -100,7 +131,7 @@ def test_simulate_runs_the_checkpoint_without_ray(smoke_run):
     ckpt = os.path.relpath(report.trials[0].checkpoint, root)  # as a user types it, relative to the project
     code = (
         "import sys; from rlpomcp.cli import main; "
-        f"rc = main(['simulate', '--method', 'gnn-rl-pomcp', '--checkpoint', {str(ckpt)!r}, '--scenario', "
+        f"rc = main(['simulate', '--checkpoint', {str(ckpt)!r}, '--scenario', "
         "'ocean-ctd', '--objective', 'ei', '--steps', '50', '--seed', '0', '--json']); "
         "import ray; assert not ray.is_initialized(); sys.exit(rc)"
     )
@@ -110,6 +141,54 @@ def test_simulate_runs_the_checkpoint_without_ray(smoke_run):
     assert (
         trace["method"] == "gnn-rl-pomcp" and trace["steps"] == 50 and len(trace["params"]) == trace["plans"]
     )
+    # the method and the episode settings come from the checkpoint's run settings
+    assert trace["rollout_budget"] == 1200 and trace["zscore"] == "paper"
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--method", "naive-pomcp"], "was trained as 'gnn-rl-pomcp', not 'naive-pomcp'"),
+        (["--rollout-budget", "5000"], "trained with rollout_budget=1200"),
+        (["--zscore", "textbook"], "trained with zscore=paper"),
+    ],
+)
+def test_simulate_refuses_settings_that_contradict_the_checkpoint(smoke_run, capsys, extra, message):
+    from rlpomcp.cli import main
+
+    report, _ = smoke_run
+    argv = [
+        "simulate",
+        "--checkpoint",
+        str(report.trials[0].checkpoint),
+        "--scenario",
+        "ocean-ctd",
+        "--steps",
+        "3",
+    ]
+    assert main(argv + extra) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rlpomcp: error:") and message in err[0]
+
+
+def test_evaluate_command_runs_a_checkpoint_beside_classical_methods(smoke_run, tmp_path, capsys):
+    import pandas as pd
+
+    from rlpomcp.cli import main
+
+    report, _ = smoke_run
+    argv = [
+        "evaluate", "--checkpoint", str(report.trials[0].checkpoint), "--methods", "random,greedy",
+        "--environments", "ocean-ctd", "--worlds", "1", "--objectives", "ei", "--steps", "4",
+        "--workers", "1", "--out", str(tmp_path / "eval"), "--no-mlflow", "--quiet",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "gnn-rl-pomcp" in out and "report:" in out
+    table = pd.read_parquet(tmp_path / "eval" / "episodes.parquet")
+    assert sorted(table["method"]) == ["gnn-rl-pomcp", "greedy", "random"]
+    assert set(table["rollout_budget"]) == {1200} and set(table["steps"]) == {4}
+    assert (tmp_path / "eval" / "report.md").read_text().count("![") >= 3
 
 
 def test_resume_restores_the_finished_experiment(smoke_run):

@@ -1,0 +1,179 @@
+"""Commands ``rlpomcp evaluate`` (any methods and checkpoints) and ``rlpomcp report NAME`` (an experiment).
+
+Nothing heavy is imported here: the evaluation modules load when a command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from rlpomcp.errors import UsageError
+from rlpomcp.evaluation.protocol import CLASSICAL_METHODS, SIZES, EvalConfig, method_entries
+
+
+def _add_protocol_flags(p: argparse.ArgumentParser, size_default: str | None) -> None:
+    p.add_argument(
+        "--size", default=size_default, help=f"protocol size: {' or '.join(SIZES)} (default {size_default})"
+    )
+    p.add_argument("--environments", default=None, help="comma-separated environment specs of the size")
+    p.add_argument("--objectives", default=None, help="comma-separated objectives (default entropy,ei,pi)")
+    p.add_argument("--steps", type=int, default=None, help="moves per episode (default: the size's)")
+    p.add_argument(
+        "--worlds", type=int, default=None, help="held-out worlds per environment (default: the size's)"
+    )
+    p.add_argument("--seeds", type=int, default=None, help="seeds per world (default: the size's)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="processes running episodes (default: every core)"
+    )
+    p.add_argument("--out", type=Path, default=None, help="output folder (rows, figures, report.md)")
+    p.add_argument("--fresh", action="store_true", help="start over instead of resuming the output folder")
+    p.add_argument(
+        "--root", type=Path, default=None, help="where runs/ and mlruns/ are (default: current dir)"
+    )
+    p.add_argument("--no-mlflow", action="store_true", help="do not log the evaluation run to MLflow")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``evaluate`` and ``report``."""
+    p = sub.add_parser("evaluate", help="the paired evaluation protocol: methods x environments x objectives")
+    p.add_argument(
+        "--methods",
+        default=None,
+        help=f"comma-separated classical methods (default {','.join(CLASSICAL_METHODS)}; 'none' for only "
+        "checkpoints)",
+    )
+    p.add_argument(
+        "--checkpoint", type=Path, action="append", default=[], help="a trained checkpoint (repeatable)"
+    )
+    p.add_argument("--experiment", default=None, help="also evaluate every trial of runs/NAME")
+    _add_protocol_flags(p, "quick")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("report", help="evaluate every trained policy of an experiment and write report.md")
+    p.add_argument("name", help="experiment name (tune_configs/NAME.yaml)")
+    _add_protocol_flags(p, "paper")
+    p.set_defaults(func=cmd_report)
+
+
+def _csv(text: str | None) -> tuple[str, ...] | None:
+    if text is None:
+        return None
+    items = tuple(x.strip() for x in text.split(",") if x.strip())
+    if not items:
+        raise UsageError(f"{text!r}: give a comma-separated list")
+    return items
+
+
+def protocol_config(base: EvalConfig, args: argparse.Namespace) -> EvalConfig:
+    """``base`` with the command line's protocol flags applied (validated by :class:`EvalConfig`)."""
+    for key in ("steps", "worlds", "seeds", "workers"):
+        value = getattr(args, key)
+        if value is not None and value < 1:
+            raise UsageError(f"--{key}={value} must be >= 1")
+    changes = {
+        "size": args.size,
+        "environments": _csv(args.environments),
+        "objectives": _csv(args.objectives),
+        "steps": args.steps,
+        "worlds": args.worlds,
+        "seeds": args.seeds,
+        "workers": args.workers,
+    }
+    if args.size is not None and args.size != base.size and args.environments is None:
+        changes["environments"] = ()  # the environments of the other size
+    return replace(base, **{k: v for k, v in changes.items() if v is not None})
+
+
+def _finish(result, args: argparse.Namespace) -> int:
+    if args.json:
+        out = {
+            "out_dir": str(result.out_dir),
+            "episodes": len(result.rows),
+            "wall_s": round(result.wall_s, 1),
+            "mlflow_run": result.mlflow_run,
+            "summary": [s._asdict() for s in result.summary],
+            "headlines": [h._asdict() for h in result.headlines],
+        }
+        json.dump(out, sys.stdout, indent=2, default=float)
+        sys.stdout.write("\n")
+        return 0
+    print(result.table)
+    print()
+    for h in result.headlines:
+        print(f"{h.name}: {h.change_pct:+.2f} % over {h.cells} cells (paper {h.paper_pct})")
+    print(f"report:      {result.out_dir / 'report.md'}")
+    print(f"episodes:    {len(result.rows)} in {result.wall_s:.0f} s")
+    if result.mlflow_run:
+        print(f"MLflow run:  {result.mlflow_run}")
+    return 0
+
+
+def _tracking(args: argparse.Namespace, root: Path) -> str | None:
+    from rlpomcp.experiments.train import default_tracking_uri
+
+    return None if args.no_mlflow else default_tracking_uri(root)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """Run the protocol on the given methods and checkpoints."""
+    from rlpomcp.evaluation.pipeline import evaluate, experiment_checkpoints
+    from rlpomcp.experiments.train import artifact_root
+
+    root = Path(args.root or Path.cwd()).resolve()
+    methods = _csv(args.methods)
+    classical = () if methods == ("none",) else (methods or CLASSICAL_METHODS)
+    cfg = protocol_config(EvalConfig(methods=classical), args)
+    checkpoints = list(args.checkpoint)
+    for c in checkpoints:
+        if not Path(c).exists():
+            raise UsageError(f"checkpoint {c} does not exist")
+    if args.experiment:
+        checkpoints += experiment_checkpoints(root / "runs" / args.experiment)
+    entries = method_entries(cfg.methods, checkpoints)
+    out = args.out or root / "runs" / "eval" / (args.experiment or cfg.size)
+    uri = _tracking(args, root)
+    experiment = f"rlpomcp/{args.experiment}" if args.experiment else "rlpomcp/evaluate"
+    result = evaluate(
+        cfg,
+        entries,
+        out,
+        title=f"rlpomcp evaluate ({cfg.size})",
+        tracking_uri=uri,
+        mlflow_experiment=experiment,
+        artifact_root=artifact_root(uri, root) if uri else None,
+        fresh=args.fresh,
+        progress=not args.quiet,
+    )
+    return _finish(result, args)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Evaluate every trained policy of experiment ``name`` with its ``evaluation:`` section."""
+    from rlpomcp.evaluation.pipeline import evaluate, experiment_checkpoints
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.train import artifact_root
+
+    exp = load_experiment(args.name)
+    root = Path(args.root or Path.cwd()).resolve()
+    checkpoints = experiment_checkpoints(root / "runs" / exp.name)
+    cfg = protocol_config(exp.evaluation, args)
+    entries = method_entries(cfg.methods, checkpoints)
+    uri = _tracking(args, root)
+    result = evaluate(
+        cfg,
+        entries,
+        args.out or root / "runs" / exp.name / f"report-{cfg.size}",
+        title=f"rlpomcp report {exp.name} ({cfg.size})",
+        tracking_uri=uri,
+        mlflow_experiment=f"rlpomcp/{exp.name}",
+        artifact_root=artifact_root(uri, root) if uri else None,
+        fresh=args.fresh,
+        progress=not args.quiet,
+    )
+    return _finish(result, args)

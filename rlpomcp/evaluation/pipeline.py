@@ -1,0 +1,133 @@
+"""Evaluate, summarise, draw, report and log: the one sequence behind ``rlpomcp evaluate``, ``rlpomcp report``
+and the evaluation at the end of ``rlpomcp experiment``."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from rlpomcp.errors import UsageError
+from rlpomcp.evaluation.protocol import BASELINES, EvalConfig, MethodEntry, episode_keys
+from rlpomcp.records import EvalEpisode
+
+
+class EvaluationResult(NamedTuple):
+    """What an evaluation produced.
+
+    Attributes:
+        rows: every episode row, in protocol order.
+        summary: per (env, objective, method) means with CIs.
+        pairs: paired comparisons against the baselines.
+        headlines: the paper's aggregates, measured the documented way.
+        table: the short text table (what the terminal shows).
+        out_dir: the folder holding ``report.md``, ``episodes.parquet`` and the figures.
+        files: the files written.
+        wall_s: seconds the evaluation took (this call, resumed work excluded).
+        mlflow_run: the MLflow evaluation run id ("" when not logged).
+    """
+
+    rows: list[EvalEpisode]
+    summary: list
+    pairs: list
+    headlines: list
+    table: str
+    out_dir: Path
+    files: list[Path]
+    wall_s: float
+    mlflow_run: str
+
+
+def experiment_checkpoints(exp_dir: Path) -> list[Path]:
+    """The newest checkpoint (with run settings) of every trial directory of a Tune experiment."""
+    from rlpomcp.evaluation.settings import SETTINGS_FILE
+
+    exp_dir = Path(exp_dir)
+    if not exp_dir.is_dir():
+        raise UsageError(f"no trained experiment at {exp_dir}; run `rlpomcp experiment NAME` first")
+    found = []
+    for trial in sorted(p for p in exp_dir.iterdir() if p.is_dir()):
+        checkpoints = sorted(c for c in trial.glob("checkpoint_*") if (c / SETTINGS_FILE).is_file())
+        if checkpoints:
+            found.append(checkpoints[-1])
+    if not found:
+        raise UsageError(f"{exp_dir} holds no checkpoint with run settings; train it with this rlpomcp")
+    return found
+
+
+def evaluate(
+    cfg: EvalConfig,
+    entries: Sequence[MethodEntry],
+    out_dir: Path,
+    *,
+    title: str,
+    tracking_uri: str | None = None,
+    mlflow_experiment: str = "rlpomcp/evaluate",
+    artifact_root: Path | None = None,
+    fresh: bool = False,
+    progress: bool = True,
+) -> EvaluationResult:
+    """Run the protocol for ``entries``, then write the rows, the figures and ``report.md`` into
+    ``out_dir`` and (with a ``tracking_uri``) log them as one MLflow run."""
+    from rlpomcp.evaluation import stats
+    from rlpomcp.evaluation.figures import all_figures
+    from rlpomcp.evaluation.report import log_evaluation_run, short_table, write_report
+    from rlpomcp.evaluation.run import ROWS_FILE, SETTINGS_FILE, TABLE_FILE, run_evaluation
+    from rlpomcp.evaluation.settings import git_commit
+
+    start = time.monotonic()
+    out_dir = Path(out_dir)
+    rows = run_evaluation(cfg, list(entries), out_dir, fresh=fresh, progress=progress)
+    labels = [e.label for e in entries]
+    learned = [e.label for e in entries if e.checkpoint is not None]
+    summary = stats.summarise_methods(rows)
+    pairs = stats.paired_table(rows, BASELINES)
+    heads = stats.headlines(rows, _label_headlines(entries))
+    figures = all_figures(rows, summary, labels, learned, out_dir)
+    wall = time.monotonic() - start
+    info: dict[str, Any] = {
+        "title": title,
+        "size": cfg.size,
+        "environments": [e._asdict() for e in cfg.environment_sizes()],
+        "objectives": list(cfg.objectives),
+        "steps": cfg.move_budget,
+        "methods": [[e.label, e.method, str(e.checkpoint or "")] for e in entries],
+        "episodes_per_method": len(episode_keys(cfg)),
+        "episodes": len(rows),
+        "episode_seeds": "seed s of world w is 1000 * w + s",
+        "commit": git_commit(),
+        "wall_s_this_call": round(wall, 1),
+    }
+    report = write_report(
+        out_dir, summary=summary, pairs=pairs, heads=heads, figures=figures, methods=labels, run_info=info
+    )
+    files = [report, out_dir / TABLE_FILE, out_dir / ROWS_FILE, out_dir / SETTINGS_FILE, *figures]
+    run_id = ""
+    if tracking_uri:
+        params = {f"evaluation.{k}": v for k, v in asdict(cfg).items()} | {
+            "methods": ",".join(labels),
+            "commit": info["commit"],
+        }
+        run_id = log_evaluation_run(
+            tracking_uri,
+            mlflow_experiment,
+            f"evaluation-{cfg.size}",
+            params,
+            summary,
+            pairs,
+            files,
+            artifact_root,
+        )
+    table = short_table(summary, pairs, labels)
+    return EvaluationResult(rows, summary, pairs, heads, table, out_dir, files, wall, run_id)
+
+
+def _label_headlines(entries: Sequence[MethodEntry]) -> list[tuple[str, str, str, float | None]]:
+    """Headlines for learned entries whose labels are not the plain method names (``method@trial``)."""
+    extra: list[tuple[str, str, str, float | None]] = []
+    for e in entries:
+        if e.checkpoint is not None and e.label != e.method and e.method.endswith("-rl-pomcp"):
+            extra.append((f"{e.label} vs naive POMCP", e.label, "naive-pomcp", None))
+    return extra
