@@ -4,9 +4,10 @@ VENV    ?= .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 NAME    ?= quickstart
+SIZE    ?= paper
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-slow lint bench experiment mlflow-ui clean
+.PHONY: setup test test-slow lint bench experiment report mlflow-ui clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -31,6 +32,9 @@ bench: $(STAMP) ## benchmark figures as JSON
 
 experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml
 	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp experiment $(NAME)
+
+report: $(STAMP) ## evaluate every trained policy of runs/$(NAME) at SIZE (paper) and write report.md
+	$(BIN)/rlpomcp report $(NAME) --size $(SIZE)
 
 mlflow-ui: $(STAMP) ## the MLflow dashboard on 127.0.0.1:5000
 	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlruns/mlflow.db --host 127.0.0.1 --port 5000

@@ -45,13 +45,19 @@ def _order(methods: Sequence[str], all_methods: Sequence[str]) -> list[str]:
     return [m for m in all_methods if m in set(methods)]
 
 
+def _per_objective(cells: Sequence, width: float, height: float) -> tuple[Figure, list]:
+    """A figure with one panel per objective of ``cells`` (in order); returns it and (axes, objective)."""
+    objectives = list(dict.fromkeys(c.objective for c in cells))
+    fig = Figure(figsize=(width * len(objectives), height), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(objectives)))
+    return fig, list(zip(axes, objectives, strict=True))
+
+
 def reward_bars(summary: Sequence[MethodSummary], env: str, methods: Sequence[str], out: Path) -> Path:
     """Methods x objectives with CI error bars for one environment."""
     cells = [s for s in summary if s.env == env]
-    objectives = list(dict.fromkeys(s.objective for s in cells))
-    fig = Figure(figsize=(3.6 * len(objectives), 3.8), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(objectives)))
-    for ax, objective in zip(axes, objectives, strict=True):
+    fig, panels = _per_objective(cells, 3.6, 3.8)
+    for ax, objective in panels:
         by = {s.method: s for s in cells if s.objective == objective}
         names = _order(list(by), methods)
         means = np.array([by[m].reward.value for m in names])
@@ -71,10 +77,8 @@ def reward_bars(summary: Sequence[MethodSummary], env: str, methods: Sequence[st
 def reward_curves(rows: Sequence[EvalEpisode], env: str, methods: Sequence[str], out: Path) -> Path:
     """Mean cumulative reward against the move index, per objective, for one environment."""
     cells = [r for r in rows if r.env == env]
-    objectives = list(dict.fromkeys(r.objective for r in cells))
-    fig = Figure(figsize=(3.8 * len(objectives), 3.4), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(objectives)))
-    for ax, objective in zip(axes, objectives, strict=True):
+    fig, panels = _per_objective(cells, 3.8, 3.4)
+    for ax, objective in panels:
         for method in _order({r.method for r in cells}, methods):
             curves = [np.cumsum(r.rewards) for r in cells if r.objective == objective and r.method == method]
             n = min(len(c) for c in curves)
@@ -83,7 +87,7 @@ def reward_curves(rows: Sequence[EvalEpisode], env: str, methods: Sequence[str],
         ax.set_title(objective, fontsize=9)
         ax.set_xlabel("move")
         ax.set_ylabel("cumulative reward")
-    axes[-1].legend(fontsize=7, loc="best")
+    panels[-1][0].legend(fontsize=7, loc="best")
     fig.suptitle(f"{env}: mean cumulative reward over the episode", fontsize=10)
     return _save(fig, out / f"curves_{_slug(env)}.png")
 

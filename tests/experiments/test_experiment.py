@@ -123,7 +123,11 @@ def test_mlflow_server_serves_the_run(smoke_run):
         _check_run(_client(f"http://127.0.0.1:{port}"))
     finally:
         proc.terminate()
-        proc.wait(timeout=30)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:  # a loaded machine: gunicorn's graceful stop can take longer
+            proc.kill()
+            proc.wait(timeout=30)
 
 
 def test_simulate_runs_the_checkpoint_without_ray(smoke_run):
