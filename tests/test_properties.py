@@ -44,10 +44,12 @@ def small_worlds(draw) -> World:
     free = np.array(bits, dtype=bool).reshape(shape)
     if ndim == 2:
         free = largest_component(free)
-    if free.sum() < 2:
+    spacing = draw(st.sampled_from([0.5, 3.0, 25.0]))
+    lattice = Lattice(origin=np.zeros(ndim), spacing=spacing, free=free)
+    if free.sum() < 2 or not any(len(lattice.legal_moves(p)) for p in lattice.free_indices()):
         free = np.zeros(shape, dtype=bool)
-        free.flat[:2] = True  # two neighbours along the last axis
-    lattice = Lattice(origin=np.zeros(ndim), spacing=draw(st.sampled_from([0.5, 3.0, 25.0])), free=free)
+        free.flat[:2] = True  # two neighbours along the last axis (isolated free poses have no move)
+        lattice = Lattice(origin=np.zeros(ndim), spacing=spacing, free=free)
     start = int(draw(st.sampled_from(lattice.free_indices().tolist())))
     if len(lattice.legal_moves(start)) == 0:
         start = int(next(p for p in lattice.free_indices() if len(lattice.legal_moves(p))))

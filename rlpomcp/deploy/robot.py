@@ -168,6 +168,7 @@ def deploy(
     spec: Deployment, link: RobotLink, method: str, options: MethodOptions | None = None
 ) -> EpisodeTrace:
     """Run ``method`` on the robot for ``spec.measurements`` moves and return the trace."""
+    options = options or MethodOptions()
     policy = make_policy(method, options)
     world = deployment_world(spec, link)
     config = episode_config_for(options.checkpoint, spec.objective, spec.measurements)

@@ -238,7 +238,9 @@ def episode_config_for(
 
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     if checkpoint is None:
-        return EpisodeConfig(objective=objective, **({"steps": steps} if steps else {}), **overrides)
+        return EpisodeConfig(
+            objective=objective, **({"steps": steps} if steps is not None else {}), **overrides
+        )
     settings = read_settings(checkpoint)
     config = settings.episode_config(objective, steps)
     settings.check_episode(replace_fields(config, overrides), "this run")
