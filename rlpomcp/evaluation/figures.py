@@ -68,8 +68,9 @@ def reward_bars(summary: Sequence[MethodSummary], env: str, methods: Sequence[st
         ax.set_xticks(range(len(names)), names, rotation=35, ha="right", fontsize=8)
         ax.set_title(f"{objective} (n = {by[names[0]].episodes} episodes)", fontsize=9)
         ax.set_ylabel("cumulative reward (objective units)")
-        if means.size and np.all(means < 0):
-            ax.set_ylim(min(low.min(), means.min()) * 1.02, max(high.max(), means.max()) * 0.98)
+        if means.size and np.all(means < 0):  # negative rewards (entropy): zoom onto the bars' range
+            span = np.concatenate([means, low[np.isfinite(low)], high[np.isfinite(high)]])
+            ax.set_ylim(span.min() * 1.02, span.max() * 0.98)
     fig.suptitle(f"{env}: mean cumulative reward, 95 % CI", fontsize=10)
     return _save(fig, out / f"rewards_{_slug(env)}.png")
 
