@@ -1,7 +1,7 @@
 """The evaluation's figures (PNG, matplotlib's object API on the Agg canvas; no pyplot state).
 
-* ``rewards_<env>.png`` (the paper's Fig. 2-4): per objective, each method's mean cumulative reward with
-  its 95 % CI as error bars;
+* ``rewards_<env>.png`` (the paper's Fig. 2-4): per objective, each method's mean cumulative reward (a
+  point) with its 95 % CI as error bars;
 * ``parameters.png`` (Fig. 5): each of the four planner parameters over the episode for each learned
   method (median and inter-quartile band over episodes), per objective;
 * ``curves_<env>.png`` (Fig. 6): mean cumulative reward against the move index, per objective;
@@ -54,7 +54,7 @@ def _per_objective(cells: Sequence, width: float, height: float) -> tuple[Figure
 
 
 def reward_bars(summary: Sequence[MethodSummary], env: str, methods: Sequence[str], out: Path) -> Path:
-    """Methods x objectives with CI error bars for one environment."""
+    """Methods x objectives: mean cumulative reward (points) with 95 % CI error bars, one environment."""
     cells = [s for s in summary if s.env == env]
     fig, panels = _per_objective(cells, 3.6, 3.8)
     for ax, objective in panels:
@@ -64,13 +64,12 @@ def reward_bars(summary: Sequence[MethodSummary], env: str, methods: Sequence[st
         low = np.array([by[m].reward.low for m in names])
         high = np.array([by[m].reward.high for m in names])
         err = np.vstack([np.nan_to_num(means - low), np.nan_to_num(high - means)])
-        ax.bar(range(len(names)), means, yerr=err, capsize=3, color="tab:blue", alpha=0.8)
+        ax.errorbar(range(len(names)), means, yerr=err, fmt="o", capsize=4, color="tab:blue", ms=6)
         ax.set_xticks(range(len(names)), names, rotation=35, ha="right", fontsize=8)
+        ax.set_xlim(-0.5, len(names) - 0.5)
+        ax.grid(axis="y", alpha=0.3)
         ax.set_title(f"{objective} (n = {by[names[0]].episodes} episodes)", fontsize=9)
         ax.set_ylabel("cumulative reward (objective units)")
-        if means.size and np.all(means < 0):  # negative rewards (entropy): zoom onto the bars' range
-            span = np.concatenate([means, low[np.isfinite(low)], high[np.isfinite(high)]])
-            ax.set_ylim(span.min() * 1.02, span.max() * 0.98)
     fig.suptitle(f"{env}: mean cumulative reward, 95 % CI", fontsize=10)
     return _save(fig, out / f"rewards_{_slug(env)}.png")
 
@@ -145,9 +144,15 @@ def example_paths(rows: Sequence[EvalEpisode], env: str, methods: Sequence[str],
     }
     names = _order(list(picks), methods)
     world = _world(env, first.world_index)
-    cols = min(4, len(names))
-    nrows = int(np.ceil(len(names) / cols))
-    fig = Figure(figsize=(4.2 * cols, 3.8 * nrows), layout="constrained")
+    extent = np.asarray(world.lattice.shape[:2]) * world.lattice.spacing[:2]
+    aspect = float(extent[0] / max(extent[1], 1e-9))
+    if aspect > 2.5:  # a long glider window: one wide panel per row
+        cols, nrows = 1, len(names)
+        fig = Figure(figsize=(10.0, nrows * max(1.6, 9.0 / aspect + 1.0)), layout="constrained")
+    else:
+        cols = min(4, len(names))
+        nrows = int(np.ceil(len(names) / cols))
+        fig = Figure(figsize=(4.2 * cols, 3.8 * nrows), layout="constrained")
     axes = np.atleast_1d(fig.subplots(nrows, cols, squeeze=False)).ravel()
     image = None
     for ax, name in zip(axes, names, strict=False):
