@@ -1,16 +1,20 @@
 """Readers for real glider files: each gives one cleaned, tidy :class:`Trajectory`.
 
-Three formats, as the servers and instruments write them:
+Formats, recognised by content (:func:`detect_format`), never by folder:
 
-* ERDDAP tabledap ``.csvp`` (IOOS Glider DAC and regional ERDDAPs): header ``name (units)``, ISO UTC
-  time; given as a path (``.gz`` or not), raw bytes (gzipped or not) or text (a server reply body).
-* Seaglider per-dive netCDF3 files (``p<glider><dive>.nc``), read with ``scipy.io.netcdf_file``;
-  several dives of one deployment are read into one trajectory.
-* netCDF4/HDF5 glider files (VOTO, OceanGliders-style), read with ``h5netcdf``.
+* **netCDF** in every glider layout (:mod:`rlpomcp.data.netcdf`): Seaglider basestation dives
+  (``ctd_data_point`` and the older ``sg_data_point``), OceanGliders OG1, IOOS NGDAC profiles, ERDDAP
+  ``.nc`` replies (flat ``row``; QARTOD flags honoured), pyglider / VOTO timeseries and bare timeseries
+  with a MATLAB datenum time. Several files of one platform (dives, profiles) read as one trajectory.
+* **ERDDAP tabledap** ``.csvp`` (header ``name (units)``) and ``.csv`` (a second header row of units),
+  given as a path (``.gz`` or not), raw bytes (gzipped or not) or text (a server reply body).
+* **plain CSV** whose column names are known (``time``, ``latitude``, ``depth_m``, ``temperature_C``...)
+  or mapped with ``columns={"time": "my_time", ...}`` (``data ingest --columns``).
 
 Every reader renames variables to the canonical ``temperature, salinity, conductivity, chlorophyll``,
 turns pressure into depth with ``gsw.z_from_p`` when the file has no depth, normalises units and
 runs :func:`rlpomcp.data.clean.clean_table`. These readers are the only code that parses files.
+Any malformed input is a one-line :class:`~rlpomcp.errors.DataError` naming the file.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from __future__ import annotations
 import gzip
 import io
 import re
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -40,7 +45,9 @@ ALIASES = {
     "sea_water_salinity": "salinity", "conductivity": "conductivity", "cndc": "conductivity",
     "sea_water_electrical_conductivity": "conductivity", "chlorophyll": "chlorophyll",
     "chlorophyll_a": "chlorophyll", "chla": "chlorophyll", "eng_wlbb2flvmt_chlsig": "chlorophyll",
-    "mass_concentration_of_chlorophyll_a_in_sea_water": "chlorophyll",
+    "mass_concentration_of_chlorophyll_a_in_sea_water": "chlorophyll", "chl_fluor": "chlorophyll",
+    "time_utc": "time", "depth_m": "depth", "pressure_dbar": "pressure", "temperature_c": "temperature",
+    "temp_c": "temperature", "salinity_psu": "salinity", "conductivity_s_m": "conductivity",
 }  # fmt: skip
 #: Unit spellings -> the one this package records.
 UNIT_ALIASES = {
@@ -48,10 +55,18 @@ UNIT_ALIASES = {
     "1": "PSU", "1e-3": "PSU", "psu": "PSU", "pss-78": "PSU",
     "s/m": "S/m", "s m-1": "S/m", "s m^-1": "S/m", "dbar": "dbar", "decibar": "dbar",
     "m": "m", "meters": "m", "metres": "m", "degrees_north": "degrees_north", "degrees_east": "degrees_east",
+    "degree_north": "degrees_north", "degree_east": "degrees_east", "degree_c": "degC",
+    "mg m-3": "mg m-3", "ug l-1": "mg m-3", "ug/l": "mg m-3", "mg/m^3": "mg m-3",
 }  # fmt: skip
+#: Units of a plain CSV column named ``<variable>_<suffix>`` (``temperature_C``, ``depth_m``).
+SUFFIX_UNITS = {"temperature_c": "degC", "temp_c": "degC", "salinity_psu": "PSU", "depth_m": "m",
+                "pressure_dbar": "dbar", "conductivity_s_m": "S/m"}  # fmt: skip
 #: Units when a file gives none (Seaglider's raw fluorometer signal has no units attribute).
 DEFAULT_UNITS = {"chlorophyll": "counts", "depth": "m", "latitude": "degrees_north",
-                 "longitude": "degrees_east", "time": "UTC"}  # fmt: skip
+                 "longitude": "degrees_east", "time": "UTC", "temperature": "degC", "salinity": "PSU",
+                 "pressure": "dbar"}  # fmt: skip
+#: Conductivity above this with no units is mS/cm (sea water is 2-7 S/m, 20-70 mS/cm).
+CONDUCTIVITY_MS_CM_ABOVE = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +127,14 @@ def _tidy(columns: dict[str, np.ndarray], units: dict[str, str], source: str) ->
 
 
 def _finish(ident: str, columns: dict, units: dict, source: str, attrs: dict | None = None) -> Trajectory:
+    if "conductivity" in columns and units.get("conductivity") in (None, "", "1"):
+        c = np.asarray(columns["conductivity"], dtype=np.float64)
+        finite = c[np.isfinite(c) & (c != 0)]
+        if len(finite) and np.median(finite) > CONDUCTIVITY_MS_CM_ABOVE:
+            columns["conductivity"] = c * 0.1
+            attrs = {**(attrs or {}), "conductivity_units": "no units, values of mS/cm: converted to S/m"}
+        units["conductivity"] = "S/m"
+    units = {k: _canonical_units(v, k) for k, v in units.items()}
     table, units = _tidy(columns, units, source)
     table, report = clean_table(table, source)
     units = {c: units[c] for c in table.columns}
@@ -119,153 +142,212 @@ def _finish(ident: str, columns: dict, units: dict, source: str, attrs: dict | N
 
 
 def _text_of(source: str | Path | bytes) -> tuple[str, str]:
-    """Text of an ERDDAP reply given as a path, bytes (gzip or plain) or text; and a label for it."""
+    """Text of a CSV given as a path, bytes (gzip or plain) or text; and a label for it."""
     if isinstance(source, bytes | bytearray):
-        raw = bytes(source)
-        return (gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw).decode("utf-8"), "<bytes>"
+        return _decode_bytes(bytes(source), "<bytes>"), "<bytes>"
     if isinstance(source, Path) or ("\n" not in source and len(source) < 4096):
         path = Path(source)
         if not path.is_file():
             raise UsageError(f"{path}: no such file; give an ERDDAP .csvp file, or the reply text or bytes")
-        raw = path.read_bytes()
-        return (gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw).decode("utf-8"), str(path)
+        return _decode_bytes(path.read_bytes(), str(path)), str(path)
     return source, "<text>"
+
+
+def _decode_bytes(raw: bytes, label: str) -> str:
+    try:
+        body = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
+        return body.decode("utf-8")
+    except (OSError, EOFError, UnicodeDecodeError, zlib.error) as exc:
+        raise DataError(f"{label}: not a readable text table ({type(exc).__name__}); give CSV text") from exc
 
 
 _HEADER = re.compile(r"^\s*(.*?)\s*\((.*)\)\s*$")
 
 
+def _frame(text: str, label: str, header: int | list[int] = 0) -> pd.DataFrame:
+    try:
+        return pd.read_csv(io.StringIO(text), na_values=["NaN", "nan", ""], header=header, low_memory=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError, IndexError) as exc:
+        raise DataError(f"{label}: not a CSV table ({str(exc).splitlines()[0][:120]})") from exc
+
+
+def _columns_from(frame: pd.DataFrame, named: list[tuple[str, str, str]], label: str) -> tuple[dict, dict]:
+    """Canonical arrays from ``(frame column, canonical name, units)`` triples."""
+    columns: dict[str, Any] = {}
+    units: dict[str, str] = {}
+    for header, canon, unit in named:
+        if canon in columns:
+            continue
+        col = frame[header]
+        if canon == "time":
+            numeric = pd.to_numeric(col, errors="coerce")
+            if numeric.notna().mean() > 0.9:
+                from rlpomcp.data.netcdf import decode_time
+
+                since = unit if "since" in unit else ""
+                columns[canon] = decode_time(numeric.to_numpy(np.float64), since, label)
+            else:
+                columns[canon] = pd.to_datetime(col, utc=True, errors="coerce", format="mixed")
+        else:
+            columns[canon] = pd.to_numeric(col, errors="coerce").to_numpy(dtype=np.float64)
+        units[canon] = unit
+    return columns, units
+
+
 def read_erddap_csv(source: str | Path | bytes, dataset_id: str | None = None) -> Trajectory:
-    """Read an ERDDAP tabledap ``.csvp`` reply (header ``name (units)``) into a cleaned trajectory.
+    """Read an ERDDAP tabledap ``.csvp`` (``name (units)``) or ``.csv`` (a units row) reply.
 
     ``dataset_id`` names the trajectory; by default the file name up to its first ``.``.
     """
     text, label = _text_of(source)
-    try:
-        frame = pd.read_csv(io.StringIO(text), na_values=["NaN", "nan", ""])
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise DataError(f"{label}: not an ERDDAP .csvp table ({exc}); ask the server for .csvp") from exc
-    columns: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    for header in frame.columns:
-        m = _HEADER.match(str(header))
-        name, unit = (m.group(1), m.group(2)) if m else (str(header).strip(), "")
-        canon = ALIASES.get(name.lower())
-        if canon is None or canon in columns:
-            continue
-        if canon == "time":
-            columns[canon] = pd.to_datetime(frame[header], utc=True, errors="coerce")
-        else:
-            columns[canon] = pd.to_numeric(frame[header], errors="coerce").to_numpy(dtype=np.float64)
-        units[canon] = _canonical_units(unit, canon)
+    first = text.split("\n", 2)
+    frame = _frame(text, label)
+    named = []
+    if len(first) > 1 and not any(_HEADER.match(str(h)) for h in frame.columns) and _is_units_row(frame):
+        unit_row = frame.iloc[0]
+        frame = frame.iloc[1:].reset_index(drop=True)
+        for header in frame.columns:
+            canon = ALIASES.get(str(header).strip().lower())
+            if canon is not None:
+                named.append((header, canon, "" if pd.isna(unit_row[header]) else str(unit_row[header])))
+    else:
+        for header in frame.columns:
+            m = _HEADER.match(str(header))
+            name, unit = (m.group(1), m.group(2)) if m else (str(header).strip(), "")
+            canon = ALIASES.get(name.lower())
+            if canon is not None:
+                named.append((header, canon, SUFFIX_UNITS.get(name.lower(), unit)))
+    columns, units = _columns_from(frame, named, label)
     if dataset_id is None:
         dataset_id = Path(label).name.split(".")[0] if label not in ("<bytes>", "<text>") else "erddap"
     return _finish(dataset_id, columns, units, label)
 
 
-def _nc3_array(var: Any) -> np.ndarray:
-    """A netCDF3 variable as float64 with its fill value as NaN. Shapes: returns ``(n,)``."""
-    data = np.array(var[:], dtype=np.float64)
-    fill = var._attributes.get("_FillValue", var._attributes.get("missing_value"))
-    if fill is not None and np.isfinite(fill):
-        data[data == float(fill)] = np.nan
-    return data
+def _is_units_row(frame: pd.DataFrame) -> bool:
+    """True when the first data row is ERDDAP's units row (``UTC``, ``degrees_north``...)."""
+    if frame.empty:
+        return False
+    row = [str(v).strip() for v in frame.iloc[0].tolist()]
+    return any(v in ("UTC", "degrees_north", "degrees_east") for v in row)
 
 
-def read_seaglider_nc(paths: str | Path | Sequence[str | Path]) -> Trajectory:
-    """Read one or several Seaglider dive files (netCDF3) of one deployment into one trajectory.
+def parse_column_map(text: str) -> dict[str, str]:
+    """``canonical=file_column,...`` (``data ingest --columns``) as a dict; UsageError naming bad items."""
+    known = (*COORDS, "pressure", *VARIABLES)
+    out = {}
+    for item in text.split(","):
+        canon, sep, col = (p.strip() for p in item.partition("="))
+        if not sep or not col or canon not in known:
+            raise UsageError(f"--columns {item!r}: want NAME=COLUMN with NAME one of {', '.join(known)}")
+        out[canon] = col
+    return out
 
-    Uses ``latitude, longitude, depth, time, temperature, salinity, conductivity`` and the chlorophyll
-    fluorescence signal ``eng_wlbb2flvmt_Chlsig`` (raw counts). The id is the ``platform_id`` attribute.
+
+def read_csv_mapped(path: str | Path, columns: dict[str, str], dataset_id: str | None = None) -> Trajectory:
+    """Read a plain CSV whose columns ``columns`` names (canonical -> file column).
+
+    Time may be ISO text, epoch seconds or a MATLAB datenum; depth comes from pressure if not mapped.
     """
-    from scipy.io import netcdf_file
+    text, label = _text_of(Path(path))
+    frame = _frame(text, label)
+    missing = [c for c in columns.values() if c not in frame.columns]
+    if missing:
+        have = ", ".join(map(str, frame.columns))
+        raise UsageError(f"{label}: no column {', '.join(missing)}; it has {have}")
+    named = [(col, canon, DEFAULT_UNITS.get(canon, "")) for canon, col in columns.items()]
+    cols, units = _columns_from(frame, named, label)
+    return _finish(dataset_id or Path(label).name.split(".")[0], cols, units, label)
+
+
+def read_netcdf(paths: str | Path | Sequence[str | Path]) -> Trajectory:
+    """Read one or several netCDF files of one platform (any layout of :mod:`.netcdf`) into one trajectory.
+
+    The id is the file's ``id`` attribute (Seaglider: ``platform_id``, else ``SG<NNN>`` from the name).
+    """
+    from rlpomcp.data.netcdf import read_samples
 
     path_list = [Path(paths)] if isinstance(paths, str | Path) else [Path(p) for p in paths]
     if not path_list:
-        raise UsageError("read_seaglider_nc needs at least one dive file")
-    dives: list[pd.DataFrame] = []
-    units: dict[str, str] = {}
-    ident = ""
+        raise UsageError("reading netCDF needs at least one file")
+    parts, units, flagged, attrs, ident = [], {}, {}, {}, ""
     for path in sorted(path_list):
         if not path.is_file():
-            raise UsageError(f"{path}: no such Seaglider dive file")
-        try:
-            nc = netcdf_file(path, "r", mmap=False)
-        except (TypeError, ValueError, OSError) as exc:
-            raise DataError(f"{path}: not a netCDF3 Seaglider file ({exc})") from exc
-        with nc:
-            ident = ident or _decode(nc._attributes.get("platform_id")) or path.stem[:4]
-            dive = {}
-            for name, var in nc.variables.items():
-                canon = ALIASES.get(name.lower())
-                if canon is None or canon in dive or var.dimensions != ("sg_data_point",):
-                    continue
-                dive[canon] = _nc3_array(var)
-                units.setdefault(canon, _canonical_units(var._attributes.get("units"), canon))
-        dives.append(pd.DataFrame(dive))
-    merged = pd.concat(dives, ignore_index=True)
-    columns = {c: merged[c].to_numpy() for c in merged.columns}
-    return _finish(ident, columns, units, ";".join(str(p) for p in sorted(path_list)))
+            raise UsageError(f"{path}: no such file")
+        s = read_samples(path)
+        ident = ident or s.ident
+        frame = pd.DataFrame({k: v for k, v in s.columns.items() if k != "time"})
+        frame.insert(0, "time", pd.DatetimeIndex(s.columns["time"]).astype("datetime64[ns, UTC]"))
+        parts.append(frame)
+        for k, u in s.units.items():
+            units.setdefault(k, u)
+        for k, n in s.flagged.items():
+            flagged[k] = flagged.get(k, 0) + n
+        attrs = attrs or dict(s.attrs)
+    merged = pd.concat(parts, ignore_index=True)
+    if flagged:
+        attrs["qartod_blanked"] = ", ".join(f"{k} {n}" for k, n in sorted(flagged.items()))
+    columns = {c: merged[c] if c == "time" else merged[c].to_numpy() for c in merged.columns}
+    label = ";".join(str(p) for p in sorted(path_list))
+    return _finish(ident or path_list[0].stem, columns, units, label, attrs)
 
 
-def _decode(value: Any) -> str:
-    if isinstance(value, bytes | np.bytes_):
-        return bytes(value).decode("utf-8", "replace").strip()
-    return str(value).strip() if value is not None else ""
+def read_seaglider_nc(paths: str | Path | Sequence[str | Path]) -> Trajectory:
+    """Seaglider basestation dive files of one deployment as one trajectory (see :func:`read_netcdf`)."""
+    return read_netcdf(paths)
 
 
 def read_netcdf4(path: str | Path) -> Trajectory:
-    """Read a netCDF4/HDF5 glider file (one ``time`` dimension, VOTO / OceanGliders style).
+    """A netCDF4/HDF5 glider file (VOTO, OG1...) as one trajectory (see :func:`read_netcdf`)."""
+    return read_netcdf(path)
 
-    The id is the ``id`` global attribute (``dataset_id`` if absent, else the file stem).
-    """
-    import h5netcdf
 
-    path = Path(path)
-    if not path.is_file():
-        raise UsageError(f"{path}: no such netCDF4 file")
+#: Format names :func:`detect_format` returns.
+FORMATS = ("netcdf", "erddap-csv", "csv")
+
+
+def detect_format(path: Path) -> str:
+    """``netcdf``, ``erddap-csv`` (``.csvp`` or ``.csv`` with a units row) or ``csv`` from the bytes."""
+    with path.open("rb") as f:
+        head = f.read(4096)
+    if head[:3] == b"CDF" or head[:8] == b"\x89HDF\r\n\x1a\n":
+        return "netcdf"
+    if head[:2] == b"\x1f\x8b":
+        try:
+            with gzip.open(path, "rb") as g:
+                head = g.read(4096)
+        except (OSError, EOFError, zlib.error) as exc:
+            raise DataError(f"{path}: damaged gzip file ({exc})") from exc
     try:
-        nc = h5netcdf.File(path, "r")
-    except OSError as exc:
-        raise DataError(f"{path}: not a netCDF4/HDF5 file ({exc})") from exc
-    columns: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    with nc:
-        ident = _decode(nc.attrs.get("id")) or _decode(nc.attrs.get("dataset_id")) or path.stem
-        candidates = []
-        for name, var in nc.variables.items():
-            canon = ALIASES.get(name.lower()) or ALIASES.get(_decode(var.attrs.get("standard_name")).lower())
-            if canon is not None and var.ndim == 1:
-                candidates.append((canon != ALIASES.get(name.lower()), canon, name, var))
-        for _, canon, _name, var in sorted(candidates, key=lambda c: c[0]):
-            if canon in columns:
-                continue
-            data = np.array(var[:], dtype=np.float64)
-            fill = var.attrs.get("_FillValue")
-            if fill is not None and np.isfinite(fill):
-                data[data == float(fill)] = np.nan
-            columns[canon] = data
-            units[canon] = _canonical_units(var.attrs.get("units"), canon)
-        attrs = {k: _decode(nc.attrs[k]) for k in ("title", "platform", "glider_name") if k in nc.attrs}
-    return _finish(ident, columns, units, str(path), attrs)
+        lines = head.decode("utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: unknown format; give a netCDF, ERDDAP .csvp/.csv or CSV file") from None
+    if not lines or "," not in lines[0]:
+        raise DataError(f"{path}: unknown format; give a netCDF, ERDDAP .csvp/.csv or CSV file")
+    if _HEADER.match(lines[0].split(",")[0]) or (len(lines) > 1 and "UTC" in lines[1].split(",")):
+        return "erddap-csv"
+    return "csv"
 
 
-def read_trajectory(path: str | Path) -> Trajectory:
-    """Read any supported file (or a folder of Seaglider dives), choosing the reader from its content."""
+def _is_netcdf(path: Path) -> bool:
+    with path.open("rb") as f:
+        head = f.read(8)
+    return head[:3] == b"CDF" or head == b"\x89HDF\r\n\x1a\n"
+
+
+def read_trajectory(path: str | Path, columns: dict[str, str] | None = None) -> Trajectory:
+    """Read any supported file (or a folder of one platform's files), choosing the reader from its content."""
     path = Path(path)
     if path.is_dir():
-        dives = sorted(path.glob("*.nc"))
-        if not dives:
-            raise UsageError(f"{path}: a folder of Seaglider dives needs .nc files in it")
-        return read_seaglider_nc(dives)
+        files = sorted(p for p in path.iterdir() if p.is_file() and not p.name.startswith("."))
+        ncs = [p for p in files if _is_netcdf(p)]
+        if not ncs:
+            raise UsageError(f"{path}: a folder of dives needs netCDF files in it")
+        return read_netcdf(ncs)
     if not path.is_file():
         raise UsageError(f"{path}: no such file")
-    with path.open("rb") as f:
-        magic = f.read(8)
-    if magic[:3] == b"CDF":
-        return read_seaglider_nc(path)
-    if magic[:8] == b"\x89HDF\r\n\x1a\n":
-        return read_netcdf4(path)
-    if magic[:2] == b"\x1f\x8b" or path.suffix.lower() in (".csv", ".csvp", ".txt"):
-        return read_erddap_csv(path)
-    raise UsageError(f"{path}: unknown format; give an ERDDAP .csvp(.gz), a Seaglider .nc or a netCDF4 file")
+    if columns:
+        return read_csv_mapped(path, columns)
+    fmt = detect_format(path)
+    if fmt == "netcdf":
+        return read_netcdf(path)
+    return read_erddap_csv(path)

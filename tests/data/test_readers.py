@@ -76,7 +76,8 @@ def test_seaglider_dives_are_one_deployment_with_raw_chlorophyll():
     assert int(t["salinity"].isna().sum()) == 116
     # rows without salinity (near the surface and at the dive's turn) are kept for their temperature
     assert t.loc[t["salinity"].isna(), "temperature"].notna().all()
-    assert t["depth"].max() == pytest.approx(1010.4065, abs=1e-3)
+    # ctd_depth (the CTD sample depth) is preferred over the engineering depth (max 1010.4065)
+    assert t["depth"].max() == pytest.approx(1010.5992, abs=1e-3)
 
 
 def test_voto_netcdf4_reads_2868_samples_and_blanks_5_salinities():
