@@ -10,7 +10,8 @@ Layouts recognised (by dimensions, variable names and attributes, never by folde
     OceanGliders OG1 trajectories (``N_MEASUREMENTS``, upper-case ``TIME, LATITUDE, LONGITUDE, DEPTH,
     PRES, TEMP, PSAL, CNDC, CHLA``); Spray's lower-case ``n_measurements`` variant too.
 ``erddap-row``
-    ERDDAP tabledap ``.nc`` replies (one flat ``row`` dimension, strings as char arrays).
+    ERDDAP tabledap ``.nc`` replies (one flat ``row`` dimension, strings as char arrays); the per-sample
+    ``precise_time / precise_lat / precise_lon`` are preferred over the per-profile ``time`` etc.
 ``ngdac``
     IOOS NGDAC v2 profile files (``time`` dimension, ``lat`` / ``lon``, ``profile_id`` scalar).
 ``timeseries``
@@ -40,9 +41,9 @@ HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 BAD_FLAGS = (3, 4)
 #: Canonical column -> file names, most preferred first (matched case-insensitively).
 NAMES: dict[str, tuple[str, ...]] = {
-    "time": ("ctd_time", "time", "precise_time"),
-    "latitude": ("latitude", "lat"),
-    "longitude": ("longitude", "lon"),
+    "time": ("ctd_time", "precise_time", "time"),
+    "latitude": ("precise_lat", "latitude", "lat"),
+    "longitude": ("precise_lon", "longitude", "lon"),
     "depth": ("ctd_depth", "depth"),
     "pressure": ("ctd_pressure", "pressure", "pres"),
     "temperature": ("temperature", "temp"),

@@ -1,10 +1,22 @@
 """Quality filtering of trajectories: the automated form of the paper's manual review.
 
-A trajectory is kept when it is big enough (rows, duration, spatial extent) and continuous enough
-(largest time gap, largest distance gap between consecutive samples). Every threshold lives in
-:class:`QualityConfig`; every measured value and every reason for a rejection is reported in a
-:class:`QualityVerdict`. A person can overrule the filter with a reject list (one dataset id a line,
-``#`` starts a comment), which :func:`assess` honours.
+Three levels, every threshold in :class:`QualityConfig`:
+
+* **rows** (:func:`filter_rows`, applied when a dataset lands in the store): rows shallower than
+  ``min_depth_m`` (in air, or drifting at the surface) and rows whose salinity is below
+  ``min_salinity`` (the conductivity cell out of the water: salinity ~0, temperature of the air) are
+  dropped, with a count per rule. QARTOD-flagged readings are blanked by the readers already.
+* **a trajectory** (:func:`assess`) is kept when it is big enough (rows, duration, spatial extent). Long
+  gaps in time or distance do **not** reject it: a glider that sits at the surface for hours, or a file
+  that holds two missions, is cut into segments at every gap longer than ``max_time_gap_h`` or
+  ``max_distance_gap_km``, and no window straddles a gap (:mod:`rlpomcp.data.windows`). The verdict
+  reports the largest gaps and the number of segments.
+* **a window** is rejected when its value range is below ``min_range_<variable>`` (e.g. 0.1 C), so
+  rescaling to [0, 1] never stretches sensor noise.
+
+Every measured value and every reason for a rejection is reported in a :class:`QualityVerdict`. A
+person can overrule the filter with a reject list (one dataset id a line, ``#`` starts a comment),
+which :func:`assess` honours.
 """
 
 from __future__ import annotations
@@ -39,9 +51,25 @@ class QualityConfig:
     min_extent_km: float = 1.0
     """Smallest diagonal of the track's latitude/longitude bounding box, km (a window is about 1 km)."""
     max_time_gap_h: float = 12.0
-    """Longest allowed time between consecutive samples, hours (a glider surfaces every few hours)."""
+    """A longer time between consecutive samples starts a new segment, hours."""
     max_distance_gap_km: float = 10.0
-    """Longest allowed great-circle jump between consecutive samples, km."""
+    """A longer great-circle jump between consecutive samples starts a new segment, km."""
+    min_depth_m: float = 0.5
+    """Rows shallower than this are dropped (in air or at the surface), metres."""
+    min_salinity: float = 2.0
+    """Rows with a salinity below this are dropped (cell out of the water); 0 keeps them (fresh water)."""
+    min_range_temperature: float = 0.1
+    """Smallest value range of a temperature window, degC."""
+    min_range_salinity: float = 0.02
+    """Smallest value range of a salinity window, PSU."""
+    min_range_conductivity: float = 0.01
+    """Smallest value range of a conductivity window, S/m."""
+    min_range_chlorophyll: float = 0.05
+    """Smallest value range of a chlorophyll window, in the deployment's units."""
+
+    def min_range(self, variable: str) -> float:
+        """The smallest window value range of ``variable`` (0 for an unknown variable)."""
+        return float(getattr(self, f"min_range_{variable}", 0.0))
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -58,7 +86,7 @@ class QualityVerdict:
     reasons: list[str] = field(default_factory=list)
     """Why it was rejected (empty when kept), one short phrase per failed check."""
     metrics: dict[str, float] = field(default_factory=dict)
-    """rows, duration_h, extent_km, max_time_gap_h, max_distance_gap_km."""
+    """rows, duration_h, extent_km, max_time_gap_h, max_distance_gap_km, segments."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (as stored in the manifest)."""
@@ -132,14 +160,51 @@ def assess(
         reasons.append(f"duration {m['duration_h']:.2f} h < {cfg.min_duration_h:g} h")
     if m["extent_km"] < cfg.min_extent_km:
         reasons.append(f"extent {m['extent_km']:.2f} km < {cfg.min_extent_km:g} km")
-    if m["max_time_gap_h"] > cfg.max_time_gap_h:
-        reasons.append(f"time gap {m['max_time_gap_h']:.2f} h > {cfg.max_time_gap_h:g} h")
-    if m["max_distance_gap_km"] > cfg.max_distance_gap_km:
-        reasons.append(f"distance gap {m['max_distance_gap_km']:.2f} km > {cfg.max_distance_gap_km:g} km")
+    m["segments"] = float(count_segments(table, cfg))
     if dataset_id is not None and reject_list and dataset_id in reject_list:
         why = reject_list[dataset_id]
         reasons.append(f"on the reject list{': ' + why if why else ''}")
     return QualityVerdict(kept=not reasons, reasons=reasons, metrics=m)
+
+
+def segment_starts(table: pd.DataFrame, config: QualityConfig | None = None) -> np.ndarray:
+    """Row numbers where a new segment begins (0 first): after a gap in time or distance.
+
+    Shapes: ``table`` ``(n, k)`` sorted by time with ``time, latitude, longitude``; returns ``(s,)``.
+    """
+    cfg = config or QualityConfig()
+    if len(table) < 2:
+        return np.array([0], dtype=np.int64)
+    t = pd.to_datetime(table["time"], utc=True)
+    dt_h = np.diff((t - t.iloc[0]).dt.total_seconds().to_numpy()) / 3600.0
+    lat, lon = table["latitude"].to_numpy(float), table["longitude"].to_numpy(float)
+    step = haversine_km(lat[:-1], lon[:-1], lat[1:], lon[1:])
+    gaps = np.flatnonzero((dt_h > cfg.max_time_gap_h) | (step > cfg.max_distance_gap_km)) + 1
+    return np.concatenate([[0], gaps]).astype(np.int64)
+
+
+def count_segments(table: pd.DataFrame, config: QualityConfig | None = None) -> int:
+    """How many segments the gaps cut ``table`` into (see :func:`segment_starts`)."""
+    return len(segment_starts(table.sort_values("time", kind="stable"), config))
+
+
+def filter_rows(
+    table: pd.DataFrame, config: QualityConfig | None = None
+) -> tuple[pd.DataFrame, dict[str, int]]:
+    """Drop in-air and surface rows (module docstring); returns the kept rows and a count per rule.
+
+    Shapes: ``table`` ``(n, k)`` with ``depth`` and optionally ``salinity``; returns ``(m, k)``.
+    """
+    cfg = config or QualityConfig()
+    depth = table["depth"].to_numpy(dtype=np.float64)
+    shallow = depth < cfg.min_depth_m
+    fresh = np.zeros(len(table), dtype=bool)
+    if "salinity" in table.columns and cfg.min_salinity > 0:
+        sal = table["salinity"].to_numpy(dtype=np.float64)
+        fresh = np.isfinite(sal) & (sal < cfg.min_salinity) & ~shallow
+    drop = shallow | fresh
+    counts = {"shallower_than_min_depth": int(shallow.sum()), "salinity_below_min": int(fresh.sum())}
+    return table.loc[~drop].reset_index(drop=True), counts
 
 
 def honour_reject_list(

@@ -14,8 +14,12 @@ The paper's pipeline, as done here for one variable of one trajectory (rows sort
 4. rotate each block to its minimum-area bounding box (scipy ``ConvexHull`` + rotating calipers: the
    best box has a side on a hull edge), long side along ``x``, origin at the box corner; keep the
    points inside ``[0, extent] x [0, extent]`` (a guard: with step 3 it keeps every point);
+   A gap longer than ``max_time_gap_h`` or ``max_distance_gap_km`` between consecutive rows also ends
+   a block (a deployment is cut into segments at its gaps; no window straddles one);
 5. reject a block with fewer than ``min_points`` samples, a long side under ``min_span`` metres
-   (one profile has no horizontal structure to plan over) or a constant value;
+   (one profile has no horizontal structure to plan over) or a value range below ``min_range``
+   (rescaled to [0, 1] it would be sensor noise; the thresholds come from
+   :class:`~rlpomcp.data.quality.QualityConfig`);
 6. rescale the value to [0, 1] within the window (the original range and units are kept).
 
 Depth stays depth below the surface in metres (positive down): it is physically meaningful and the
@@ -51,6 +55,12 @@ class WindowConfig:
     """Shortest long side of a window's bounding box, metres."""
     max_depth: float | None = None
     """Samples deeper than this (metres) are left out before cutting; None keeps every depth."""
+    min_range: float = 0.0
+    """Smallest value range (max - min, original units) of a window; a flatter one is rejected."""
+    max_time_gap_h: float = 12.0
+    """A longer time between consecutive samples ends a window, hours."""
+    max_distance_gap_km: float = 10.0
+    """A longer jump between consecutive samples ends a window, km."""
 
     def __post_init__(self) -> None:
         if self.extent <= 0 or self.min_points < 2 or self.min_span < 0 or self.min_span > self.extent:
@@ -177,10 +187,14 @@ def cut_windows(
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
     phase = np.random.default_rng(seed).uniform(0.0, config.extent)
     labels = np.floor((s + phase) / config.extent).astype(np.int64)
+    secs = (sub["time"] - sub["time"].iloc[0]).dt.total_seconds().to_numpy()
+    steps = np.hypot(*np.diff(xy, axis=0).T)
+    gap = (np.diff(secs) > 3600.0 * config.max_time_gap_h) | (steps > 1000.0 * config.max_distance_gap_km)
+    labels = labels + np.concatenate([[0], np.cumsum(gap)]) * (int(labels.max()) + 1)
     bounds = np.flatnonzero(np.diff(labels)) + 1
     depth, value, times = sub["depth"].to_numpy(), sub[variable].to_numpy(), sub["time"]
     windows: list[Window] = []
-    rejected = {"points": 0, "span": 0, "constant": 0}
+    rejected = {"points": 0, "span": 0, "constant": 0, "range": 0}
     for lo, hi in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [len(s)]]), strict=True):
         if hi - lo < config.min_points:
             rejected["points"] += 1
@@ -200,6 +214,9 @@ def cut_windows(
         vlo, vhi = float(v.min()), float(v.max())
         if vhi - vlo <= 1e-12 * max(1.0, abs(vhi)):
             rejected["constant"] += 1
+            continue
+        if vhi - vlo < config.min_range:
+            rejected["range"] += 1
             continue
         idx = np.flatnonzero(keep) + lo
         origin = _rotate(corner[None, :], -angle)[0]

@@ -1,0 +1,205 @@
+"""Build the shipped glider corpus (``rlpomcp/assets/glider/corpus/``) and the trimmed reader fixtures.
+
+Run by a developer, never at run or test time::
+
+    python scripts/build_glider_assets.py /work/shared/data/glider
+
+For each of the 13 deployments it runs the package's own reader on the original files and writes the
+reader's table as ``<id>.parquet`` (zstd), its units / cleaning / attributes into ``index.json`` and the
+source's PROVENANCE beside it. It also writes trimmed copies of one real file per format into
+``tests/data/real/`` (the first rows of each file's sample dimension, every attribute kept) with the
+PROVENANCE, for the reader tests.
+"""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import json
+import shutil
+import sys
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from rlpomcp.data.readers import read_netcdf, read_trajectory  # noqa: E402
+
+OUT = ROOT / "rlpomcp" / "assets" / "glider" / "corpus"
+FIXTURES = ROOT / "tests" / "data" / "real"
+
+#: dataset id -> (source paths relative to the glider folder, PROVENANCE path or None, format).
+DEPLOYMENTS: dict[str, tuple[tuple[str, ...], str | None, str]] = {
+    "whoi_406-20160902T1700": (("../erddap/whoi_406-20160902T1700.cassette.yaml",), None, "ERDDAP .csvp"),
+    "Smilla77-20221208T1145": (("voto_nrt.nc",), None, "pyglider / VOTO timeseries netCDF4"),
+    "SG542": (("sg542",), None, "Seaglider basestation dives (sg_data_point)"),
+    "ooi_ga538_2016": (("more/ooi_ga538_2016/ga_538-20151124T1730-delayed.nc",),
+                       "more/ooi_ga538_2016/PROVENANCE.txt", "ERDDAP .nc reply (flat row, QARTOD)"),
+    "sg015_labsea_2004": (("more/sg015_labsea_2004/sg015_20040929T140907_delayed.nc",
+                           "more/sg015_labsea_2004/sg015_20050213T230253_delayed.nc"),
+                          "more/sg015_labsea_2004/PROVENANCE.txt", "OG1 netCDF4"),
+    "sg033_puertorico_2010": (("more/sg033_puertorico_2010/sg033_20100903T182416_delayed.nc",),
+                              "more/sg033_puertorico_2010/PROVENANCE.txt", "OG1 netCDF4"),
+    "voto_sea067_m37_2022": (("more/voto_sea067_m37_2022/nrt_SEA067_M37.nc",),
+                             "more/voto_sea067_m37_2022/PROVENANCE.txt", "pyglider timeseries netCDF4"),
+    "sg005_isr_2008": (("more/sg005_isr_2008",), "more/sg005_isr_2008/PROVENANCE.txt",
+                       "Seaglider basestation dives (older sg_data_point layout)"),
+    "sg249_nanoos_2024": (("more/sg249_nanoos_2024/sg249_nanoos_apr2024_dives010-039_merged.csv.gz",),
+                          "more/sg249_nanoos_2024/PROVENANCE.txt", "plain CSV (merged basestation dives)"),
+    "sg561_lofoten_2016": (("more/sg561_lofoten_2016/sg561_dives2-9_merged.csv.gz",),
+                           "more/sg561_lofoten_2016/PROVENANCE.txt", "plain CSV (merged basestation dives)"),
+    "spray_sp028_cugn_2023": (("more/spray_sp028_cugn_2023/sp028_20230202T1637_R.nc",),
+                              "more/spray_sp028_cugn_2023/PROVENANCE.txt", "OG1 netCDF4 (Spray)"),
+    "sg637_oban_2018": (("more/sg637_oban_2018/637_timeseries.nc",), "more/sg637_oban_2018/PROVENANCE.txt",
+                        "bare netCDF3 timeseries, MATLAB datenum"),
+    "ru29_challenger_2017": (("more/ru29_challenger_2017",), "more/ru29_challenger_2017/PROVENANCE.txt",
+                             "IOOS NGDAC v2 profile netCDF"),
+}  # fmt: skip
+
+#: Today's three deployments: their attribution (the shared README's table).
+EARLIER_PROVENANCE = {
+    "whoi_406-20160902T1700": "IOOS Glider DAC ERDDAP (https://gliders.ioos.us/erddap, tabledap .csvp) reply "
+    "for Slocum glider deployment whoi_406-20160902T1700, New England shelf, 2016-09-02..20. Source: "
+    "ioos/gliderpy @ c6a050b8 : tests/cassettes/test_fetchers/test_standardise_variables.yaml (the "
+    "cassette's body). IOOS Glider DAC data are public.",
+    "Smilla77-20221208T1145": "VOTO glider 'Smilla', Bornholm Basin (Baltic), Dec 2022, netCDF4. Source: "
+    "GliderToolsCommunity/GliderTools @ 9e4c287b : tests/data/voto_nrt.nc. Voice of the Ocean data, CC BY 4.0.",
+    "SG542": "Seaglider SG542 dive files (netCDF3), Southern Ocean near 43 S 8.5 E, Jan/Feb 2016. Source: "
+    "GliderToolsCommunity/GliderTools @ 9e4c287b : tests/data/p5420304.nc ... p5420309.nc.",
+}
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def read_source(glider: Path, rels: tuple[str, ...]):  # noqa: ANN201
+    paths = [glider / r for r in rels]
+    if paths[0].suffix == ".yaml":
+        import yaml
+
+        from rlpomcp.data.readers import read_erddap_csv
+
+        body = yaml.safe_load(paths[0].read_text())["interactions"][0]["response"]["body"]["string"]
+        return read_erddap_csv(body, dataset_id="whoi_406-20160902T1700")
+    if len(paths) > 1:
+        return read_netcdf(paths)
+    return read_trajectory(paths[0])
+
+
+def build_corpus(glider: Path) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    index = {}
+    for ds, (rels, prov, fmt) in DEPLOYMENTS.items():
+        traj = read_source(glider, rels)
+        out = OUT / f"{ds}.parquet"
+        table = traj.table.copy()
+        for c in ("depth", "temperature", "salinity", "conductivity", "chlorophyll"):
+            if c in table:  # float32 keeps 7 significant digits, more than any glider sensor resolves
+                table[c] = table[c].astype(np.float32)
+        table.to_parquet(out, index=False, compression="zstd", compression_level=19)
+        prov_name = f"{ds}.PROVENANCE.txt"
+        if prov is not None:
+            shutil.copyfile(glider / prov, OUT / prov_name)
+        else:
+            (OUT / prov_name).write_text(f"name: {ds}\n{EARLIER_PROVENANCE[ds]}\n", encoding="utf-8")
+        index[ds] = {
+            "file": out.name, "sha256": sha256(out), "rows": len(traj.table), "units": traj.units,
+            "cleaning": asdict(traj.cleaning), "attrs": traj.attrs, "format": fmt,
+            "source": ", ".join(rels), "provenance": prov_name,
+        }  # fmt: skip
+        print(f"{ds}: {len(traj.table)} rows, {out.stat().st_size} bytes, {traj.variables}")
+    (OUT / "index.json").write_text(json.dumps(index, indent=1, default=str) + "\n", encoding="utf-8")
+
+
+def trim_netcdf(src: Path, dst: Path, n: int) -> None:
+    """Copy ``src`` keeping the first ``n`` samples of every variable on its sample dimension."""
+    from rlpomcp.data.netcdf import _sample_dim, open_netcdf
+
+    nc = open_netcdf(src)
+    dim = _sample_dim(nc)
+    with src.open("rb") as f:
+        classic = f.read(3) == b"CDF"
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    if classic:
+        from scipy.io import netcdf_file
+
+        out = netcdf_file(dst, "w")
+        for k, v in nc.attrs.items():
+            setattr(out, k, v)
+        out.createDimension(dim, min(n, nc.dims[dim]))
+        for name, var in nc.variables.items():
+            if var.dims != (dim,):
+                continue
+            data = var.load()[:n]
+            if data.dtype.kind == "S":
+                continue
+            v = out.createVariable(name, data.dtype.newbyteorder("="), (dim,))
+            v[:] = data
+            for k, a in var.attrs.items():
+                setattr(v, k, a)
+        out.close()
+        return
+    import h5netcdf
+
+    with h5netcdf.File(dst, "w") as out:
+        out.attrs.update({k: v for k, v in nc.attrs.items()})
+        out.dimensions = {dim: min(n, nc.dims[dim])}
+        for name, var in nc.variables.items():
+            if var.dims != (dim,):
+                continue
+            data = var.load()[:n]
+            fill = var.attrs.get("_FillValue")
+            kw = {"fillvalue": fill} if fill is not None else {}
+            v = out.create_variable(name, (dim,), data=data, **kw)
+            for k, a in var.attrs.items():
+                if k != "_FillValue" and not str(k).startswith("DIMENSION"):
+                    v.attrs[k] = a
+
+
+def build_fixtures(glider: Path) -> None:
+    FIXTURES.mkdir(parents=True, exist_ok=True)
+    more = glider / "more"
+    trims = {
+        "ooi_ga538_2016/ga_538-20151124T1730-delayed.nc": 1500,
+        "sg015_labsea_2004/sg015_20050213T230253_delayed.nc": 1200,
+        "voto_sea067_m37_2022/nrt_SEA067_M37.nc": 1200,
+        "spray_sp028_cugn_2023/sp028_20230202T1637_R.nc": 600,
+        "sg637_oban_2018/637_timeseries.nc": 900,
+    }
+    for rel, n in trims.items():
+        trim_netcdf(more / rel, FIXTURES / rel, n)
+    whole = ["sg005_isr_2008/p0050001_20080606.nc", "sg005_isr_2008/p0050002_20080606.nc",
+             "ru29_challenger_2017/ru29_20170129T223716Z_delayed.nc",
+             "sg561_lofoten_2016/sg561_dives2-9_merged.csv.gz"]  # fmt: skip
+    for rel in whole:
+        (FIXTURES / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(more / rel, FIXTURES / rel)
+    src = more / "sg249_nanoos_2024/sg249_nanoos_apr2024_dives010-039_merged.csv.gz"
+    lines = gzip.decompress(src.read_bytes()).decode().splitlines(keepends=True)[:1500]
+    dst = FIXTURES / "sg249_nanoos_2024" / "sg249_first1499rows.csv"
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text("".join(lines), encoding="utf-8")
+    for folder in {Path(r).parts[0] for r in [*trims, *whole, "sg249_nanoos_2024/x"]}:
+        shutil.copyfile(more / folder / "PROVENANCE.txt", FIXTURES / folder / "PROVENANCE.txt")
+    (FIXTURES / "README.md").write_text(
+        "# Real glider files, one per format, for the reader tests\n\n"
+        "Each folder holds a file of `../shared/data/glider/more/<folder>/` and its PROVENANCE.txt. Files "
+        "over ~500 kB were trimmed by `scripts/build_glider_assets.py` to the first rows of their sample "
+        "dimension (every global and variable attribute kept, variables off that dimension dropped): "
+        + ", ".join(f"`{r}` ({n} rows)" for r, n in trims.items())
+        + ". `sg249_first1499rows.csv` is the header and first 1,499 rows of the merged CSV. The others are "
+        "copied unchanged.\n",
+        encoding="utf-8",
+    )
+
+
+if __name__ == "__main__":
+    warnings.simplefilter("ignore")
+    source = Path(sys.argv[1] if len(sys.argv) > 1 else "../shared/data/glider").resolve()
+    build_corpus(source)
+    build_fixtures(source)
