@@ -2,165 +2,291 @@
 
 :func:`corpus_trajectories` is the one seam between the data layer and the scenarios. It reads the
 corpus store (:func:`~rlpomcp.data.store.default_store_path`); on first use it builds the shipped real
-data into the store (the **embedded default corpus**: the IOOS Glider DAC reply of ``whoi_406``, the
-VOTO glider Smilla and the Seaglider SG542 dives), so a fresh clone has a corpus without a network.
-Only datasets the quality filter keeps (thresholds and the person's reject list) are returned.
+data into the store: the **embedded default corpus** of 13 real glider deployments
+(``rlpomcp/assets/glider/corpus/``: the readers' tables as zstd parquet, ``index.json``, and each
+deployment's PROVENANCE beside it), so a fresh clone has a corpus without a network. Only datasets the
+quality filter keeps (thresholds and the person's reject list) are returned, one at a time: a corpus of
+a thousand deployments is never all in memory.
 
-**The split** is recorded in the manifest for :data:`DEFAULT_SPLIT_SEED`, per variable, by the rule
-the scenarios apply (:func:`rlpomcp.scenarios.common.plan_split`): with two or more carriers, the
-sorted dataset ids are permuted by ``numpy.random.default_rng(seed)`` and the first
-``max(1, round(test_fraction * n))`` are held out; with one, its rows are cut into ``time_blocks``
-blocks and block ``rng.integers(time_blocks)`` is held out.
+**The split** is :mod:`rlpomcp.data.split`'s: per deployment, for every variable, decided when the
+dataset lands and never moved. The shipped index pins SG542 as held out (see :data:`PINNED`).
+
+**Ingest** (:func:`ingest_paths`) never loses data silently: an id already in the store is refused
+unless ``replace`` (overwrite), ``as_id`` (land under another id) or ``append`` (merge the new rows,
+e.g. more dives of the same glider) is given; one unreadable file is reported and the rest land.
 """
 
 from __future__ import annotations
 
+import json
 import logging
-from collections import defaultdict
-from collections.abc import Sequence
+from collections import OrderedDict
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+import pandas as pd
 
-from rlpomcp.data.clean import VARIABLES
-from rlpomcp.data.readers import Trajectory, read_seaglider_nc, read_trajectory
+from rlpomcp.data.clean import CleaningReport, clean_table
+from rlpomcp.data.readers import Trajectory, read_trajectory
 from rlpomcp.data.review import kept_ids
-from rlpomcp.data.store import CorpusStore, ManifestEntry, default_store_path, land_trajectory
-from rlpomcp.errors import UsageError
+from rlpomcp.data.split import build_record, check_not_trained_on, decide
+from rlpomcp.data.store import CorpusStore, Manifest, ManifestEntry, default_store_path, land_trajectory
+from rlpomcp.errors import DataError, UsageError
+
+__all__ = ["check_not_trained_on", "corpus_trajectories", "ingest_paths", "split_record"]
 
 log = logging.getLogger(__name__)
 
-#: Folder of the shipped glider files.
+#: Folder of the shipped glider files (the three original files of the first corpus).
 ASSETS = Path(__file__).resolve().parent.parent / "assets" / "glider"
-#: The shipped files (a folder is a Seaglider deployment of per-dive files).
-SHIPPED = ("whoi_406-20160902T1700.csvp.gz", "voto_nrt.nc", "sg542")
-#: The embedded default corpus: (dataset id as the readers name it, shipped file).
-EMBEDDED: tuple[tuple[str, str], ...] = tuple(
-    zip(("whoi_406-20160902T1700", "Smilla77-20221208T1145", "SG542"), SHIPPED, strict=True)
-)
+#: Folder of the embedded corpus (parquet + index.json + PROVENANCE per deployment).
+CORPUS_ASSETS = ASSETS / "corpus"
 EMBEDDED_SERVER = "embedded"
+#: Kept for the CLI's ``split_seed`` column: the split no longer depends on a seed.
 DEFAULT_SPLIT_SEED = 0
-DEFAULT_TEST_FRACTION = 0.2
-DEFAULT_TIME_BLOCKS = 5
+#: Deployments the shipped corpus pins (id -> held out, why).
+PINNED: dict[str, dict[str, Any]] = {
+    "SG542": {"held_out": True, "why": "lake-chlorophyll's held-out chlorophyll source (15 windows); its "
+              "CTD is held out with it so no SG542 row is ever trained on"},
+}  # fmt: skip
+#: Trajectories kept in memory at once by :func:`corpus_trajectories`.
+CACHE_SIZE = 32
 
-_cache: dict[Path, tuple[tuple, list[Trajectory]]] = {}
+
+@lru_cache(maxsize=1)
+def embedded_index() -> dict[str, dict[str, Any]]:
+    """The shipped corpus index: dataset id -> file, sha256, rows, units, cleaning, attrs, provenance."""
+    return json.loads((CORPUS_ASSETS / "index.json").read_text(encoding="utf-8"))
+
+
+def embedded_ids() -> tuple[str, ...]:
+    """Ids of the embedded default corpus, sorted."""
+    return tuple(sorted(embedded_index()))
+
+
+def read_embedded(dataset_id: str) -> Trajectory:
+    """One shipped deployment as a trajectory (from its parquet file)."""
+    meta = embedded_index()[dataset_id]
+    table = pd.read_parquet(CORPUS_ASSETS / meta["file"])
+    for c in table.columns:
+        if c != "time":
+            table[c] = table[c].astype("float64")
+    c = dict(meta["cleaning"])
+    c["blanked"] = tuple((str(v), int(n)) for v, n in c.get("blanked", ()))
+    attrs = {**meta.get("attrs", {}), "provenance": f"rlpomcp/assets/glider/corpus/{meta['provenance']}"}
+    return Trajectory(dataset_id, table, dict(meta["units"]), f"rlpomcp/assets/glider/corpus/{meta['file']}",
+                      CleaningReport(**c), attrs)
 
 
 def ensure_default_corpus(store: CorpusStore) -> list[str]:
     """Build the shipped datasets the store lacks (or holds damaged) into it; returns the ids added."""
     manifest = store.load_manifest()
-    missing = [(ds, rel) for ds, rel in EMBEDDED
+    if "pinned" not in manifest.split:
+        store.update_manifest(lambda m: m.split.setdefault("pinned", dict(PINNED)))
+    missing = [ds for ds in embedded_ids()
                if ds not in manifest.datasets or store.entry_problem(manifest.datasets[ds], rehash=False)]
-    for ds, rel in missing:
-        traj = read_trajectory(ASSETS / rel)
-        land_trajectory(store, traj, server=EMBEDDED_SERVER, source=f"rlpomcp/assets/glider/{rel}",
-                        dataset_id=ds)
-    if missing or not manifest.split:
+    for ds in missing:
+        traj = read_embedded(ds)
+        land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
+    if missing or "scenarios" not in manifest.split:
         record_split(store)
-    return [ds for ds, _ in missing]
+    return missing
 
 
-def _group(paths: Sequence[Path]) -> list[list[Path]]:
-    """Seaglider dive files of one glider (same folder, same ``p<NNN>`` prefix) go together."""
-    groups: dict[tuple[Path, str], list[Path]] = defaultdict(list)
-    singles: list[list[Path]] = []
+@dataclass(frozen=True)
+class IngestResult:
+    """What one ingested group of files became."""
+
+    entry: ManifestEntry
+    action: str
+    """``added``, ``replaced`` or ``appended``."""
+    held_out_line: str
+    """``held out: yes/no (why)``."""
+
+
+@dataclass(frozen=True)
+class IngestFailure:
+    """A file (or group) that did not land, and why."""
+
+    source: str
+    reason: str
+
+
+def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
+    """Trajectories of one platform as one (rows concatenated, re-cleaned, sorted)."""
+    if len(parts) == 1:
+        return parts[0]
+    table = pd.concat([p.table for p in parts], ignore_index=True)
+    source = ";".join(p.source for p in parts)
+    table, report = clean_table(table, source)
+    units = {**{k: v for p in reversed(parts) for k, v in p.units.items()}}
+    return Trajectory(ident, table, {c: units.get(c, "1") for c in table.columns}, source, report,
+                      dict(parts[0].attrs))
+
+
+def _read_groups(paths: Sequence[Path], columns: dict[str, str] | None
+                 ) -> tuple[dict[str, list[Trajectory]], list[IngestFailure]]:
+    groups: dict[str, list[Trajectory]] = OrderedDict()
+    failures = []
     for p in paths:
         if not p.exists():
             raise UsageError(f"{p}: no such file or folder")
-        if p.is_file():
-            with p.open("rb") as f:
-                if f.read(3) == b"CDF":
-                    groups[(p.parent.resolve(), p.stem[:4])].append(p)
-                    continue
-        singles.append([p])
-    return singles + [sorted(g) for g in groups.values()]
+        try:
+            traj = read_trajectory(p, columns=columns)
+        except (DataError, UsageError) as err:
+            failures.append(IngestFailure(str(p), str(err)))
+            continue
+        groups.setdefault(traj.id, []).append(traj)
+    return groups, failures
 
 
 def ingest_paths(
-    store: CorpusStore, paths: Sequence[Path | str], server: str = "local"
-) -> list[ManifestEntry]:
-    """Read local files with the readers, judge them and land them in ``store`` (Seaglider dives merged)."""
-    entries = []
-    for group in _group([Path(p) for p in paths]):
-        traj = read_seaglider_nc(group) if len(group) > 1 else read_trajectory(group[0])
-        source = ";".join(str(p.resolve()) for p in group)
-        entries.append(land_trajectory(store, traj, server=server, source=source))
-    record_split(store)
-    return entries
+    store: CorpusStore, paths: Sequence[Path | str], server: str = "local", *,
+    replace: bool = False, as_id: str | None = None, append: bool = False,
+    columns: dict[str, str] | None = None, held_out: bool | None = None,
+) -> tuple[list[IngestResult], list[IngestFailure]]:
+    """Read local files, merge those of one platform, judge and land them (module docstring's rules).
+
+    ``held_out`` pins the landed dataset's side of the split (None: the hash rule decides).
+    """
+    if sum((replace, append, as_id is not None)) > 1:
+        raise UsageError("give at most one of --replace, --append and --as")
+    groups, failures = _read_groups([Path(p) for p in paths], columns)
+    if as_id is not None and len(groups) > 1:
+        raise UsageError(f"--as names one dataset, but the files hold {len(groups)}: {', '.join(groups)}")
+    results = []
+    existing = store.load_manifest().datasets
+    for ident, parts in groups.items():
+        ds = as_id or ident
+        traj = _merge(parts, ds)
+        action = "added"
+        if ds in existing:
+            if append:
+                old = store.read(ds)
+                traj, action = _merge([old, traj], ds), "appended"
+            elif replace:
+                action = "replaced"
+            else:
+                failures.append(IngestFailure(traj.source, f"dataset {ds!r} already exists in {store.root}; "
+                                              f"give --replace, --append (merge) or --as NEW_ID"))
+                continue
+        elif append:
+            failures.append(IngestFailure(traj.source, f"--append: no dataset {ds!r} to append to"))
+            continue
+        if held_out is not None:
+            if ds in existing and existing[ds].held_out not in (None, held_out):
+                failures.append(IngestFailure(traj.source, f"--held-out: {ds!r} is already on the other side "
+                                              "of the split, and a decided side never moves"))
+                continue
+            store.update_manifest(lambda m, ds=ds: _pin(m, ds, bool(held_out)))
+        try:
+            entry = land_trajectory(store, traj, server=server, source=traj.source, dataset_id=ds)
+        except DataError as err:
+            failures.append(IngestFailure(traj.source, str(err)))
+            continue
+        line = f"held out: {'yes' if entry.held_out else 'no'} ({entry.held_out_why})"
+        results.append(IngestResult(entry, action, line))
+    if results:
+        record_split(store)
+    return results, failures
 
 
-def split_variable(
-    carriers: Sequence[tuple[str, int]], seed: int = DEFAULT_SPLIT_SEED,
-    test_fraction: float = DEFAULT_TEST_FRACTION, time_blocks: int = DEFAULT_TIME_BLOCKS,
-) -> dict[str, Any]:
-    """The split of one variable's carriers, given as ``(dataset id, rows)`` (see the module docstring)."""
-    carriers = sorted(carriers)
-    rng = np.random.default_rng(seed)
-    if len(carriers) >= 2:
-        order = rng.permutation(len(carriers))
-        n_test = max(1, round(test_fraction * len(carriers)))
-        return {"mode": "deployment", "test": sorted(carriers[i][0] for i in order[:n_test]),
-                "train": sorted(carriers[i][0] for i in order[n_test:])}
-    if not carriers:
-        return {"mode": "none", "train": [], "test": []}
-    (ds, rows), = carriers
-    edges = np.linspace(0, rows, time_blocks + 1).astype(int)
-    b = int(rng.integers(time_blocks))
-    return {"mode": "time-blocks", "train": [ds], "test": [ds],
-            "held_out_rows": [int(edges[b]), int(edges[b + 1])]}
+def _pin(manifest: Manifest, dataset_id: str, held_out: bool) -> None:
+    manifest.split.setdefault("pinned", {})[dataset_id] = {"held_out": held_out,
+                                                           "why": "by data ingest --held-out"}
 
 
-def record_split(
-    store: CorpusStore, seed: int = DEFAULT_SPLIT_SEED, test_fraction: float = DEFAULT_TEST_FRACTION,
-    time_blocks: int = DEFAULT_TIME_BLOCKS,
-) -> dict[str, Any]:
-    """Compute the split of the kept datasets and record it in the manifest."""
+def record_split(store: CorpusStore) -> dict[str, Any]:
+    """Give every dataset without one its side (never changing a decided side); record the split lists."""
     kept = set(kept_ids(store))
-    entries = [e for e in store.entries() if e.dataset_id in kept]
-    split = {"seed": seed, "test_fraction": test_fraction, "time_blocks": time_blocks, "variables": {
-        v: split_variable([(e.dataset_id, e.rows) for e in entries if v in e.variables], seed, test_fraction,
-                          time_blocks) for v in VARIABLES}}
 
-    def change(manifest) -> None:  # noqa: ANN001
-        manifest.split = split
+    def change(manifest: Manifest) -> None:
+        pinned = manifest.split.setdefault("pinned", {})
+        for ds, e in manifest.datasets.items():
+            if e.held_out is None:
+                e.held_out, e.held_out_why = decide(ds, pinned)
+        carriers = {ds: (bool(e.held_out), tuple(e.variables)) for ds, e in manifest.datasets.items()
+                    if ds in kept}
+        manifest.split = {"pinned": pinned, **build_record(carriers)}
 
-    store.update_manifest(change)
-    return split
+    return store.update_manifest(change).split
+
+
+def split_record(store: CorpusStore | None = None) -> dict[str, Any]:
+    """The split of the (default) store as a JSON-ready dict: rule, per scenario/variable train and
+    held-out dataset ids, fingerprint. Save it beside a checkpoint; see :func:`check_not_trained_on`."""
+    store = store or CorpusStore(default_store_path())
+    ensure_default_corpus(store)
+    split = record_split(store)
+    return {k: split[k] for k in ("version", "rule", "scenarios", "fingerprint")}
 
 
 def dataset_split(store: CorpusStore, variable: str = "temperature") -> dict[str, str]:
-    """Dataset id -> ``train``, ``test`` or ``blocks`` (one carrier: time blocks) for ``variable``."""
-    plan = store.load_manifest().split.get("variables", {}).get(variable, {})
-    if plan.get("mode") == "time-blocks":
-        return {ds: "blocks" for ds in plan["train"]}
-    return {**{ds: "train" for ds in plan.get("train", [])}, **{ds: "test" for ds in plan.get("test", [])}}
+    """Dataset id -> ``train`` or ``test`` (held out), for the datasets that carry ``variable``."""
+    kept = set(kept_ids(store))
+    return {e.dataset_id: ("test" if e.held_out else "train") for e in store.entries()
+            if e.dataset_id in kept and (variable in e.variables or not variable)}
 
 
-@lru_cache(maxsize=1)
-def _read_shipped() -> tuple[Trajectory, ...]:
-    out = []
-    for ds, rel in EMBEDDED:
-        traj = read_trajectory(ASSETS / rel)
-        out.append(traj if traj.id == ds else Trajectory(ds, traj.table, traj.units, traj.source,
-                                                          traj.cleaning, traj.attrs))
-    return tuple(out)
+class CorpusView(Sequence):
+    """The kept trajectories of a store, read one at a time (at most :data:`CACHE_SIZE` held)."""
+
+    def __init__(self, store: CorpusStore, entries: list[ManifestEntry]) -> None:
+        self.store = store
+        self.entries = entries
+        self.ids = [e.dataset_id for e in entries]
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def __getitem__(self, i):  # noqa: ANN001, ANN204 - Sequence protocol
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        return _load(self.store.root, self.entries[i].dataset_id, self.entries[i].sha256)
+
+    def __iter__(self) -> Iterator[Trajectory]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def get(self, dataset_id: str) -> Trajectory:
+        """The trajectory of ``dataset_id`` (KeyError naming the kept ids if it is not one)."""
+        try:
+            return self[self.ids.index(dataset_id)]
+        except ValueError:
+            raise KeyError(dataset_id) from None
 
 
-def corpus_trajectories() -> list[Trajectory]:
-    """Every kept trajectory of the default store (the embedded corpus built into it on first use)."""
+_loaded: OrderedDict[tuple[Path, str, str], Trajectory] = OrderedDict()
+
+
+def _load(root: Path, dataset_id: str, sha: str) -> Trajectory:
+    key = (root, dataset_id, sha)
+    if key in _loaded:
+        _loaded.move_to_end(key)
+        return _loaded[key]
+    traj = CorpusStore(root).read(dataset_id)
+    _loaded[key] = traj
+    while len(_loaded) > CACHE_SIZE:
+        _loaded.popitem(last=False)
+    return traj
+
+
+def corpus_entries() -> list[ManifestEntry]:
+    """Manifest entries of the kept datasets of the default store (embedded corpus built on first use)."""
+    store = CorpusStore(default_store_path())
+    ensure_default_corpus(store)
+    kept = set(kept_ids(store))
+    return [e for e in store.entries() if e.dataset_id in kept]
+
+
+def corpus_trajectories() -> CorpusView:
+    """Every kept trajectory of the default store, as a lazy sequence (loaded when touched)."""
     store = CorpusStore(default_store_path())
     try:
-        ensure_default_corpus(store)
+        entries = corpus_entries()
     except OSError as err:
-        log.warning("cannot write the corpus store %s (%s); using the shipped data only", store.root, err)
-        return list(_read_shipped())
-    key = tuple((st.st_mtime_ns, st.st_size) if p.exists() and (st := p.stat()) else (0, 0)
-                for p in (store.manifest_path, store.reject_path))
-    cached = _cache.get(store.root)
-    if cached is not None and cached[0] == key:
-        return list(cached[1])
-    trajs = [store.read(ds) for ds in kept_ids(store)]
-    _cache[store.root] = (key, trajs)
-    return list(trajs)
+        raise DataError(f"cannot write the corpus store {store.root} ({err}); set RLPOMCP_STORE") from err
+    return CorpusView(store, entries)

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import pandas as pd
 
-from rlpomcp.data.quality import QualityConfig, assess, read_reject_list
+from rlpomcp.data.quality import QualityConfig, assess, filter_rows, read_reject_list
 
 if TYPE_CHECKING:
     from rlpomcp.data.readers import Trajectory
@@ -108,6 +108,12 @@ class ManifestEntry:
     """What the reader's cleaning dropped, as the reader reported it."""
     attrs: dict[str, str] = field(default_factory=dict)
     """Descriptive attributes the reader kept (title, platform...)."""
+    held_out: bool | None = None
+    """Its side of the split, decided when it first landed (:mod:`rlpomcp.data.split`), never rewritten."""
+    held_out_why: str = ""
+    """Why it is on that side (the pin or the hash fraction)."""
+    rows_dropped: dict[str, int] = field(default_factory=dict)
+    """Rows the quality row rules dropped when it landed, per rule."""
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ManifestEntry:
@@ -251,6 +257,7 @@ class CorpusStore:
         quality: dict[str, Any],
         cleaning: dict[str, Any] | None = None,
         attrs: dict[str, str] | None = None,
+        rows_dropped: dict[str, int] | None = None,
     ) -> ManifestEntry:
         """Write one dataset (temp file, fsync, rename) and record it in the manifest.
 
@@ -276,9 +283,17 @@ class CorpusStore:
             sha256=file_sha256(tmp), size=tmp.stat().st_size,
             fetched_at=datetime.now(UTC).isoformat(timespec="seconds"),
             quality=dict(quality), cleaning=dict(cleaning or {}), attrs=dict(attrs or {}),
+            rows_dropped=dict(rows_dropped or {}),
         )
 
         def add(manifest: Manifest) -> None:
+            from rlpomcp.data.split import decide
+
+            old = manifest.datasets.get(dataset_id)
+            if old is not None and old.held_out is not None:
+                entry.held_out, entry.held_out_why = old.held_out, old.held_out_why
+            else:
+                entry.held_out, entry.held_out_why = decide(dataset_id, manifest.split.get("pinned"))
             os.replace(tmp, self.root / rel)
             manifest.datasets[dataset_id] = entry
 
@@ -325,13 +340,21 @@ def land_trajectory(
     store: CorpusStore, traj: Trajectory, *, server: str, source: str | None = None,
     dataset_id: str | None = None, config: QualityConfig | None = None,
 ) -> ManifestEntry:
-    """Judge ``traj`` with the quality filter (and the store's reject list) and write it to ``store``.
+    """Drop in-air / surface rows, judge ``traj`` with the quality filter (and the reject list), store it.
 
     Without ``config`` the thresholds are those recorded in the manifest by ``data review`` (else defaults).
+    Its side of the split is decided on first landing and kept on a replace (:mod:`rlpomcp.data.split`).
     """
+    from rlpomcp.errors import DataError
+
     ds = dataset_id or traj.id
     if config is None:
         config = QualityConfig(**store.load_manifest().quality_config)
-    verdict = assess(traj.table, config, dataset_id=ds, reject_list=read_reject_list(store.reject_path))
-    return store.put(ds, traj.table, server=server, source=source or traj.source, units=traj.units,
-                     quality=verdict.to_dict(), cleaning=asdict(traj.cleaning), attrs=dict(traj.attrs))
+    table, dropped = filter_rows(traj.table, config)
+    if table.empty:
+        raise DataError(f"{ds}: every row is shallower than {config.min_depth_m:g} m or has salinity below "
+                        f"{config.min_salinity:g} ({dropped}); is the glider in the water?")
+    verdict = assess(table, config, dataset_id=ds, reject_list=read_reject_list(store.reject_path))
+    return store.put(ds, table, server=server, source=source or traj.source, units=traj.units,
+                     quality=verdict.to_dict(), cleaning=asdict(traj.cleaning), attrs=dict(traj.attrs),
+                     rows_dropped=dropped)

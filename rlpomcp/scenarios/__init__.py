@@ -33,6 +33,8 @@ class ScenarioFamily:
     variants: tuple[str, ...]
     builder: str
     split: str | None = None
+    windows: str | None = None
+    """``module:function(variant, split) -> list`` enumerating the family's windows (glider families)."""
 
     def describe_split(self) -> str:
         """The family's train/held-out split as text."""
@@ -41,15 +43,35 @@ class ScenarioFamily:
         module, _, attr = self.split.partition(":")
         return getattr(importlib.import_module(module), attr)()
 
-    def build(self, variant: str | None, seed: int, split: str) -> World:
-        """Build one world of this family."""
+    def _check(self, variant: str | None, split: str) -> None:
         if variant is not None and variant not in self.variants:
             raise UsageError(
                 f"scenario {self.name!r} has no variant {variant!r}; variants: {', '.join(self.variants)}"
             )
         choose("split", split, SPLITS)
+
+    def build(
+        self, variant: str | None, seed: int, split: str,
+        dataset: str | None = None, window: int | None = None,
+    ) -> World:
+        """Build one world of this family (``dataset`` / ``window`` name a glider window exactly)."""
+        self._check(variant, split)
         module, _, attr = self.builder.partition(":")
-        return getattr(importlib.import_module(module), attr)(variant, int(seed), split)
+        builder = getattr(importlib.import_module(module), attr)
+        if dataset is None and window is None:
+            return builder(variant, int(seed), split)
+        if self.windows is None:
+            raise UsageError(f"scenario {self.name!r} has no corpus windows; --dataset/--window apply to "
+                             f"ocean-ctd and lake-chlorophyll")
+        return builder(variant, int(seed), split, dataset=dataset, window=window)
+
+    def list_windows(self, variant: str | None, split: str) -> list:
+        """The family's windows of ``split`` in seed order (UsageError for families without a corpus)."""
+        self._check(variant, split)
+        if self.windows is None:
+            raise UsageError(f"scenario {self.name!r} has no corpus windows (worlds are drawn by seed)")
+        module, _, attr = self.windows.partition(":")
+        return getattr(importlib.import_module(module), attr)(variant, split)
 
 
 SCENARIOS: Registry[ScenarioFamily] = Registry("scenario")
@@ -61,14 +83,16 @@ for _family in (
         ("temperature", "salinity", "conductivity"),
         "rlpomcp.scenarios.ocean:build_ocean_ctd",
         "rlpomcp.scenarios.ocean:describe_ocean_split",
+        "rlpomcp.scenarios.ocean:list_ocean_windows",
     ),
     ScenarioFamily(
         "lake-chlorophyll",
-        "chlorophyll fluorescence from Seaglider SG542 dives (a sensor never used in training), 3 m lattice, "
-        "along-path sensing",
+        "chlorophyll fluorescence of real glider deployments (a sensor never used in training), 3 m "
+        "lattice, along-path sensing; each window rescaled to [0, 1] from its own units",
         ("chlorophyll",),
         "rlpomcp.scenarios.lake:build_lake_chlorophyll",
         "rlpomcp.scenarios.lake:describe_lake_split",
+        "rlpomcp.scenarios.lake:list_lake_windows",
     ),
     ScenarioFamily(
         "bay-camera",
@@ -92,7 +116,20 @@ def parse_spec(spec: str) -> tuple[ScenarioFamily, str | None]:
     return SCENARIOS.get(name), (variant or None)
 
 
-def make_world(spec: str, seed: int, split: str = "test") -> World:
-    """Build the world named by ``spec`` for ``seed`` (held-out split by default)."""
+def make_world(
+    spec: str, seed: int, split: str = "test", dataset: str | None = None, window: int | None = None
+) -> World:
+    """Build the world named by ``spec`` for ``seed`` (held-out split by default).
+
+    ``dataset`` (and ``window``, its index among that deployment's windows) choose exactly that glider
+    window; ``info["window_id"]`` names it (``<dataset>/<variable>/<index>``).
+    """
     family, variant = parse_spec(spec)
-    return family.build(variant, seed, split)
+    return family.build(variant, seed, split, dataset, window)
+
+
+def list_windows(spec: str, split: str = "test") -> list:
+    """The windows of ``spec`` on ``split`` in seed order: seed ``k`` builds entry ``k``
+    (:class:`~rlpomcp.scenarios.common.WindowRef`: ``window_id``, dataset, variable, index, seed...)."""
+    family, variant = parse_spec(spec)
+    return family.list_windows(variant, split)

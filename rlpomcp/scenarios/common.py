@@ -1,18 +1,18 @@
 """What the glider scenarios share: the train/held-out split, the window pools and window -> World.
 
-**The split** (a function of a split seed, ``rlpomcp.data.corpus.DEFAULT_SPLIT_SEED`` = 0 unless given),
-per variable:
+**The split** is :mod:`rlpomcp.data.split`'s: whole deployments, decided once per deployment (a pin,
+else a hash of its id) for every variable, recorded in the store's manifest. A variable's training
+windows come from the training deployments that carry it, its held-out windows from the held-out ones;
+no deployment is on both sides, and adding a dataset moves nobody. :func:`describe_split` prints it.
 
-* when two or more deployments carry the variable, whole deployments are held out: the deployment ids
-  (sorted) are permuted by ``numpy.random.default_rng(split_seed)`` and the first
-  ``max(1, round(test_fraction * n))`` are the held-out set;
-* when one deployment carries it, its rows (sorted by time) are cut into ``time_blocks`` contiguous
-  blocks of equal row count; block ``rng.integers(time_blocks)`` is held out and the rest (at most two
-  contiguous pieces, before and after it) is for training.
-
-Either way a piece is a contiguous row range of one trajectory, train and held-out pieces never share a
-row, and windows are cut inside each piece (with the split seed as their phase), so no window straddles
-the split and no two windows share a row. :func:`describe_split` prints it.
+**Windows of a split** are enumerable (:func:`list_windows`): per variable, deployments in id order,
+each deployment's windows in along-track order, cut with a fixed phase (split seed 0). Each has a stable
+id ``<dataset>/<variable>/<index>`` (``index`` counts that deployment's windows of that variable). When
+the variable is drawn, the pool is the variables' lists interleaved round-robin (one of each in turn),
+so that consecutive seeds visit every sensor. **Seeds pick windows without replacement**: seed ``k``
+builds window ``k mod n`` of the pool of ``n`` windows, so seeds ``0 .. n-1`` give ``n`` distinct
+worlds, and seed ``k >= n`` wraps around (``info["pass"] = k // n`` says how many times). A dataset
+and window can also be named (``make_world(spec, seed, split, dataset=..., window=...)``).
 
 **A world from a window** (:func:`world_from_window`):
 
@@ -40,8 +40,9 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from rlpomcp.data.corpus import DEFAULT_SPLIT_SEED, corpus_trajectories, split_variable
-from rlpomcp.data.readers import Trajectory
+from rlpomcp.data.corpus import DEFAULT_SPLIT_SEED, corpus_entries, corpus_trajectories
+from rlpomcp.data.quality import QualityConfig
+from rlpomcp.data.store import ManifestEntry
 from rlpomcp.data.windows import Window, WindowConfig, cut_windows
 from rlpomcp.errors import DataError, UsageError
 from rlpomcp.world.base import World
@@ -49,7 +50,8 @@ from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.scattered import ScatteredField
 from rlpomcp.world.sensors import AlongPath
 
-__all__ = ["DEFAULT_SPLIT_SEED", "GliderScenario", "build_glider_world", "describe_split", "plan_split"]
+__all__ = ["DEFAULT_SPLIT_SEED", "GliderScenario", "WindowRef", "build_glider_world", "describe_split",
+           "list_glider_windows", "plan_split"]
 
 
 @dataclass(frozen=True)
@@ -99,56 +101,120 @@ class SplitPlan:
     test: tuple[Piece, ...]
 
 
-def _carriers(variable: str) -> list[Trajectory]:
-    return sorted((t for t in corpus_trajectories() if variable in t.variables), key=lambda t: t.id)
+def _carriers(variable: str) -> list[ManifestEntry]:
+    return sorted((e for e in corpus_entries() if variable in e.variables), key=lambda e: e.dataset_id)
 
 
 def plan_split(scenario: GliderScenario, variable: str, split_seed: int = DEFAULT_SPLIT_SEED) -> SplitPlan:
-    """The split of ``variable`` for ``split_seed`` (:func:`rlpomcp.data.corpus.split_variable`'s rule)."""
-    carriers = {t.id: len(t.table) for t in _carriers(variable)}
+    """The split of ``variable``: whole deployments, on the side recorded in the manifest."""
+    carriers = _carriers(variable)
     if not carriers:
         raise DataError(f"no trajectory in the corpus carries {variable!r}; add one with `rlpomcp data`")
-    plan = split_variable(list(carriers.items()), split_seed, scenario.test_fraction, scenario.time_blocks)
-    if plan["mode"] == "deployment":
-        train = tuple(Piece(ds, 0, carriers[ds]) for ds in plan["train"])
-        test = tuple(Piece(ds, 0, carriers[ds]) for ds in plan["test"])
-        return SplitPlan(variable, split_seed, "deployment", train, test)
-    (ds,) = plan["test"]
-    lo, hi = plan["held_out_rows"]
-    train = tuple(Piece(ds, a, b) for a, b in ((0, lo), (hi, carriers[ds])) if b > a)
-    return SplitPlan(variable, split_seed, "time-blocks", train, (Piece(ds, lo, hi),))
+    train = tuple(Piece(e.dataset_id, 0, e.rows) for e in carriers if not e.held_out)
+    test = tuple(Piece(e.dataset_id, 0, e.rows) for e in carriers if e.held_out)
+    return SplitPlan(variable, split_seed, "deployment", train, test)
+
+
+def window_config(scenario: GliderScenario, variable: str) -> WindowConfig:
+    """The scenario's window settings with the quality thresholds (value range, gaps) of ``variable``."""
+    from dataclasses import replace
+
+    q = quality_config()
+    return replace(scenario.window, min_range=q.min_range(variable), max_time_gap_h=q.max_time_gap_h,
+                   max_distance_gap_km=q.max_distance_gap_km)
+
+
+def quality_config() -> QualityConfig:
+    """The store's quality thresholds (as ``data review --set`` recorded them), else the defaults."""
+    from rlpomcp.data.store import CorpusStore, default_store_path
+
+    return QualityConfig(**CorpusStore(default_store_path()).load_manifest().quality_config)
 
 
 def window_pool(
     scenario: GliderScenario, variable: str, split: str, split_seed: int = DEFAULT_SPLIT_SEED
 ) -> tuple[Window, ...]:
-    """All windows of ``variable`` on one side of the split, in piece order.
+    """All windows of ``variable`` on one side of the split, deployments in id order.
 
-    Cached per process and per corpus content (ids, row counts and sources), so a corpus that changes
+    Cached per process and per corpus content (ids, sides and file hashes), so a corpus that changes
     (a new ingest) is cut again.
     """
-    key = tuple((t.id, len(t.table), t.source) for t in corpus_trajectories())
-    return _window_pool(scenario, variable, split, split_seed, key)
+    key = tuple((e.dataset_id, e.held_out, e.sha256) for e in corpus_entries())
+    return _window_pool(scenario, variable, split, split_seed, key, window_config(scenario, variable))
 
 
 @lru_cache(maxsize=64)
 def _window_pool(
-    scenario: GliderScenario, variable: str, split: str, split_seed: int, corpus_key: tuple
+    scenario: GliderScenario, variable: str, split: str, split_seed: int, corpus_key: tuple,
+    config: WindowConfig,
 ) -> tuple[Window, ...]:
     plan = plan_split(scenario, variable, split_seed)
-    by_id = {t.id: t for t in corpus_trajectories()}
+    corpus = corpus_trajectories()
     pieces = plan.train if split == "train" else plan.test
     out: list[Window] = []
     for p in pieces:
-        trajectory = by_id[p.trajectory_id]
-        out.extend(cut_windows(trajectory, variable, scenario.window, split_seed, (p.start, p.stop)))
+        trajectory = corpus.get(p.trajectory_id)
+        out.extend(cut_windows(trajectory, variable, config, split_seed, (p.start, p.stop)))
     return tuple(out)
 
 
+@dataclass(frozen=True)
+class WindowRef:
+    """One window of a split, as :func:`list_windows` enumerates it."""
+
+    window_id: str
+    """``<dataset>/<variable>/<index>``, stable while the deployment and the settings do not change."""
+    dataset: str
+    variable: str
+    index: int
+    """The window's index among its deployment's windows of that variable (``--window``)."""
+    seed: int
+    """The seed that builds exactly this window (its position in the split's pool)."""
+    rows: tuple[int, int]
+    n_samples: int
+    units: str
+    value_range: tuple[float, float]
+    time_range: tuple[str, str]
+
+
+def window_id(window: Window) -> str:
+    """The stable id of a window: ``<dataset>/<variable>/<index>``."""
+    return f"{window.trajectory_id}/{window.variable}/{window.index}"
+
+
+def _drawable(scenario: GliderScenario, split: str, split_seed: int) -> list[str]:
+    return [v for v in scenario.variables if _carriers(v) and window_pool(scenario, v, split, split_seed)]
+
+
+def seed_pool(
+    scenario: GliderScenario, variant: str | None, split: str, split_seed: int = DEFAULT_SPLIT_SEED
+) -> list[Window]:
+    """The windows seeds pick from, in seed order (round-robin over variables when ``variant`` is None)."""
+    if variant is not None:
+        return list(window_pool(scenario, variant, split, split_seed))
+    lists = [window_pool(scenario, v, split, split_seed) for v in _drawable(scenario, split, split_seed)]
+    out: list[Window] = []
+    for i in range(max((len(x) for x in lists), default=0)):
+        out.extend(x[i] for x in lists if i < len(x))
+    return out
+
+
+def list_glider_windows(
+    scenario: GliderScenario, variant: str | None, split: str, split_seed: int = DEFAULT_SPLIT_SEED
+) -> list[WindowRef]:
+    """Every window of the split, in seed order (seed ``k`` builds entry ``k``)."""
+    return [
+        WindowRef(window_id(w), w.trajectory_id, w.variable, w.index, k, w.rows, len(w.values), w.units,
+                  w.value_range, (str(w.time_range[0]), str(w.time_range[1])))
+        for k, w in enumerate(seed_pool(scenario, variant, split, split_seed))
+    ]
+
+
 def describe_split(scenario: GliderScenario, split_seed: int = DEFAULT_SPLIT_SEED) -> str:
-    """A printable account of the split: per variable, its mode, pieces (rows, times) and window counts."""
-    by_id = {t.id: t for t in corpus_trajectories()}
-    lines = [f"{scenario.name}: split seed {split_seed}"]
+    """A printable account of the split: per variable, its deployments per side and window counts."""
+    entries = {e.dataset_id: e for e in corpus_entries()}
+    lines = [f"{scenario.name}: split by deployment (rule: rlpomcp.data.split)"]
+    distinct = 0
     for variable in scenario.variables:
         try:
             plan = plan_split(scenario, variable, split_seed)
@@ -157,14 +223,15 @@ def describe_split(scenario: GliderScenario, split_seed: int = DEFAULT_SPLIT_SEE
             continue
         lines.append(f"  {variable} (split by {plan.mode}):")
         for side, pieces in (("train", plan.train), ("test", plan.test)):
-            n = len(window_pool(scenario, variable, side, split_seed))
-            lines.append(f"    {side}: {n} windows")
+            pool = window_pool(scenario, variable, side, split_seed)
+            distinct += len(pool) if side == "test" else 0
+            lines.append(f"    {side}: {len(pool)} windows")
             for p in pieces:
-                t = by_id[p.trajectory_id].table["time"]
-                lines.append(
-                    f"      {p.trajectory_id} rows {p.start}-{p.stop} "
-                    f"({t.iloc[p.start]:%Y-%m-%d %H:%M} to {t.iloc[p.stop - 1]:%Y-%m-%d %H:%M} UTC)"
-                )
+                e = entries[p.trajectory_id]
+                n = sum(w.trajectory_id == p.trajectory_id for w in pool)
+                lines.append(f"      {p.trajectory_id}: {n} windows, {e.units.get(variable, '?')}, "
+                             f"{e.time_start[:16]} to {e.time_end[:16]} UTC ({e.held_out_why})")
+    lines.append(f"  held-out windows in all: {distinct} distinct")
     return "\n".join(lines)
 
 
@@ -226,7 +293,10 @@ def world_from_window(
         "time_range": tuple(str(t) for t in window.time_range),
         "split": split,
         "split_seed": split_seed,
+        "window_id": window_id(window),
         "window_index": pool_index,
+        "rescaled": f"values rescaled to [0, 1] within the window from {window.units} "
+        f"{window.value_range[0]:.4g}..{window.value_range[1]:.4g}",
         "n_samples": len(window.values),
         "crs": window.crs,
         "corner": window.corner,
@@ -237,24 +307,57 @@ def world_from_window(
 
 
 def build_glider_world(
-    scenario: GliderScenario, variant: str | None, seed: int, split: str, split_seed: int = DEFAULT_SPLIT_SEED
+    scenario: GliderScenario, variant: str | None, seed: int, split: str,
+    split_seed: int = DEFAULT_SPLIT_SEED, *, dataset: str | None = None, window: int | None = None,
 ) -> World:
-    """Draw the variable (when ``variant`` is None) and a window from the seed, and build its world."""
-    rng = np.random.default_rng(seed)
-    if variant is None:
-        drawable = [
-            v for v in scenario.variables if _carriers(v) and window_pool(scenario, v, split, split_seed)
-        ]
-        if not drawable:
-            raise DataError(f"{scenario.name}: the corpus gives no {split} windows for any variable")
-        variant = drawable[int(rng.integers(len(drawable)))]
-    elif variant not in scenario.variables:
+    """Build the world of seed ``seed`` (window ``seed mod n`` of the split's pool, module docstring),
+    or of the named ``dataset`` / ``window`` (its index among that deployment's windows)."""
+    if variant is not None and variant not in scenario.variables:
         raise UsageError(f"{scenario.name} has no variable {variant!r}; choose one of {scenario.variables}")
-    pool = window_pool(scenario, variant, split, split_seed)
+    if dataset is None and window is not None:
+        raise UsageError("--window needs --dataset (a window index counts within one deployment)")
+    pool = seed_pool(scenario, variant, split, split_seed)
     if not pool:
-        raise DataError(
-            f"{scenario.name}:{variant} has no {split} windows under split seed {split_seed}; "
-            f"try another variable or split"
-        )
-    k = int(rng.integers(len(pool)))
-    return world_from_window(scenario, pool[k], k, split, split_seed)
+        what = f"{scenario.name}:{variant}" if variant else scenario.name
+        raise DataError(f"{what} has no {split} windows; try another variable or split")
+    if dataset is not None:
+        return _named_world(scenario, pool, variant, seed, split, split_seed, dataset, window)
+    k = int(seed) % len(pool)
+    world = world_from_window(scenario, pool[k], k, split, split_seed)
+    world.info["pass"] = int(seed) // len(pool)
+    return world
+
+
+def _named_world(
+    scenario: GliderScenario, pool: list[Window], variant: str | None, seed: int, split: str,
+    split_seed: int, dataset: str, window: int | None,
+) -> World:
+    mine = [(k, w) for k, w in enumerate(pool) if w.trajectory_id == dataset]
+    if not mine:
+        sides = dataset_side(dataset)
+        have = sorted({w.trajectory_id for w in pool})
+        raise UsageError(f"dataset {dataset!r} has no {split} windows of {scenario.name}"
+                         f"{':' + variant if variant else ''} ({sides}); those with some: {', '.join(have)}")
+    variables = sorted({w.variable for _, w in mine})
+    if variant is None and len(variables) > 1 and window is not None:
+        raise UsageError(f"{dataset} has windows of {', '.join(variables)}; name one, e.g. "
+                         f"--scenario {scenario.name}:{variables[0]}")
+    if window is None:
+        k, w = mine[int(seed) % len(mine)]
+    else:
+        match = [(k, w) for k, w in mine if w.index == window]
+        if not match:
+            n = len(mine)
+            raise UsageError(f"{dataset} has {n} {split} windows of {mine[0][1].variable} (0..{n - 1}), "
+                             f"not {window}; list them with `rlpomcp windows`")
+        k, w = match[0]
+    return world_from_window(scenario, w, k, split, split_seed)
+
+
+def dataset_side(dataset: str) -> str:
+    """Where ``dataset`` is in the corpus: its side of the split, or that it is not a kept dataset."""
+    for e in corpus_entries():
+        if e.dataset_id == dataset:
+            return f"it is {'held out' if e.held_out else 'a training deployment'} and carries " + (
+                ", ".join(e.variables))
+    return "it is not a kept dataset of the corpus; see `rlpomcp data list`"

@@ -10,7 +10,14 @@ minimum bounding box, y across it, depth); the vertical spacing spans the window
 from __future__ import annotations
 
 from rlpomcp.data.windows import WindowConfig
-from rlpomcp.scenarios.common import DEFAULT_SPLIT_SEED, GliderScenario, build_glider_world, describe_split
+from rlpomcp.scenarios.common import (
+    DEFAULT_SPLIT_SEED,
+    GliderScenario,
+    WindowRef,
+    build_glider_world,
+    describe_split,
+    list_glider_windows,
+)
 from rlpomcp.world.base import World
 
 OCEAN_CTD = GliderScenario(
@@ -21,9 +28,16 @@ OCEAN_CTD = GliderScenario(
 )
 
 
-def build_ocean_ctd(variant: str | None, seed: int, split: str) -> World:
+def build_ocean_ctd(
+    variant: str | None, seed: int, split: str, *, dataset: str | None = None, window: int | None = None
+) -> World:
     """One Ocean-CTD world for ``seed`` on the ``train`` or ``test`` (held-out) side of the split."""
-    return build_glider_world(OCEAN_CTD, variant, seed, split)
+    return build_glider_world(OCEAN_CTD, variant, seed, split, dataset=dataset, window=window)
+
+
+def list_ocean_windows(variant: str | None, split: str) -> list[WindowRef]:
+    """The windows of ``split`` in seed order (see :func:`rlpomcp.scenarios.common.list_glider_windows`)."""
+    return list_glider_windows(OCEAN_CTD, variant, split)
 
 
 def describe_ocean_split(split_seed: int = DEFAULT_SPLIT_SEED) -> str:
