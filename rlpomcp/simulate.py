@@ -1,4 +1,6 @@
-"""``rlpomcp scenarios`` and ``rlpomcp simulate``: list the scenario families, run one episode."""
+"""``rlpomcp scenarios``, ``rlpomcp windows`` and ``rlpomcp simulate``: list the scenario families and a
+split's windows, run one episode (on a seed's window, a named ``--dataset`` / ``--window``, or the user's
+raster with ``--world PATH --mask RULE``)."""
 
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from rlpomcp.methods import METHODS, MethodOptions, make_policy
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
-from rlpomcp.scenarios import SCENARIOS, SPLITS, make_world
+from rlpomcp.scenarios import SCENARIOS, SPLITS, list_windows, make_world
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,8 +25,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", action="store_true", help="also print each family's train/held-out split")
     p.set_defaults(func=cmd_scenarios)
 
+    p = sub.add_parser("windows", help="list a glider scenario's windows of a split (seed k builds the k-th)")
+    p.add_argument("--scenario", required=True, help="ocean-ctd[:variable] or lake-chlorophyll")
+    p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_windows)
+
     p = sub.add_parser("simulate", help="run one IPP episode and print its result")
-    p.add_argument("--scenario", required=True, help="family[:variant], see `rlpomcp scenarios`")
+    p.add_argument("--scenario", default=None,
+                   help="family[:variant], see `rlpomcp scenarios` (bay-camera with --world)")
     p.add_argument("--method", required=True, help=f"one of: {', '.join(METHODS.names())}")
     p.add_argument("--objective", default="entropy", help=f"one of: {', '.join(OBJECTIVES.names())}")
     p.add_argument("--zscore", default="textbook", help=f"z-score of EI/PI: {' or '.join(ZSCORES)}")
@@ -39,9 +48,59 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="fixed planner parameters for naive-pomcp / tuned-pomcp, e.g. "
         "rollouts=200,gamma=0.95,ttest_p=0.05,max_depth=12 (unnamed ones keep the method's defaults)",
     )
+    add_world_args(p)
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
     p.add_argument("--plot", type=Path, default=None, help="draw the field, mask and path to this PNG")
     p.set_defaults(func=cmd_simulate)
+
+
+def add_world_args(p: argparse.ArgumentParser) -> None:
+    """``--dataset / --window / --world / --mask`` (shared with ``evaluate`` and ``deploy``)."""
+    p.add_argument("--dataset", default=None, help="glider deployment id to run on (see `rlpomcp windows`)")
+    p.add_argument("--window", type=int, default=None,
+                   help="window index within --dataset (the last part of its window_id)")
+    p.add_argument("--world", type=Path, default=None,
+                   help="your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world")
+    p.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
+
+
+def world_for(
+    scenario: str | None, seed: int, split: str, *, dataset: str | None = None, window: int | None = None,
+    world_path: Path | None = None, mask: str | None = None,
+) -> object:
+    """The world a command runs on: the user's raster, a named glider window, or the seed's window."""
+    if world_path is not None:
+        if dataset is not None or window is not None:
+            raise UsageError("--world is a raster of your own; it does not take --dataset / --window")
+        if scenario is not None and not scenario.startswith("bay-camera"):
+            raise UsageError(f"--world builds a bay-camera world, not {scenario!r}; drop --scenario")
+        if mask is None:
+            raise UsageError("--world needs --mask, e.g. --mask 'land:>0' (values above 0 are masked)")
+        from rlpomcp.scenarios.user_raster import build_user_raster_world
+
+        return build_user_raster_world(world_path, mask, seed)
+    if mask is not None:
+        raise UsageError("--mask applies to --world only")
+    if scenario is None:
+        raise UsageError("give --scenario (see `rlpomcp scenarios`) or --world PATH --mask RULE")
+    return make_world(scenario, seed, split, dataset=dataset, window=window)
+
+
+def cmd_windows(args: argparse.Namespace) -> int:
+    """Print the windows of a split, in seed order."""
+    refs = list_windows(args.scenario, args.split)
+    if args.json:
+        from dataclasses import asdict
+
+        print(json.dumps([asdict(r) for r in refs], indent=1))
+        return 0
+    print(f"{'seed':>5} {'window_id':<44} {'samples':>7} {'range':>22} units")
+    for r in refs:
+        span = f"{r.value_range[0]:.4g}..{r.value_range[1]:.4g}"
+        print(f"{r.seed:>5} {r.window_id:<44} {r.n_samples:>7} {span:>22} {r.units}")
+    n = len(refs)
+    print(f"{n} distinct {args.split} windows of {args.scenario}; seed k >= {n} wraps to k mod {n}")
+    return 0
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -75,6 +134,10 @@ def simulate(
     rollout_budget: int = 5000,
     checkpoint: Path | None = None,
     params: PlannerParams | None = None,
+    dataset: str | None = None,
+    window: int | None = None,
+    world_path: Path | None = None,
+    mask: str | None = None,
 ) -> tuple[EpisodeTrace, object]:
     """Build the world and the policy, run one episode; returns the trace and the world."""
     if split not in SPLITS:
@@ -85,7 +148,7 @@ def simulate(
         steps=steps, objective=objective, zscore=zscore, rollout_budget=rollout_budget
     )
     policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params))
-    world = make_world(scenario, seed, split)
+    world = world_for(scenario, seed, split, dataset=dataset, window=window, world_path=world_path, mask=mask)
     return run_episode(world, policy, config, seed), world
 
 
@@ -125,6 +188,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         rollout_budget=args.rollout_budget,
         checkpoint=args.checkpoint,
         params=parse_params(args.params, args.method),
+        dataset=args.dataset,
+        window=args.window,
+        world_path=args.world,
+        mask=args.mask,
     )
     if args.plot is not None:
         from rlpomcp.plot import plot_episode
@@ -137,6 +204,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(
             f"{trace.world}  method={trace.method}  objective={trace.objective}  steps={trace.steps}  "
             f"cumulative_reward={trace.cumulative_reward:.4f}  rmse={trace.rmse:.4f}  "
-            f"generator_calls={trace.generator_calls}"
+            f"generator_calls={trace.generator_calls}  "
+            f"window={world.info.get('window_id', '-')}  "
+            f"source={world.info.get('source', world.info.get('source_id', '-'))}"
         )
     return 0

@@ -1,4 +1,4 @@
-"""``rlpomcp data fetch|ingest|list|stats|verify|review``: build, inspect and check the glider corpus.
+"""``rlpomcp data fetch|ingest|list|stats|verify|review|servers``: build, inspect and check the glider corpus.
 
 Every subcommand takes ``--store DIR`` (default ``$RLPOMCP_STORE``, else ``<checkout>/corpus``, else a
 user data directory). Nothing heavy is imported until a subcommand runs.
@@ -46,10 +46,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     _store_arg(p)
     p.set_defaults(func=cmd_fetch)
 
-    p = dsub.add_parser("ingest", help="add local files (ERDDAP .csvp, Seaglider .nc, netCDF4) to the store")
-    p.add_argument("paths", nargs="+", type=Path, help="files, or folders of Seaglider dives")
+    p = dsub.add_parser("ingest", help="add local glider files (any netCDF layout, ERDDAP .csvp/.csv, CSV)")
+    p.add_argument("paths", nargs="+", type=Path, help="files, or folders of one glider's dives")
+    p.add_argument("--replace", action="store_true", help="overwrite a dataset whose id already exists")
+    p.add_argument("--append", action="store_true", help="merge into the existing dataset (more dives)")
+    p.add_argument("--as", dest="as_id", default=None, metavar="NEW_ID", help="land under this dataset id")
+    p.add_argument("--columns", default=None, metavar="NAME=COLUMN,...",
+                   help="plain CSV column map, e.g. time=t,latitude=lat,longitude=lon,depth=z,temperature=T")
+    p.add_argument("--held-out", choices=("yes", "no"), default=None,
+                   help="pin a new dataset's side of the split (default: the id-hash rule decides)")
     _store_arg(p)
     p.set_defaults(func=cmd_ingest)
+
+    p = dsub.add_parser("servers", help="list the ERDDAP server presets of `data fetch --server`")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_servers)
 
     listings = (("list", cmd_list, "print every dataset of the corpus"),
                 ("stats", cmd_stats, "print corpus totals: datasets, rows, sensors, dates, split"))
@@ -125,14 +136,39 @@ def cmd_fetch(args: argparse.Namespace) -> int:
 
 
 def cmd_ingest(args: argparse.Namespace) -> int:
-    """Add local files to the store."""
+    """Add local files to the store; say what each became and its side of the split."""
     from rlpomcp.data.corpus import ingest_paths
+    from rlpomcp.data.readers import parse_column_map
 
+    columns = parse_column_map(args.columns) if args.columns else None
+    held = None if args.held_out is None else args.held_out == "yes"
     store = _open(args)
-    for entry in ingest_paths(store, args.paths):
-        q = entry.quality
+    results, failures = ingest_paths(store, args.paths, replace=args.replace, as_id=args.as_id,
+                                     append=args.append, columns=columns, held_out=held)
+    for r in results:
+        e, q = r.entry, r.entry.quality
         verdict = "kept" if q.get("kept") else "rejected: " + "; ".join(q.get("reasons", []))
-        print(f"{entry.dataset_id}: {entry.rows} rows, {', '.join(entry.variables)}; {verdict}")
+        dropped = ", ".join(f"{k} {v}" for k, v in e.rows_dropped.items() if v) or "none"
+        print(f"{e.dataset_id}: {r.action}, {e.rows} rows, {', '.join(e.variables)}; {verdict}; "
+              f"rows dropped: {dropped}; {r.held_out_line}")
+    for f in failures:
+        print(f"  not ingested {f.source}: {f.reason}", file=sys.stderr)
+    if failures and not results:
+        raise UsageError(f"nothing was ingested: {failures[0].reason}")
+    return 1 if failures else 0
+
+
+def cmd_servers(args: argparse.Namespace) -> int:
+    """The ERDDAP presets: name, URL, the catalogue search it applies."""
+    from rlpomcp.data.erddap import SERVER_SEARCH, SERVERS
+
+    rows = [{"name": n, "url": u, "search": SERVER_SEARCH.get(n)} for n, u in SERVERS.items()]
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    for r in rows:
+        print(f"{r['name']:<14} {r['url']:<40} search: {r['search'] or '(whole catalogue)'}")
+    print("use one with `rlpomcp data fetch --server NAME`, or give any ERDDAP URL")
     return 0
 
 
@@ -141,14 +177,15 @@ def _rows(store) -> list[dict[str, Any]]:  # noqa: ANN001
     from rlpomcp.data.quality import read_reject_list
     from rlpomcp.data.review import current_verdict
 
-    split = dataset_split(store)
+    split = dataset_split(store, "")
     reject = read_reject_list(store.reject_path)
     out = []
     for e in store.entries():
         v = current_verdict(store, e, reject)
         out.append({"dataset_id": e.dataset_id, "server": e.server, "rows": e.rows, "variables": e.variables,
                     "time_start": e.time_start, "time_end": e.time_end, "bbox": e.bbox, "kept": v.kept,
-                    "reasons": v.reasons, "split": split.get(e.dataset_id, "-") if v.kept else "-"})
+                    "reasons": v.reasons, "split": split.get(e.dataset_id, "-") if v.kept else "-",
+                    "held_out_why": e.held_out_why, "rows_dropped": e.rows_dropped})
     return out
 
 
@@ -181,7 +218,8 @@ def cmd_stats(args: argparse.Namespace) -> int:
         "first": min((r["time_start"] for r in rows), default=""),
         "last": max((r["time_end"] for r in rows), default=""),
         "split": dict(Counter(r["split"] for r in kept)),
-        "split_seed": store.load_manifest().split.get("seed"),
+        "split_rule": store.load_manifest().split.get("rule"),
+        "split_fingerprint": store.load_manifest().split.get("fingerprint"),
     }
     if args.json:
         print(json.dumps(stats, indent=1))
