@@ -12,14 +12,16 @@ a thousand deployments is never all in memory.
 dataset lands and never moved. The shipped index pins SG542 as held out (see :data:`PINNED`).
 
 **Ingest** (:func:`ingest_paths`) never loses data silently: an id already in the store is refused
-unless ``replace`` (overwrite), ``as_id`` (land under another id) or ``append`` (merge the new rows,
-e.g. more dives of the same glider) is given; one unreadable file is reported and the rest land.
+unless ``replace`` (overwrite), ``as_id`` (land under another id) or ``append`` (merge the new rows
+into the dataset of that id, e.g. more dives of the same glider) is given; one unreadable file is reported and the rest land.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
+import tempfile
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -152,8 +154,8 @@ def ingest_paths(
 
     ``held_out`` pins the landed dataset's side of the split (None: the hash rule decides).
     """
-    if sum((replace, append, as_id is not None)) > 1:
-        raise UsageError("give at most one of --replace, --append and --as")
+    if replace and append:
+        raise UsageError("give --replace (overwrite) or --append (merge), not both")
     groups, failures = _read_groups([Path(p) for p in paths], columns)
     if as_id is not None and len(groups) > 1:
         raise UsageError(f"--as names one dataset, but the files hold {len(groups)}: {', '.join(groups)}")
@@ -274,19 +276,30 @@ def _load(root: Path, dataset_id: str, sha: str) -> Trajectory:
     return traj
 
 
+def _usable_store() -> CorpusStore:
+    """The default store with the embedded corpus in it; if it cannot be written, a private temporary
+    store holding only the shipped data (with a warning)."""
+    store = CorpusStore(default_store_path())
+    try:
+        ensure_default_corpus(store)
+        return store
+    except OSError as err:
+        fallback = CorpusStore(Path(tempfile.gettempdir()) / f"rlpomcp-shipped-corpus-{os.getuid()}")
+        log.warning("cannot write the corpus store %s (%s); using the shipped data only (in %s)",
+                    store.root, err, fallback.root)
+        ensure_default_corpus(fallback)
+        return fallback
+
+
 def corpus_entries() -> list[ManifestEntry]:
     """Manifest entries of the kept datasets of the default store (embedded corpus built on first use)."""
-    store = CorpusStore(default_store_path())
-    ensure_default_corpus(store)
+    store = _usable_store()
     kept = set(kept_ids(store))
     return [e for e in store.entries() if e.dataset_id in kept]
 
 
 def corpus_trajectories() -> CorpusView:
     """Every kept trajectory of the default store, as a lazy sequence (loaded when touched)."""
-    store = CorpusStore(default_store_path())
-    try:
-        entries = corpus_entries()
-    except OSError as err:
-        raise DataError(f"cannot write the corpus store {store.root} ({err}); set RLPOMCP_STORE") from err
-    return CorpusView(store, entries)
+    store = _usable_store()
+    kept = set(kept_ids(store))
+    return CorpusView(store, [e for e in store.entries() if e.dataset_id in kept])

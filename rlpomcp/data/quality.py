@@ -73,7 +73,7 @@ class QualityConfig:
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
-            if value < 0:
+            if value < 0 and name != "min_depth_m":
                 raise ValueError(f"quality threshold {name} must be >= 0, got {value}")
 
 

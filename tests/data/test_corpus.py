@@ -1,14 +1,22 @@
-"""The corpus seam reads the three shipped deployments once per process."""
+"""The corpus seam: the 13 shipped deployments, read lazily and cached by content."""
 
 from __future__ import annotations
 
-from rlpomcp.data.corpus import corpus_trajectories
+from rlpomcp.data.corpus import CACHE_SIZE, corpus_trajectories, embedded_ids
 
 
-def test_corpus_holds_the_three_shipped_deployments_and_caches_them():
+def test_corpus_holds_the_thirteen_shipped_deployments_and_caches_them():
     first = corpus_trajectories()
-    assert sorted(t.id for t in first) == ["SG542", "Smilla77-20221208T1145", "whoi_406-20160902T1700"]
-    again = corpus_trajectories()
-    assert all(a is b for a, b in zip(first, again, strict=True))
-    again.clear()
-    assert len(corpus_trajectories()) == 3
+    assert len(first) == 13 and sorted(first.ids) == sorted(embedded_ids())
+    a, b = first.get("SG542"), corpus_trajectories().get("SG542")
+    assert a is b and a.id == "SG542"
+
+
+def test_corpus_is_read_lazily_holding_at_most_the_cache_size():
+    from rlpomcp.data import corpus
+
+    view = corpus_trajectories()
+    corpus._loaded.clear()
+    assert len(view) == 13 and len(corpus._loaded) == 0
+    for _ in view:
+        assert len(corpus._loaded) <= CACHE_SIZE

@@ -11,11 +11,11 @@ import pytest
 from erddap_server import serve_fake_erddap
 
 from rlpomcp.cli import main
-from rlpomcp.data.corpus import EMBEDDED, corpus_trajectories
+from rlpomcp.data.corpus import corpus_trajectories, embedded_ids
 from rlpomcp.data.store import CorpusStore
 
 SG542 = Path(__file__).resolve().parents[2] / "rlpomcp" / "assets" / "glider" / "sg542"
-EMBEDDED_IDS = sorted(ds for ds, _ in EMBEDDED)
+EMBEDDED_IDS = sorted(embedded_ids())
 
 
 @pytest.fixture(scope="module")
@@ -51,22 +51,55 @@ def test_list_on_a_fresh_store_shows_the_embedded_corpus(
 def test_stats_counts_rows_sensors_servers_and_split(store: Path, capsys: pytest.CaptureFixture[str]) -> None:
     stats = _json(capsys, ["data", "stats", "--json", "--store", str(store)])
     manifest = CorpusStore(store).load_manifest()
-    assert stats["datasets"] == 3 and stats["rows"] == sum(e.rows for e in manifest.datasets.values())
-    assert stats["sensors"]["temperature"] == 3 and stats["servers"] == {"embedded": 3}
-    assert stats["split_seed"] == 0 and sum(stats["split"].values()) == 3
+    assert stats["datasets"] == 13 and stats["rows"] == sum(e.rows for e in manifest.datasets.values())
+    assert stats["sensors"]["temperature"] == 13 and stats["servers"] == {"embedded": 13}
+    assert stats["split"] == {"train": 11, "test": 2} and len(stats["split_fingerprint"]) == 12
 
 
-def test_ingest_adds_the_seaglider_dives_as_one_deployment(
+def test_ingest_refuses_an_existing_id_and_lands_it_under_a_new_one(
     store: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    capsys.readouterr()
     dives = sorted(str(p) for p in SG542.glob("*.nc"))
-    assert main(["data", "ingest", *dives, "--store", str(store)]) == 0
+    before = CorpusStore(store).load_manifest().datasets["SG542"]
+    capsys.readouterr()
+    assert main(["data", "ingest", dives[0], "--store", str(store)]) == 2
+    err = capsys.readouterr().err
+    assert "already exists" in err and "--replace" in err and len(err.strip().splitlines()) == 2
+    assert CorpusStore(store).load_manifest().datasets["SG542"].sha256 == before.sha256
+    assert main(["data", "ingest", *dives, "--as", "SG542-copy", "--store", str(store)]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("SG542: ") and "kept" in out
-    entry = CorpusStore(store).load_manifest().datasets["SG542"]
+    assert out.startswith("SG542-copy: added") and "held out: " in out
+    entry = CorpusStore(store).load_manifest().datasets["SG542-copy"]
     assert entry.server == "local" and entry.source.count(";") == len(dives) - 1
     assert "chlorophyll" in entry.variables
+
+
+def test_ingest_append_merges_dives_given_in_separate_calls(
+    store: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    dives = sorted(str(p) for p in SG542.glob("*.nc"))
+    assert main(["data", "ingest", dives[0], "--as", "sg", "--store", str(store)]) == 0
+    first = CorpusStore(store).load_manifest().datasets["sg"]
+    assert main(["data", "ingest", dives[1], "--as", "sg", "--store", str(store)]) == 2
+    assert CorpusStore(store).load_manifest().datasets["sg"].sha256 == first.sha256
+    capsys.readouterr()
+    assert main(["data", "ingest", dives[1], "--as", "sg", "--append", "--store", str(store)]) == 0
+    assert capsys.readouterr().out.startswith("sg: appended")
+    merged = CorpusStore(store).load_manifest().datasets["sg"]
+    assert merged.rows > first.rows and merged.held_out == first.held_out
+    assert merged.time_start == first.time_start and merged.time_end > first.time_end
+
+
+def test_one_bad_file_is_reported_and_the_rest_land(
+    store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "broken.nc"
+    bad.write_bytes(b"CDF\x01" + b"\x00" * 40)
+    good = Path(__file__).parent / "real" / "sg637_oban_2018" / "637_timeseries.nc"
+    capsys.readouterr()
+    assert main(["data", "ingest", str(bad), str(good), "--store", str(store)]) == 1
+    out, err = capsys.readouterr()
+    assert "637_timeseries: added" in out and "broken.nc" in err and "Traceback" not in err
 
 
 def test_verify_fails_and_names_a_file_changed_behind_its_back(
@@ -109,13 +142,13 @@ def test_review_draws_a_sheet_and_the_filter_honours_the_reject_list(
     assert "whoi_406-20160902T1700  # checked by eye" in (store / "reject.txt").read_text()
     monkeypatch.setenv("RLPOMCP_STORE", str(store))
     assert "whoi_406-20160902T1700" not in {t.id for t in corpus_trajectories()}
-    split = CorpusStore(store).load_manifest().split["variables"]["temperature"]
+    split = CorpusStore(store).load_manifest().split["scenarios"]["ocean-ctd"]["temperature"]
     assert "whoi_406-20160902T1700" not in split["train"] + split["test"]
     assert main([*argv, "--accept", "whoi_406-20160902T1700"]) == 0
     assert sorted(t.id for t in corpus_trajectories()) == EMBEDDED_IDS
-    assert main([*argv, "--set", "max_time_gap_h=0.5"]) == 0
-    assert corpus_trajectories() == []
-    assert CorpusStore(store).load_manifest().quality_config["max_time_gap_h"] == 0.5
+    assert main([*argv, "--set", "min_rows=1000000"]) == 0
+    assert len(corpus_trajectories()) == 0
+    assert CorpusStore(store).load_manifest().quality_config["min_rows"] == 1000000
     assert main([*argv, "--set", "nonsense=1"]) == 2
 
 
@@ -127,15 +160,20 @@ def test_the_recorded_split_is_the_one_the_scenarios_use(
 
     monkeypatch.setenv("RLPOMCP_STORE", str(store))
     scenario = common.GliderScenario("probe", ("temperature",), 25.0, WindowConfig())
-    recorded = CorpusStore(store).load_manifest().split
-    for variable in ("temperature", "salinity"):
-        plan = common.plan_split(scenario, variable, recorded["seed"])
-        assert plan.mode == recorded["variables"][variable]["mode"] == "deployment"
-        assert sorted(p.trajectory_id for p in plan.test) == recorded["variables"][variable]["test"]
-        assert sorted(p.trajectory_id for p in plan.train) == recorded["variables"][variable]["train"]
-    plan = common.plan_split(scenario, "chlorophyll", recorded["seed"])
-    (held_out,) = plan.test
-    assert [held_out.start, held_out.stop] == recorded["variables"]["chlorophyll"]["held_out_rows"]
+    recorded = CorpusStore(store).load_manifest().split["scenarios"]
+    for variable in ("temperature", "salinity", "conductivity"):
+        plan = common.plan_split(scenario, variable)
+        assert sorted(p.trajectory_id for p in plan.test) == recorded["ocean-ctd"][variable]["test"]
+        assert sorted(p.trajectory_id for p in plan.train) == recorded["ocean-ctd"][variable]["train"]
+    plan = common.plan_split(scenario, "chlorophyll")
+    assert sorted(p.trajectory_id for p in plan.test) == recorded["lake-chlorophyll"]["chlorophyll"]["test"]
+    assert {"SG542", "sg005_isr_2008"} == set(recorded["ocean-ctd"]["temperature"]["test"])
+
+
+def test_data_servers_lists_the_fetch_presets(capsys: pytest.CaptureFixture[str]) -> None:
+    rows = _json(capsys, ["data", "servers", "--json"])
+    assert {r["name"] for r in rows} == {"ioos-gliders", "secoora", "cencoos"}
+    assert all(r["url"].startswith("https://") for r in rows)
 
 
 def test_fetch_reports_each_failed_dataset_and_a_rerun_completes(
@@ -158,4 +196,5 @@ def test_fetch_reports_each_failed_dataset_and_a_rerun_completes(
     manifest = CorpusStore(root).load_manifest()
     assert set(manifest.datasets) == {"glider_0", "glider_1"}
     assert manifest.datasets["glider_1"].server == url
-    assert manifest.split["variables"]["temperature"]["mode"] == "deployment"
+    temp = manifest.split["scenarios"]["ocean-ctd"]["temperature"]
+    assert {"glider_0", "glider_1"} <= set(temp["train"] + temp["test"])

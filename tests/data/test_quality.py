@@ -12,9 +12,11 @@ from rlpomcp.data.quality import (
     QualityConfig,
     QualityVerdict,
     assess,
+    filter_rows,
     haversine_km,
     honour_reject_list,
     read_reject_list,
+    segment_starts,
     write_reject_list,
 )
 from rlpomcp.data.readers import read_erddap_csv
@@ -36,14 +38,24 @@ def test_the_real_whoi_track_is_kept(whoi: pd.DataFrame) -> None:
     assert verdict.metrics["max_time_gap_h"] < QualityConfig().max_time_gap_h
 
 
-def test_a_gap_cut_into_the_real_track_is_rejected(whoi: pd.DataFrame) -> None:
+def test_a_gap_cut_into_the_real_track_segments_it_instead_of_rejecting(whoi: pd.DataFrame) -> None:
     t0 = whoi["time"].min()
     gap = (whoi["time"] > t0 + pd.Timedelta(days=5)) & (whoi["time"] < t0 + pd.Timedelta(days=8))
     verdict = assess(whoi[~gap])
-    assert not verdict.kept
+    assert verdict.kept and verdict.metrics["segments"] == 2
     assert verdict.metrics["max_time_gap_h"] > 70
-    assert any(r.startswith("time gap") for r in verdict.reasons)
-    assert any(r.startswith("distance gap") for r in verdict.reasons)
+    starts = segment_starts(whoi[~gap].reset_index(drop=True))
+    assert len(starts) == 2 and starts[0] == 0
+
+
+def test_in_air_and_surface_rows_are_dropped_with_a_count_per_rule(whoi: pd.DataFrame) -> None:
+    probe = whoi.iloc[:1000].copy()
+    probe.loc[probe.index[:10], "depth"] = -0.2
+    probe.loc[probe.index[10:14], "salinity"] = 0.3
+    kept, counts = filter_rows(probe)
+    assert counts == {"shallower_than_min_depth": 10, "salinity_below_min": 4} and len(kept) == 986
+    kept, counts = filter_rows(probe, QualityConfig(min_depth_m=-1.0, min_salinity=0.0))
+    assert counts == {"shallower_than_min_depth": 0, "salinity_below_min": 0} and len(kept) == 1000
 
 
 def test_a_short_piece_of_the_real_track_is_too_small(whoi: pd.DataFrame) -> None:
@@ -53,7 +65,8 @@ def test_a_short_piece_of_the_real_track_is_too_small(whoi: pd.DataFrame) -> Non
 
 
 def test_thresholds_come_from_the_config(whoi: pd.DataFrame) -> None:
-    assert not assess(whoi, QualityConfig(max_time_gap_h=1.0)).kept
+    assert not assess(whoi, QualityConfig(min_rows=10**6)).kept
+    assert assess(whoi, QualityConfig(max_time_gap_h=1.0)).metrics["segments"] > 1
     assert assess(whoi.iloc[:300], QualityConfig(min_rows=10, min_duration_h=0, min_extent_km=0)).kept
     with pytest.raises(ValueError, match="min_rows"):
         QualityConfig(min_rows=-1)

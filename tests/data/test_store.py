@@ -112,10 +112,10 @@ def test_unsafe_dataset_ids_get_distinct_file_names() -> None:
 def test_an_unwritable_store_falls_back_to_the_shipped_data(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
-    from rlpomcp.data.corpus import EMBEDDED, corpus_trajectories
+    from rlpomcp.data.corpus import corpus_trajectories, embedded_ids
 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory")
     monkeypatch.setenv("RLPOMCP_STORE", str(blocker / "corpus"))
-    assert sorted(t.id for t in corpus_trajectories()) == sorted(ds for ds, _ in EMBEDDED)
+    assert sorted(t.id for t in corpus_trajectories()) == sorted(embedded_ids())
     assert "using the shipped data only" in caplog.text
