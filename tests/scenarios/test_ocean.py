@@ -8,9 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from rlpomcp.data.corpus import check_not_trained_on, split_record
 from rlpomcp.data.windows import WindowConfig
-from rlpomcp.errors import DataError
-from rlpomcp.scenarios import make_world
+from rlpomcp.errors import DataError, UsageError
+from rlpomcp.scenarios import list_windows, make_world
 from rlpomcp.scenarios.common import build_glider_world, plan_split, window_pool
 from rlpomcp.scenarios.ocean import OCEAN_CTD, describe_ocean_split
 
@@ -47,31 +48,53 @@ def test_world_has_the_paper_lattice_and_provenance():
     assert w.info["scenario"] == "ocean-ctd" and w.info["variable"] == "temperature"
     assert w.info["units"] == "degC" and w.info["split"] == "test" and w.info["split_seed"] == 0
     assert isinstance(w.info["window_index"], int) and w.info["source_id"]
+    assert w.info["window_id"].startswith(w.info["source_id"] + "/temperature/")
     values = w.evaluation_points()[1]
     assert values.min() >= 0.0 and values.max() <= 1.0 and np.ptp(values) > 0.2
 
 
 @pytest.mark.parametrize("variable", ["temperature", "salinity", "conductivity"])
-@pytest.mark.parametrize("split_seed", [0, 1, 2])
-def test_split_never_shares_rows_or_windows(variable, split_seed):
-    plan = plan_split(OCEAN_CTD, variable, split_seed)
-    rows = {side: {(p.trajectory_id, r) for p in pieces for r in range(p.start, p.stop)}
-            for side, pieces in (("train", plan.train), ("test", plan.test))}  # fmt: skip
-    assert rows["train"] and rows["test"] and not rows["train"] & rows["test"]
-    for side in ("train", "test"):
-        spans = sorted((w.trajectory_id, w.rows) for w in window_pool(OCEAN_CTD, variable, side, split_seed))
+def test_split_never_shares_a_deployment_or_rows(variable):
+    plan = plan_split(OCEAN_CTD, variable)
+    train, test = {p.trajectory_id for p in plan.train}, {p.trajectory_id for p in plan.test}
+    assert train and test and not train & test and plan.mode == "deployment"
+    for side, ids in (("train", train), ("test", test)):
+        spans = sorted((w.trajectory_id, w.rows) for w in window_pool(OCEAN_CTD, variable, side))
+        assert {t for t, _ in spans} <= ids
         for (ta, a), (tb, b) in zip(spans, spans[1:], strict=False):
             assert ta != tb or a[1] <= b[0]
-        assert all((t, r[0]) in rows[side] and (t, r[1] - 1) in rows[side] for t, r in spans)
-    expected = "time-blocks" if variable == "conductivity" else "deployment"
-    assert plan.mode == expected
 
 
-def test_split_is_a_function_of_its_seed_and_printable():
-    seeds = {plan_split(OCEAN_CTD, "temperature", s).test for s in range(6)}
-    assert len(seeds) >= 2
-    text = describe_ocean_split(0)
-    assert "split seed 0" in text and "temperature (split by deployment)" in text and "windows" in text
+def test_held_out_ocean_windows_are_at_least_thirty_distinct_and_seeds_pick_them_in_order():
+    refs = list_windows("ocean-ctd", "test")
+    ids = [r.window_id for r in refs]
+    assert len(ids) == len(set(ids)) >= 30
+    assert len([r for r in refs if r.variable == "temperature"]) >= 30
+    worlds = [make_world("ocean-ctd", k, "test") for k in (0, 1, 2, len(refs))]
+    assert [w.info["window_id"] for w in worlds[:3]] == ids[:3]
+    assert worlds[3].info["window_id"] == ids[0] and worlds[3].info["pass"] == 1
+
+
+def test_dataset_and_window_pick_exactly_that_window():
+    w = make_world("ocean-ctd:temperature", 0, "test", dataset="sg005_isr_2008", window=3)
+    assert w.info["window_id"] == "sg005_isr_2008/temperature/3" and w.info["source_id"] == "sg005_isr_2008"
+    with pytest.raises(UsageError, match="not 999"):
+        make_world("ocean-ctd:temperature", 0, "test", dataset="sg005_isr_2008", window=999)
+    with pytest.raises(UsageError, match="no test windows"):
+        make_world("ocean-ctd:temperature", 0, "test", dataset="sg249_nanoos_2024", window=0)
+
+
+def test_a_world_of_the_training_split_is_refused_against_its_record():
+    record = split_record()
+    check_not_trained_on(make_world("ocean-ctd", 0, "test"), record)
+    with pytest.raises(UsageError, match="trained on"):
+        check_not_trained_on(make_world("ocean-ctd", 0, "train"), record)
+    assert len(record["fingerprint"]) == 12 and "sha256" in record["rule"]
+
+
+def test_the_split_is_printable():
+    text = describe_ocean_split()
+    assert "temperature (split by deployment)" in text and "held-out windows in all" in text
 
 
 def test_building_again_is_fast():
@@ -84,7 +107,7 @@ def test_building_again_is_fast():
 
 def test_mask_keeps_only_poses_near_samples_and_within_their_depths():
     w = make_world("ocean-ctd:salinity", 1, "test")
-    pool = window_pool(OCEAN_CTD, "salinity", "test", 0)
+    pool = window_pool(OCEAN_CTD, "salinity", "test")
     window = pool[w.info["window_index"]]
     lat = w.lattice
     free = lat.positions(lat.free_indices())
