@@ -129,8 +129,10 @@ def trim_netcdf(src: Path, dst: Path, n: int) -> None:
         from scipy.io import netcdf_file
 
         out = netcdf_file(dst, "w")
+        reserved = set(out.__dict__)  # scipy keeps its own state (mode, fp...) beside the attributes
         for k, v in nc.attrs.items():
-            setattr(out, k, v)
+            if k not in reserved:
+                setattr(out, k, v)
         out.createDimension(dim, min(n, nc.dims[dim]))
         for name, var in nc.variables.items():
             if var.dims != (dim,):
