@@ -13,7 +13,8 @@ dataset lands and never moved. The shipped index pins SG542 as held out (see :da
 
 **Ingest** (:func:`ingest_paths`) never loses data silently: an id already in the store is refused
 unless ``replace`` (overwrite), ``as_id`` (land under another id) or ``append`` (merge the new rows
-into the dataset of that id, e.g. more dives of the same glider) is given; one unreadable file is reported and the rest land.
+into the dataset of that id, e.g. more dives of the same glider) is given; one unreadable file is
+reported and the rest land.
 """
 
 from __future__ import annotations
