@@ -188,15 +188,25 @@ def build_fixtures(glider: Path) -> None:
     dst.write_text("".join(lines), encoding="utf-8")
     for folder in {Path(r).parts[0] for r in [*trims, *whole, "sg249_nanoos_2024/x"]}:
         shutil.copyfile(more / folder / "PROVENANCE.txt", FIXTURES / folder / "PROVENANCE.txt")
-    (FIXTURES / "README.md").write_text(
+    (FIXTURES / "README.md").write_text(fixtures_readme(trims), encoding="utf-8")
+
+
+def fixtures_readme(trims: dict[str, int]) -> str:
+    """The README of ``tests/data/real/``."""
+    return (
         "# Real glider files, one per format, for the reader tests\n\n"
         "Each folder holds a file of `../shared/data/glider/more/<folder>/` and its PROVENANCE.txt. Files "
         "over ~500 kB were trimmed by `scripts/build_glider_assets.py` to the first rows of their sample "
         "dimension (every global and variable attribute kept, variables off that dimension dropped): "
         + ", ".join(f"`{r}` ({n} rows)" for r, n in trims.items())
         + ". `sg249_first1499rows.csv` is the header and first 1,499 rows of the merged CSV. The others are "
-        "copied unchanged.\n",
-        encoding="utf-8",
+        "copied unchanged.\n\n"
+        "The first corpus's three originals are here too, unchanged (they were `rlpomcp/assets/glider/` "
+        "before the shipped corpus became parquet; their attribution is in "
+        "`rlpomcp/assets/glider/corpus/<id>.PROVENANCE.txt`): `whoi_406-20160902T1700.csvp.gz` (IOOS Glider "
+        "DAC ERDDAP reply; ioos/gliderpy @ c6a050b8), `voto_nrt.nc` (VOTO Smilla; GliderTools @ 9e4c287b "
+        ": tests/data/voto_nrt.nc), `sg542/p54203NN.nc` (Seaglider SG542; GliderTools @ 9e4c287b : "
+        "tests/data/p5420304.nc ... p5420309.nc).\n"
     )
 
 

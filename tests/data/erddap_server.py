@@ -16,7 +16,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import unquote_plus, urlparse
 
-ASSETS = Path(__file__).resolve().parents[2] / "rlpomcp" / "assets" / "glider"
+ASSETS = Path(__file__).resolve().parent / "real"
 WHOI_GZ = ASSETS / "whoi_406-20160902T1700.csvp.gz"
 
 

@@ -14,7 +14,7 @@ from rlpomcp.cli import main
 from rlpomcp.data.corpus import corpus_trajectories, embedded_ids
 from rlpomcp.data.store import CorpusStore
 
-SG542 = Path(__file__).resolve().parents[2] / "rlpomcp" / "assets" / "glider" / "sg542"
+SG542 = Path(__file__).resolve().parent / "real" / "sg542"
 EMBEDDED_IDS = sorted(embedded_ids())
 
 

@@ -21,7 +21,7 @@ from rlpomcp.data.quality import (
 )
 from rlpomcp.data.readers import read_erddap_csv
 
-ASSETS = Path(__file__).resolve().parents[2] / "rlpomcp" / "assets" / "glider"
+ASSETS = Path(__file__).resolve().parent / "real"
 WHOI_GZ = ASSETS / "whoi_406-20160902T1700.csvp.gz"
 
 

@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from rlpomcp.data.corpus import ASSETS
 from rlpomcp.data.readers import read_erddap_csv, read_netcdf4, read_seaglider_nc, read_trajectory
 from rlpomcp.errors import UsageError
 
+ASSETS = Path(__file__).resolve().parent / "real"
 ERDDAP = ASSETS / "whoi_406-20160902T1700.csvp.gz"
 CASSETTE = Path(__file__).resolve().parents[1] / "cassettes" / "whoi_406-20160902T1700.cassette.yaml"
 

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rlpomcp.data.corpus import ASSETS
 from rlpomcp.data.readers import detect_format, parse_column_map, read_csv_mapped, read_trajectory
 from rlpomcp.errors import DataError, UsageError
 
 REAL = Path(__file__).parent / "real"
+ASSETS = REAL
 
 
 def test_og1_netcdf4_reads_upper_case_names_and_units():

@@ -12,7 +12,7 @@ import pytest
 from rlpomcp.data.readers import Trajectory, read_erddap_csv
 from rlpomcp.data.store import CorpusStore, default_store_path, land_trajectory, safe_name
 
-ASSETS = Path(__file__).resolve().parents[2] / "rlpomcp" / "assets" / "glider"
+ASSETS = Path(__file__).resolve().parent / "real"
 WHOI_GZ = ASSETS / "whoi_406-20160902T1700.csvp.gz"
 WHOI_ID = "whoi_406-20160902T1700"
 
