@@ -67,7 +67,7 @@ EARLIER_PROVENANCE = {
     "ioos/gliderpy @ c6a050b8 : tests/cassettes/test_fetchers/test_standardise_variables.yaml (the "
     "cassette's body). IOOS Glider DAC data are public.",
     "Smilla77-20221208T1145": "VOTO glider 'Smilla', Bornholm Basin (Baltic), Dec 2022, netCDF4. Source: "
-    "GliderToolsCommunity/GliderTools @ 9e4c287b : tests/data/voto_nrt.nc. Voice of the Ocean data, CC BY 4.0.",
+    "GliderToolsCommunity/GliderTools @ 9e4c287b : tests/data/voto_nrt.nc.",
     "SG542": "Seaglider SG542 dive files (netCDF3), Southern Ocean near 43 S 8.5 E, Jan/Feb 2016. Source: "
     "GliderToolsCommunity/GliderTools @ 9e4c287b : tests/data/p5420304.nc ... p5420309.nc.",
 }

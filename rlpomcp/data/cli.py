@@ -152,10 +152,12 @@ def cmd_ingest(args: argparse.Namespace) -> int:
         print(f"{e.dataset_id}: {r.action}, {e.rows} rows, {', '.join(e.variables)}; {verdict}; "
               f"rows dropped: {dropped}; {r.held_out_line}")
     for f in failures:
-        print(f"  not ingested {f.source}: {f.reason}", file=sys.stderr)
-    if failures and not results:
-        raise UsageError(f"nothing was ingested: {failures[0].reason}")
-    return 1 if failures else 0
+        print(f"  {'skipped' if f.skipped else 'not ingested'} {f.source}: {f.reason}", file=sys.stderr)
+    errors = [f for f in failures if not f.skipped]
+    if not results:
+        raise UsageError(f"nothing was ingested: {(errors or failures)[0].reason}" if failures
+                         else "nothing was ingested: no data files given")
+    return 1 if errors else 0
 
 
 def cmd_servers(args: argparse.Namespace) -> int:

@@ -116,6 +116,8 @@ class IngestFailure:
 
     source: str
     reason: str
+    skipped: bool = False
+    """True for a file of a folder that is not a data file (a README, a PROVENANCE): not an error."""
 
 
 def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
@@ -124,19 +126,50 @@ def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
         return parts[0]
     table = pd.concat([p.table for p in parts], ignore_index=True)
     source = ";".join(p.source for p in parts)
-    table, report = clean_table(table, source)
+    table, again = clean_table(table, source)
     units = {**{k: v for p in reversed(parts) for k, v in p.units.items()}}
+    blanked: dict[str, int] = {}
+    for p in parts:
+        for v, n in p.cleaning.blanked:
+            blanked[v] = blanked.get(v, 0) + n
+    rs = [p.cleaning for p in parts]
+    report = CleaningReport(
+        rows_in=sum(r.rows_in for r in rs),
+        dropped_position=sum(r.dropped_position for r in rs),
+        dropped_no_reading=sum(r.dropped_no_reading for r in rs),
+        dropped_duplicate=sum(r.dropped_duplicate for r in rs) + again.dropped_duplicate,
+        rows_out=len(table),
+        blanked=tuple(blanked.items()),
+    )
     return Trajectory(ident, table, {c: units.get(c, "1") for c in table.columns}, source, report,
                       dict(parts[0].attrs))
+
+
+def _expand(paths: Sequence[Path]) -> tuple[list[Path], list[IngestFailure]]:
+    """Files of ``paths`` (a folder: its files, sorted); files of folders that are not data are skipped."""
+    from rlpomcp.data.readers import detect_format
+
+    files, skipped = [], []
+    for p in paths:
+        if not p.exists():
+            raise UsageError(f"{p}: no such file or folder")
+        if not p.is_dir():
+            files.append(p)
+            continue
+        for f in sorted(q for q in p.iterdir() if q.is_file() and not q.name.startswith(".")):
+            try:
+                detect_format(f)
+                files.append(f)
+            except DataError:
+                skipped.append(IngestFailure(str(f), "not a glider data file", skipped=True))
+    return files, skipped
 
 
 def _read_groups(paths: Sequence[Path], columns: dict[str, str] | None
                  ) -> tuple[dict[str, list[Trajectory]], list[IngestFailure]]:
     groups: dict[str, list[Trajectory]] = OrderedDict()
-    failures = []
-    for p in paths:
-        if not p.exists():
-            raise UsageError(f"{p}: no such file or folder")
+    files, failures = _expand(paths)
+    for p in files:
         try:
             traj = read_trajectory(p, columns=columns)
         except (DataError, UsageError) as err:
@@ -151,7 +184,8 @@ def ingest_paths(
     replace: bool = False, as_id: str | None = None, append: bool = False,
     columns: dict[str, str] | None = None, held_out: bool | None = None,
 ) -> tuple[list[IngestResult], list[IngestFailure]]:
-    """Read local files, merge those of one platform, judge and land them (module docstring's rules).
+    """Read local files (folders: every data file in them), merge those of one platform (same reader
+    id: Seaglider dives, NGDAC profiles), judge and land them (module docstring's rules).
 
     ``held_out`` pins the landed dataset's side of the split (None: the hash rule decides).
     """

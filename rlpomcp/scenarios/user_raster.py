@@ -61,8 +61,10 @@ def _geotiff(path: Path) -> np.ndarray:
     try:
         import rasterio
     except ImportError:
-        raise UsageError(f"--world {path}: reading GeoTIFF needs rasterio (pip install rasterio); "
-                         "or save the raster as .npy") from None
+        raise UsageError(
+            f"--world {path}: reading GeoTIFF needs rasterio (pip install rasterio); "
+            "or save the raster as .npy"
+        ) from None
     with rasterio.open(path) as src:
         band = src.read(1, masked=True)
     return np.ma.filled(band.astype(np.float64), np.nan)
@@ -94,8 +96,10 @@ def parse_mask(rule: str) -> tuple[str, str, float]:
     """``land:>0`` -> ``("land", ">", 0.0)``; UsageError showing the form otherwise."""
     m = _RULE.match(rule or "")
     if not m:
-        raise UsageError(f"--mask {rule!r}: want land:<op><number> or water:<op><number>, op one of "
-                         f"{', '.join(_OPS)} (e.g. 'land:>0')")
+        raise UsageError(
+            f"--mask {rule!r}: want land:<op><number> or water:<op><number>, op one of "
+            f"{', '.join(_OPS)} (e.g. 'land:>0')"
+        )
     return m.group(1), m.group(2), float(m.group(3))
 
 
@@ -115,8 +119,10 @@ def build_user_raster_world(path: str | Path, mask: str, seed: int, stride: int 
     grid = load_raster(path)
     free = free_pixels(grid, mask)
     if not free.any():
-        raise DataError(f"{path}: --mask {mask!r} leaves no free pixel; check the rule against the values "
-                        f"({np.nanmin(grid):.4g}..{np.nanmax(grid):.4g})")
+        raise DataError(
+            f"{path}: --mask {mask!r} leaves no free pixel; check the rule against the values "
+            f"({np.nanmin(grid):.4g}..{np.nanmax(grid):.4g})"
+        )
     lo, hi = float(grid[free].min()), float(grid[free].max())
     if hi <= lo:
         raise DataError(f"{path}: the free pixels are all {lo:.4g}; nothing to survey")

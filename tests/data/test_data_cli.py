@@ -122,8 +122,21 @@ def test_fetch_from_an_unreachable_server_fails_in_one_line_and_writes_nothing(
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     root = tmp_path / "corpus"
-    argv = ["data", "fetch", "--server", f"http://127.0.0.1:{port}/erddap", "--start", "2016-09-01",
-            "--end", "2016-09-30", "--store", str(root), "--retries", "1", "--no-progress"]
+    argv = [
+        "data",
+        "fetch",
+        "--server",
+        f"http://127.0.0.1:{port}/erddap",
+        "--start",
+        "2016-09-01",
+        "--end",
+        "2016-09-30",
+        "--store",
+        str(root),
+        "--retries",
+        "1",
+        "--no-progress",
+    ]
     capsys.readouterr()
     assert main(argv) == 1
     err = capsys.readouterr().err.strip()
@@ -181,8 +194,23 @@ def test_fetch_reports_each_failed_dataset_and_a_rerun_completes(
 ) -> None:
     root = tmp_path / "corpus"
     with serve_fake_erddap(datasets=2, rows=1500) as (url, fake):
-        argv = ["data", "fetch", "--server", url, "--store", str(root), "--retries", "1", "--timeout", "0.4",
-                "--no-progress", "--start", "2016-09-01", "--end", "2016-09-30"]
+        argv = [
+            "data",
+            "fetch",
+            "--server",
+            url,
+            "--store",
+            str(root),
+            "--retries",
+            "1",
+            "--timeout",
+            "0.4",
+            "--no-progress",
+            "--start",
+            "2016-09-01",
+            "--end",
+            "2016-09-30",
+        ]
         fake.faults = {"glider_1": ["500", "500"]}
         capsys.readouterr()
         assert main(argv) == 1
@@ -198,3 +226,26 @@ def test_fetch_reports_each_failed_dataset_and_a_rerun_completes(
     assert manifest.datasets["glider_1"].server == url
     temp = manifest.split["scenarios"]["ocean-ctd"]["temperature"]
     assert {"glider_0", "glider_1"} <= set(temp["train"] + temp["test"])
+
+
+def test_a_folder_of_mixed_files_lands_one_dataset_per_platform(
+    store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    real = Path(__file__).resolve().parent / "real"
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    sg005 = sorted((real / "sg005_isr_2008").glob("*.nc"))
+    for src in [
+        *sg005,
+        real / "sg637_oban_2018" / "637_timeseries.nc",
+        real / "sg005_isr_2008" / "PROVENANCE.txt",
+    ]:
+        shutil.copyfile(src, folder / src.name)
+    (folder / "zz_broken.nc").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\x00" * 64)
+    capsys.readouterr()
+    assert main(["data", "ingest", str(folder), "--held-out", "yes", "--store", str(store)]) == 1
+    out, err = capsys.readouterr()
+    assert "SG005: added" in out and "637_timeseries: added" in out and "held out: yes (pinned" in out
+    assert "skipped" in err and "PROVENANCE.txt" in err and "not ingested" in err and "zz_broken.nc" in err
+    entries = CorpusStore(store).load_manifest().datasets
+    assert entries["SG005"].rows > 0 and entries["SG005"].source.count(";") == 1

@@ -38,5 +38,6 @@ def test_lake_seeds_give_distinct_windows_and_its_held_out_deployments_are_never
         ocean_train = {p.trajectory_id for p in plan_split(OCEAN_CTD, variable).train}
         assert not ocean_train & {p.trajectory_id for p in lake.test}
     assert {w.trajectory_id for w in window_pool(LAKE_CHLOROPHYLL, "chlorophyll", "train")}.isdisjoint(
-        {p.trajectory_id for p in lake.test})
+        {p.trajectory_id for p in lake.test}
+    )
     assert "chlorophyll (split by deployment)" in describe_lake_split()
