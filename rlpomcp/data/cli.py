@@ -203,7 +203,9 @@ def cmd_list(args: argparse.Namespace) -> int:
         verdict = "kept" if r["kept"] else "rejected"
         print(f"{r['dataset_id']:<34} {r['rows']:>8} {r['time_start'][:10]:<10} {r['time_end'][:10]:<10} "
               f"{r['split']:<5} {verdict:<8} {','.join(r['variables'])} / {r['server']}")
-    print(f"{len(rows)} datasets in {store.root}")
+    print(f"{len(rows)} datasets in {store.root}; split (test = held out, every variable):")
+    for r in rows:
+        print(f"  {r['dataset_id']}: {r['split']}, {r['held_out_why']}")
     return 0
 
 
