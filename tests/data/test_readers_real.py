@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from rlpomcp.data.readers import detect_format, parse_column_map, read_csv_mapped, read_trajectory
@@ -41,6 +41,32 @@ def test_ngdac_profile_reads_lat_lon_and_converts_bar_to_dbar():
     assert t.attrs["layout"] == "ngdac" and t.id == "ru29-20161105T0131"
     assert t.variables == ("temperature", "conductivity") and 1000 < len(t.table) < 2832
     assert 900 < t.table["depth"].max() < 1000
+
+
+def test_seaglider_newer_ctd_data_point_layout(tmp_path: Path):
+    # a real SG005 dive relaid as the newer basestation writes it: CTD samples on ctd_data_point
+    from scipy.io import netcdf_file
+
+    src = netcdf_file(REAL / "sg005_isr_2008" / "p0050002_20080606.nc", "r", mmap=False)
+    src.__dict__["mode"] = "r"
+    dst_path = tmp_path / "p0050002.nc"
+    dst = netcdf_file(dst_path, "w")
+    dst.platform_id = b"SG005"
+    dst.createDimension("ctd_data_point", src.dimensions["sg_data_point"])
+    dst.createDimension("sg_data_point", src.dimensions["sg_data_point"])
+    for name in ("ctd_time", "latitude", "longitude", "ctd_depth", "temperature", "salinity", "conductivity"):
+        var = src.variables[name]
+        out = dst.createVariable(name, var.data.dtype.newbyteorder("="), ("ctd_data_point",))
+        out[:] = var.data
+        for k, v in var._attributes.items():
+            setattr(out, k, v)
+    eng = dst.createVariable("time", "f8", ("sg_data_point",))
+    eng[:] = src.variables["time"].data
+    dst.close()
+    src.close()
+    t = read_trajectory(dst_path)
+    assert t.attrs["layout"] == "seaglider-ctd" and t.id == "SG005" and len(t.table) == 266
+    assert t.variables == ("temperature", "salinity", "conductivity")
 
 
 def test_seaglider_older_layout_dives_merge_into_one_deployment():
@@ -110,6 +136,10 @@ def test_format_is_detected_by_content_not_by_name(tmp_path: Path):
 
 
 FUZZ_FILES = [
+    REAL / "ooi_ga538_2016" / "ga_538-20151124T1730-delayed.nc",
+    REAL / "ru29_challenger_2017" / "ru29_20170129T223716Z_delayed.nc",
+    REAL / "spray_sp028_cugn_2023" / "sp028_20230202T1637_R.nc",
+    REAL / "sg561_lofoten_2016" / "sg561_dives2-9_merged.csv.gz",
     REAL / "sg637_oban_2018" / "637_timeseries.nc",
     REAL / "sg005_isr_2008" / "p0050001_20080606.nc",
     REAL / "sg015_labsea_2004" / "sg015_20050213T230253_delayed.nc",
@@ -119,7 +149,7 @@ FUZZ_FILES = [
 _BYTES = {p: p.read_bytes() for p in FUZZ_FILES}
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     which=st.integers(0, len(FUZZ_FILES) - 1),
     cut=st.floats(0.0, 1.0),
@@ -137,5 +167,7 @@ def test_mutated_files_are_read_or_refused_in_one_line(tmp_path_factory, which, 
         t = read_trajectory(path)
     except (DataError, UsageError) as err:
         assert "\n" not in str(err).strip() and str(err)
+        event("refused with a one-line error")
         return
+    event("read")
     assert len(t.table) > 0 and np.isfinite(t.table["depth"]).all()

@@ -67,3 +67,23 @@ def test_min_area_box_finds_the_angle_of_a_rotated_rectangle():
     assert np.mod(angle - theta, np.pi) == pytest.approx(0.0, abs=0.02) or np.mod(
         angle - theta, np.pi
     ) == pytest.approx(np.pi, abs=0.02)
+
+
+def test_windows_flatter_than_the_minimum_range_are_rejected(trajectories):
+    from dataclasses import replace
+
+    traj = trajectories["voto_sea067_m37_2022"]
+    every = cut_windows(traj, "temperature", CFG, seed=0)
+    spans = sorted(w.value_range[1] - w.value_range[0] for w in every)
+    cut = spans[len(spans) // 2]
+    kept = cut_windows(traj, "temperature", replace(CFG, min_range=cut), seed=0)
+    assert 0 < len(kept) < len(every)
+    assert all(w.value_range[1] - w.value_range[0] >= cut for w in kept)
+
+
+def test_no_window_straddles_a_gap_in_time(trajectories):
+    from dataclasses import replace
+
+    traj = trajectories["sg015_labsea_2004"]  # two files, 2004-09 and 2005-02: one gap of months
+    for w in cut_windows(traj, "temperature", replace(CFG, max_time_gap_h=12.0), seed=0):
+        assert not (w.time_range[0].year == 2004 and w.time_range[1].year == 2005)
