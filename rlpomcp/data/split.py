@@ -5,12 +5,15 @@
 1. the shipped corpus or the person pins it (``pinned`` in the manifest's split, written when the
    embedded corpus is built and by ``data ingest --held-out yes|no``, never rewritten by an ingest of
    another dataset), else
-2. ``sha256("rlpomcp-split-v1:" + dataset_id)``, read as a fraction in [0, 1), is below
+2. it overlaps a dataset already in the store in time *and* place (the same glider data under another
+   id, e.g. a file of the shipped corpus ingested again): it takes that dataset's side, so the same
+   rows can never sit on both sides, else
+3. ``sha256("rlpomcp-split-v1:" + dataset_id)``, read as a fraction in [0, 1), is below
    :data:`HELD_OUT_FRACTION` (0.2).
 
-The decision depends on the dataset's own id only, so adding, replacing or removing any other dataset
-leaves it unchanged, and it is recorded in the manifest entry (``held_out``, ``held_out_why``) when the
-dataset first lands. It holds for **every variable and every scenario** at once: no deployment has rows
+The decision is made once, when the dataset first lands, from its own id (and data); adding, replacing
+or removing any other dataset later never changes it. It is recorded in the manifest entry
+(``held_out``, ``held_out_why``). It holds for **every variable and every scenario** at once: no deployment has rows
 on both sides of the split for any variable, and the deployments that are held out for lake-chlorophyll
 are held out for ocean-ctd too.
 
@@ -56,6 +59,27 @@ def decide(dataset_id: str, pinned: dict[str, dict[str, Any]] | None = None) -> 
     f = hash_fraction(dataset_id)
     side = "<" if f < HELD_OUT_FRACTION else ">="
     return f < HELD_OUT_FRACTION, f"hash rule: fraction {f:.3f} {side} {HELD_OUT_FRACTION}"
+
+
+def overlapping(entry: Any, others: dict[str, Any]) -> tuple[str, Any] | None:
+    """The first (by id) of ``others`` whose time range and bounding box both overlap ``entry``'s."""
+    if not entry.time_start:
+        return None
+    w, s, e, n = entry.bbox
+    for ds, o in sorted(others.items()):
+        if ds == entry.dataset_id or o.held_out is None or not o.time_start:
+            continue
+        ow, os_, oe, on = o.bbox
+        if (
+            entry.time_start <= o.time_end
+            and o.time_start <= entry.time_end
+            and w <= oe
+            and ow <= e
+            and s <= on
+            and os_ <= n
+        ):
+            return ds, o
+    return None
 
 
 def fingerprint(scenarios: dict[str, Any]) -> str:

@@ -287,13 +287,18 @@ class CorpusStore:
         )
 
         def add(manifest: Manifest) -> None:
-            from rlpomcp.data.split import decide
+            from rlpomcp.data.split import decide, overlapping
 
             old = manifest.datasets.get(dataset_id)
+            pinned = manifest.split.get("pinned") or {}
+            twin = overlapping(entry, manifest.datasets)
             if old is not None and old.held_out is not None:
                 entry.held_out, entry.held_out_why = old.held_out, old.held_out_why
+            elif dataset_id not in pinned and twin is not None:
+                entry.held_out = twin[1].held_out
+                entry.held_out_why = f"overlaps {twin[0]} in time and place: same side as it"
             else:
-                entry.held_out, entry.held_out_why = decide(dataset_id, manifest.split.get("pinned"))
+                entry.held_out, entry.held_out_why = decide(dataset_id, pinned)
             os.replace(tmp, self.root / rel)
             manifest.datasets[dataset_id] = entry
 

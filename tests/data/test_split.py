@@ -26,7 +26,9 @@ REAL_TABLE = pd.read_parquet(
 
 
 def _traj(ds: str) -> Trajectory:
+    """The real SG561 table, moved by a year per dataset number (distinct deployments, no overlap)."""
     t = REAL_TABLE.astype({c: "float64" for c in REAL_TABLE.columns if c != "time"})
+    t["time"] = t["time"] + pd.Timedelta(days=366 * int(ds.split("_")[-1]))
     return Trajectory(
         ds,
         t,
@@ -65,3 +67,13 @@ def test_adding_datasets_in_any_order_leaves_every_membership_unchanged(tmp_path
     assert set(split["test"]) == {ds for ds in IDS if decide(ds)[0]}
     assert not set(split["train"]) & set(split["test"])
     assert np.isfinite(hash_fraction(order[0]))
+
+
+def test_the_same_data_under_another_id_takes_the_side_of_its_twin(tmp_path: Path):
+    store = CorpusStore(tmp_path / "store")
+    held = next(ds for ds in (f"a_{i}" for i in range(100)) if decide(ds)[0])
+    trained = next(ds for ds in (f"b_{i}" for i in range(100)) if not decide(ds)[0])
+    land_trajectory(store, _traj("glider_0"), server="test", dataset_id=held)
+    land_trajectory(store, _traj("glider_0"), server="test", dataset_id=trained)
+    entry = store.load_manifest().datasets[trained]
+    assert entry.held_out is True and f"overlaps {held}" in entry.held_out_why
