@@ -14,8 +14,8 @@
 The decision is made once, when the dataset first lands, from its own id (and data); adding, replacing
 or removing any other dataset later never changes it. It is recorded in the manifest entry
 (``held_out``, ``held_out_why``). It holds for **every variable and every scenario** at once: no
-deployment has rows on both sides of the split for any variable, and the deployments that are held out for lake-chlorophyll
-are held out for ocean-ctd too.
+deployment has rows on both sides of the split for any variable, and the deployments held out for
+lake-chlorophyll are held out for ocean-ctd too.
 
 :func:`split_record` is the JSON-ready account of it (the rule, per scenario and variable the train and
 held-out dataset ids, a fingerprint) that training saves beside a checkpoint;
