@@ -50,6 +50,23 @@ def test_a_netcdf_grid_is_read_with_xarray(tmp_path: Path, topobathy: Path):
     assert w.lattice.free.sum() == build_user_raster_world(topobathy, "land:>0", seed=0).lattice.free.sum()
 
 
+def test_a_geotiff_is_read_with_rasterio(tmp_path: Path, topobathy: Path):
+    rasterio = pytest.importorskip("rasterio")
+    topo = np.load(topobathy)
+    path = tmp_path / "topobathy.tif"
+    profile = {
+        "driver": "GTiff",
+        "height": topo.shape[0],
+        "width": topo.shape[1],
+        "count": 1,
+        "dtype": "float64",
+    }
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write(topo, 1)
+    w = build_user_raster_world(path, "land:>0", seed=0)
+    assert w.lattice.free.sum() == build_user_raster_world(topobathy, "land:>0", seed=0).lattice.free.sum()
+
+
 def test_simulate_runs_on_a_user_raster(topobathy: Path, capsys: pytest.CaptureFixture[str]):
     argv = [
         "simulate",
