@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from rlpomcp.errors import UsageError
-from rlpomcp.evaluation.settings import episode_config_for, resolve_method
+from rlpomcp.evaluation.settings import episode_config_for, read_settings, resolve_method
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
@@ -166,6 +166,8 @@ def simulate(
     config = episode_config_for(checkpoint, objective, steps, overrides)
     policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params))
     world = world_for(scenario, seed, split, dataset=dataset, window=window, world_path=world_path, mask=mask)
+    if checkpoint is not None and split == "test":
+        read_settings(checkpoint).check_world(world)
     return run_episode(world, policy, config, seed), world
 
 

@@ -81,6 +81,18 @@ def episode_base(entries: list[MethodEntry]) -> dict[str, Any]:
     return dict(seen[1]) if seen else base
 
 
+def check_held_out(entries: list[MethodEntry], keys: list[EpisodeKey]) -> None:
+    """UsageError (one line) if any evaluation world comes from a deployment a checkpoint was trained on."""
+    from rlpomcp.evaluation.settings import read_settings
+
+    worlds = list(dict.fromkeys((k.env, k.world) for k in keys))
+    for entry in entries:
+        if entry.checkpoint is not None:
+            settings = read_settings(entry.checkpoint)
+            for env, world in worlds:
+                settings.check_world(_world(env, world))
+
+
 @lru_cache(maxsize=16)
 def _world(env: str, world: int):
     from rlpomcp.scenarios import make_world
@@ -216,6 +228,7 @@ def run_evaluation(
         raise UsageError("nothing to evaluate: give --methods or --checkpoint")
     base = episode_base(entries)
     keys = episode_keys(cfg)
+    check_held_out(entries, keys)
     done = {r.key: r for r in _prepare(Path(out_dir), _settings_record(cfg, entries, base), fresh)}
     tasks = [(e, k) for k in keys for e in entries if (e.label, *k) not in done]
     workers = cfg.workers or os.cpu_count() or 1

@@ -61,7 +61,8 @@ class RunSettings:
         episode: the episode settings (``steps``, ``seed_samples``, ``rollout_budget``, ``zscore``).
         planner: the planner's full ``POMCPConfig`` as a dict (the env's overrides applied).
         reward_stats: the reward-normalisation file used (``path``, ``sha256``, ``version``).
-        split: the corpus split trained on (scenario, split name, training windows used).
+        split: the corpus split trained on (scenario, split name, training windows used, and ``record``:
+            the corpus's split record, :func:`rlpomcp.data.corpus.split_record`).
         experiment: experiment name and training seed.
         version: rlpomcp version that trained it.
         commit: git commit that trained it.
@@ -84,6 +85,7 @@ class RunSettings:
     @classmethod
     def from_env_config(cls, env_config: dict[str, Any], experiment: str = "", seed: int = 0) -> RunSettings:
         """The settings of a trial whose RLlib ``env_config`` is ``env_config``."""
+        from rlpomcp.data.corpus import split_record
         from rlpomcp.planner.pomcp import POMCPConfig
         from rlpomcp.rl.envs import EnvConfig
         from rlpomcp.rl.reward import DEFAULT_STATS_PATH, RewardStats
@@ -106,7 +108,12 @@ class RunSettings:
                 "sha256": file_sha256(stats_path),
                 "version": stats.version,
             },
-            split={"scenario": env.scenario, "split": env.split, "world_pool": env.world_pool},
+            split={
+                "scenario": env.scenario,
+                "split": env.split,
+                "world_pool": env.world_pool,
+                "record": split_record(),
+            },
             experiment={"name": experiment, "seed": int(seed)},
             commit=git_commit(),
             created=datetime.now(UTC).isoformat(timespec="seconds"),
@@ -155,6 +162,13 @@ class RunSettings:
 
         known = {f.name for f in fields(POMCPConfig)}
         return POMCPConfig(**{k: v for k, v in self.planner.items() if k in known})
+
+    def check_world(self, world: Any) -> None:
+        """UsageError (one line) if ``world`` comes from a deployment the policy was trained on."""
+        from rlpomcp.data.split import check_not_trained_on
+
+        if "record" in self.split:
+            check_not_trained_on(world, self.split["record"])
 
     def check_episode(self, episode_config: Any, what: str = "the evaluation") -> None:
         """UsageError (one line) if ``episode_config`` differs from the training episodes in a fixed field."""

@@ -43,6 +43,19 @@ def test_checkpoint_carries_the_run_settings_and_evaluation_uses_them(smoke_run)
     assert learned and all(r.rollouts_used <= 1200 and len(r.rollouts) == r.plans for r in learned)
 
 
+def test_a_checkpoint_refuses_worlds_from_its_training_deployments(smoke_run):
+    from rlpomcp.errors import UsageError
+    from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.scenarios import make_world
+
+    report, _ = smoke_run
+    settings = read_settings(report.trials[0].checkpoint)
+    assert settings.split["record"]["fingerprint"]
+    settings.check_world(make_world("ocean-ctd", 0, "test"))  # held out: fine
+    with pytest.raises(UsageError, match="which the policy was trained on"):
+        settings.check_world(make_world("ocean-ctd", 0, "train"))
+
+
 def _client(uri: str):
     from mlflow.tracking import MlflowClient
 
