@@ -162,6 +162,24 @@ def upload_files(files: Iterable[Path], location: str) -> list[str]:
     return out
 
 
+def upload_dir(local_dir: Path, location: str) -> list[str]:
+    """Copy every file under ``local_dir`` into the folder ``location``, keeping relative paths; returns
+    where each went (nothing is copied when ``local_dir`` already is ``location``, a local root)."""
+    local_dir = Path(local_dir)
+    if not local_dir.is_dir():
+        return []
+    target = local_path(location)
+    files = sorted(p for p in local_dir.rglob("*") if p.is_file())
+    if target is not None and target.resolve() == local_dir.resolve():
+        return [str(p) for p in files]
+    out = []
+    for f in files:
+        dest = join(location, f.relative_to(local_dir).as_posix())
+        write_bytes(dest, f.read_bytes())
+        out.append(dest)
+    return out
+
+
 def local_copy(location: str, cache: Path) -> Path:
     """A local folder holding ``location`` (a checkpoint folder): itself if local, else a copy under
     ``cache`` (reused when already there)."""

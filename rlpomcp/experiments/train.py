@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import torch
+from ray.rllib.algorithms.ppo import PPO
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
@@ -52,6 +53,21 @@ class ThreadedPPOTorchLearner(PPOTorchLearner):
         if threads > 0:
             torch.set_num_threads(min(threads, os.cpu_count() or threads))
         super().build()
+
+
+class SettingsPPO(PPO):
+    """PPO whose every checkpoint carries the run settings (:mod:`rlpomcp.evaluation.settings`), so that
+    evaluation, inference and deployment rebuild the episodes and the planner it was trained with."""
+
+    def save_checkpoint(self, checkpoint_dir: str) -> None:
+        """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
+        from rlpomcp.evaluation.settings import RunSettings, write_settings
+
+        super().save_checkpoint(checkpoint_dir)
+        storage = getattr(self, "_storage", None)
+        name = str(getattr(storage, "experiment_dir_name", "") or "")
+        settings = RunSettings.from_env_config(dict(self.config.env_config), name, int(self.config.seed or 0))
+        write_settings(checkpoint_dir, settings)
 
 
 class TrialOutcome(NamedTuple):
@@ -86,18 +102,22 @@ def default_tracking_uri(root: Path) -> str:
     return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
 
 
+def artifact_root(uri: str, root: Path) -> Path | None:
+    """Where a SQLite store's artifacts go: ``artifacts/`` beside its file (``<root>/mlruns/artifacts`` for
+    the default store; MLflow would otherwise put them under the current directory, which under ``ray job
+    submit`` is a temporary copy of the working dir); a tracking server keeps its own."""
+    if uri.startswith("sqlite:///"):
+        return (Path(uri.removeprefix("sqlite:///")).parent / "artifacts").resolve()
+    return (root / "mlruns" / "artifacts") if uri.startswith("sqlite:") else None
+
+
 def ensure_mlflow_experiment(uri: str, name: str, root: Path) -> None:
-    """Create the MLflow experiment, with its artifacts in ``artifacts/`` beside a SQLite store's file
-    (MLflow would otherwise put them under the current directory, which under ``ray job submit`` is a
-    temporary copy of the working dir)."""
+    """Create the MLflow experiment (artifacts as :func:`artifact_root`), opening on the runs table."""
     from mlflow.tracking import MlflowClient
 
-    client = MlflowClient(tracking_uri=uri)
-    if client.get_experiment_by_name(name) is None:
-        location = None
-        if uri.startswith("sqlite:///"):
-            location = (Path(uri.removeprefix("sqlite:///")).parent / "artifacts").resolve().as_uri()
-        client.create_experiment(name, artifact_location=location)
+    from rlpomcp.experiments.tracking import ensure_experiment
+
+    ensure_experiment(MlflowClient(tracking_uri=uri), name, artifact_root(uri, root))
 
 
 def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
@@ -197,11 +217,10 @@ def train(
     ``storage`` (``--storage``) picks the storage root (see :mod:`rlpomcp.experiments.storage`).
     """
     from ray import tune
-    from ray.air.integrations.mlflow import MLflowLoggerCallback
-    from ray.rllib.algorithms.ppo import PPO
 
     from rlpomcp.experiments import storage as store
     from rlpomcp.experiments.callbacks import ProgressCallback
+    from rlpomcp.experiments.tracking import ExperimentMLflowCallback, flatten
     from rlpomcp.rl.envs import register_envs
 
     register_envs()
@@ -211,7 +230,9 @@ def train(
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
     callbacks: list[Any] = [
-        MLflowLoggerCallback(tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", save_artifact=False),
+        ExperimentMLflowCallback(
+            tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
+        ),
     ]
     if progress:
         callbacks.append(ProgressCallback(exp.run.iterations))
@@ -228,12 +249,14 @@ def train(
     )
     if resume and tune.Tuner.can_restore(exp_uri):
         logger.info("resuming %s", exp_uri)
-        tuner = tune.Tuner.restore(exp_uri, trainable=PPO, resume_errored=True, param_space=_param_space(exp))
+        tuner = tune.Tuner.restore(
+            exp_uri, trainable=SettingsPPO, resume_errored=True, param_space=_param_space(exp)
+        )
     else:
         if resume:
             logger.warning("nothing to resume at %s; starting afresh", exp_uri)
         tuner = tune.Tuner(
-            PPO,
+            SettingsPPO,
             param_space=_param_space(exp),
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=exp.scale.max_concurrent_trials or None,

@@ -45,12 +45,15 @@ def test_trials_on_worker_nodes_write_to_storage(tmp_path: Path):
 
     (trial,) = [p for p in (store / "multinode").iterdir() if p.name.startswith("gnn-rl-pomcp")]
     assert (trial / "checkpoint_000001" / "learner_group").is_dir()
-    rows = (store / "multinode" / "eval" / "eval_episodes.csv").read_text().splitlines()
-    assert any(r.startswith("gnn-rl-pomcp,") for r in rows[1:]), rows  # evaluated from the stored checkpoint
+    rows = [json.loads(x) for x in (store / "multinode" / "eval" / "episodes.jsonl").read_text().splitlines()]
+    learned = {r["checkpoint"] for r in rows if r["method"] == "gnn-rl-pomcp"}
+    assert learned == {str(trial / "checkpoint_000001")}, learned  # evaluated from the stored checkpoint
+    assert (store / "multinode" / "eval" / "report.md").is_file()
     assert not (tmp_path / "driver" / "runs" / "multinode").exists()  # nothing on the driver's disk
 
     client = MlflowClient(tracking_uri=tracking)
-    (run,) = client.search_runs([client.get_experiment_by_name("rlpomcp/multinode").experiment_id])
+    runs = client.search_runs([client.get_experiment_by_name("rlpomcp/multinode").experiment_id])
+    (run,) = [r for r in runs if r.data.tags.get("trial_name")]
     assert run.info.status == "FINISHED"
     assert run.data.tags["checkpoint"] == str(trial / "checkpoint_000001")
     assert run.data.metrics["training_iteration"] == 2  # reported from the worker node's trial

@@ -3,8 +3,7 @@ in the configured storage, not in the job's temporary working dir, and MLflow ha
 
 from __future__ import annotations
 
-import csv
-import io
+import json
 import time
 from pathlib import Path
 
@@ -42,14 +41,16 @@ def test_readme_submit_puts_checkpoints_eval_rows_and_mlflow_in_storage(head, tm
     exp_uri = storage.join(store_uri, "smoke")
     files = storage.list_files(exp_uri)
     assert any("/checkpoint_000001/" in f for f in files), files
-    rows = list(
-        csv.DictReader(
-            io.StringIO(storage.read_bytes(storage.join(exp_uri, "eval", "eval_episodes.csv")).decode())
-        )
-    )
-    assert {r["method"] for r in rows} == {"naive-pomcp", "gnn-rl-pomcp"}
+    rows = [
+        json.loads(x)
+        for x in storage.read_bytes(storage.join(exp_uri, "eval", "episodes.jsonl")).splitlines()
+    ]
+    assert {"random", "naive-pomcp", "gnn-rl-pomcp"} <= {r["method"] for r in rows}
+    learned = {r["checkpoint"] for r in rows if r["method"] == "gnn-rl-pomcp"}
+    assert learned and all(c.startswith(str(root / "storage" / "smoke")) for c in learned), learned
+    assert storage.exists(storage.join(exp_uri, "eval", "report.md"))
 
-    (run,) = _runs(tracking, "smoke")
+    (run,) = [r for r in _runs(tracking, "smoke") if r.data.tags.get("trial_name")]
     assert run.info.status == "FINISHED"
     checkpoint = run.data.tags["checkpoint"]
     assert checkpoint.startswith(str(root / "storage" / "smoke")), checkpoint
@@ -92,7 +93,7 @@ def test_killed_job_resumes_from_its_checkpoint(head, tmp_path: Path):
     assert (trial / "checkpoint_000000").stat().st_mtime < killed_at  # kept, not rewritten
     assert (trial / "checkpoint_000005").exists()  # the run went on to iteration 6
     # MLflow's Tune logger opens a new run for the restored trial; the killed job's run stays as it was
-    runs = _runs(tracking, "resume")
+    runs = [r for r in _runs(tracking, "resume") if r.data.tags.get("trial_name")]
     assert runs[0].info.status == "FINISHED"  # newest first
     assert {r.data.tags.get("trial_name") for r in runs} == {trial.name}
     print(f"resume test: killed at {killed_at - start:.0f} s, done at {time.monotonic() - t0:.0f} s")
