@@ -15,7 +15,7 @@ The root is a local or shared-filesystem folder (a relative one is taken under t
 (:func:`eval_uri`). Every node of a cluster must reach the root: a shared filesystem mounted at the same path
 everywhere, or an object store.
 
-Evaluation code writes its rows and report with :func:`write_bytes` / :func:`upload_files` and reads them
+Evaluation code writes its rows and report with :func:`write_bytes` / :func:`upload_dir` and reads them
 back with :func:`read_bytes`; a checkpoint in a remote root is copied to a local folder with
 :func:`local_copy` before an RLModule is loaded from it (a local root needs no copy).
 """

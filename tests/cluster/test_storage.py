@@ -50,11 +50,11 @@ def test_run_storage_must_be_a_string():
 
 def test_write_read_and_list_through_a_file_uri(tmp_path: Path):
     root = (tmp_path / "store").as_uri()
-    dest = storage.join(root, "demo", "eval", "eval_episodes.csv")
+    dest = storage.join(root, "demo", "eval", "episodes.jsonl")
     storage.write_bytes(dest, b"method,seed\nnaive-pomcp,-1\n")
     assert storage.read_bytes(dest).startswith(b"method,seed")
-    assert (tmp_path / "store" / "demo" / "eval" / "eval_episodes.csv").is_file()
-    assert storage.list_files(storage.join(root, "demo")) == ["eval/eval_episodes.csv"]
+    assert (tmp_path / "store" / "demo" / "eval" / "episodes.jsonl").is_file()
+    assert storage.list_files(storage.join(root, "demo")) == ["eval/episodes.jsonl"]
     assert storage.exists(dest) and not storage.exists(storage.join(root, "nothing"))
     assert storage.is_local(root) and storage.local_path(root) == tmp_path / "store"
 
@@ -80,13 +80,24 @@ def test_a_remote_root_is_written_through_pyarrow_and_checkpoints_copied_back(tm
         return pafs.LocalFileSystem(), location
 
     monkeypatch.setattr(storage, "filesystem", fake_scheme)
-    local = tmp_path / "eval_episodes.csv"
+    local = tmp_path / "episodes.jsonl"
     local.write_text("method\n")
     (dest,) = storage.upload_files([local], "tree://demo/eval")
-    assert (bucket / "demo" / "eval" / "eval_episodes.csv").read_text() == "method\n"
+    assert (bucket / "demo" / "eval" / "episodes.jsonl").read_text() == "method\n"
     assert storage.read_bytes(dest) == b"method\n"
     assert storage.to_uri(remote, "demo/x") == f"{bucket}/demo/x"  # SubTree over local: a plain path
     storage.write_bytes("tree://demo/trial/checkpoint_000001/learner_group/state.pkl", b"weights")
     copy = storage.local_copy("tree://demo/trial/checkpoint_000001", tmp_path / "cache")
     assert (copy / "learner_group" / "state.pkl").read_bytes() == b"weights"
     assert storage.local_copy("tree://demo/trial/checkpoint_000001", tmp_path / "cache") == copy
+
+
+def test_upload_dir_keeps_relative_paths_and_skips_a_local_root(tmp_path: Path, monkeypatch):
+    evaluation = tmp_path / "runs" / "demo" / "eval"
+    (evaluation / "figures").mkdir(parents=True)
+    (evaluation / "report.md").write_text("# report\n")
+    (evaluation / "figures" / "rewards.png").write_bytes(b"png")
+    assert storage.upload_dir(evaluation, str(evaluation)) == sorted(str(p) for p in evaluation.rglob("*.*"))
+    out = tmp_path / "elsewhere"
+    written = storage.upload_dir(evaluation, out.as_uri())
+    assert (out / "figures" / "rewards.png").read_bytes() == b"png" and len(written) == 2
