@@ -7,7 +7,9 @@
 # server or a bucket: storage and MLflow come from the submitter's flags (the shell expands the $VARs).
 # The job's working dir is a temporary copy: results go to --storage, never into it.
 working_dir: .
-excludes: [".venv", ".git", "mlruns", "runs", "corpus", "*.pyc", "__pycache__", ".pytest_cache", ".ruff_cache", ".hypothesis", "docker"]
+# Excludes are gitignore patterns: a leading "/" anchors one at the checkout's root (a bare "corpus" would also
+# drop the shipped rlpomcp/assets/glider/corpus; tests/cluster/test_runtime_env.py checks what ships).
+excludes: ["/.venv", "/.git", "/mlruns", "/runs", "/corpus", "*.pyc", "__pycache__", "/.pytest_cache", "/.ruff_cache", "/.hypothesis", "/docker"]
 env_vars:
   # Tune warns when a callback takes over 0.5 s; MLflow's per-iteration writes take ~1-2 s.
   TUNE_WARN_THRESHOLD_S: "5"
