@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -208,8 +208,16 @@ class Episode:
             plans=len(self.decisions),
             params=[d.params.as_dict() for d in self.decisions if d.params is not None],
             n_samples=int(self.belief.n),
-            info={k: v for k, v in self.world.info.items() if isinstance(v, (str, int, float, bool))},
+            info=self._info(),
         )
+
+    def _info(self) -> dict[str, Any]:
+        """The world's scalar info, plus ``cholesky_jitter_retries`` when the belief needed jitter."""
+        info = {k: v for k, v in self.world.info.items() if isinstance(v, (str, int, float, bool))}
+        retries = int(getattr(self.belief, "jitter_retries", 0))
+        if retries:
+            info["cholesky_jitter_retries"] = retries
+        return info
 
 
 class MovePolicy(Protocol):

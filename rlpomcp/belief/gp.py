@@ -13,14 +13,57 @@ in place, a fantasy only swaps references).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import solve_triangular
+from scipy.spatial.distance import cdist
 
 if TYPE_CHECKING:
     from rlpomcp.belief.hyper import RefitSchedule
+
+logger = logging.getLogger(__name__)
+
+#: Jitter added to the diagonal on a failed Cholesky, relative to the mean diagonal: tried in order.
+JITTER_STEPS = (1e-10, 1e-8, 1e-6, 1e-4)
+
+
+class CholeskyError(np.linalg.LinAlgError):
+    """The covariance stayed non-positive-definite after every jitter of :data:`JITTER_STEPS`."""
+
+
+def cholesky(K: np.ndarray, what: str = "covariance") -> tuple[np.ndarray, int]:
+    """Lower Cholesky factor of ``K``, adding diagonal jitter on failure; returns ``(L, retries)``.
+
+    Rounding can leave a covariance of nearly coincident samples a hair short of positive definite. Each
+    retry adds ``JITTER_STEPS[i] * mean(diag K)`` to the diagonal and logs a warning, so a failure is
+    never silent; past the last step :class:`CholeskyError` says what failed. Shapes: ``(n, n) -> (n, n)``.
+    """
+    try:
+        return np.linalg.cholesky(K), 0
+    except np.linalg.LinAlgError:
+        pass
+    scale = float(np.mean(np.abs(np.diag(K)))) if K.size else 1.0
+    scale = scale if np.isfinite(scale) and scale > 0 else 1.0
+    for retries, rel in enumerate(JITTER_STEPS, start=1):
+        try:
+            L = np.linalg.cholesky(K + rel * scale * np.eye(len(K)))
+        except np.linalg.LinAlgError:
+            continue
+        logger.warning(
+            "%s of %d samples not positive definite; factorised with jitter %.1e (retry %d)",
+            what,
+            len(K),
+            rel * scale,
+            retries,
+        )
+        return L, retries
+    raise CholeskyError(
+        f"{what} of {len(K)} samples is not positive definite even with jitter {JITTER_STEPS[-1]:g} x "
+        "its mean variance (are the samples finite?)"
+    )
 
 
 @dataclass(frozen=True)
@@ -42,12 +85,20 @@ class SEKernel:
         return np.broadcast_to(np.asarray(self.lengthscale, dtype=np.float64), (dim,)).copy()
 
     def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Cross-covariance (noise-free). Shapes: ``(n, d), (m, d) -> (n, m)``."""
+        """Cross-covariance (noise-free). Shapes: ``(n, d), (m, d) -> (n, m)``.
+
+        Squared distances come from coordinate differences (``cdist``) after centring on ``a``'s first
+        point, never from ``|a|^2 + |b|^2 - 2ab``, which cancels catastrophically in real-world frames
+        (UTM eastings of 5e5 m lose all precision at metre spacings).
+        """
+        a = np.asarray(a, dtype=np.float64)
+        b = np.asarray(b, dtype=np.float64)
+        if len(a) == 0 or len(b) == 0:
+            return np.zeros((len(a), len(b)))
         ls = self.scales(a.shape[1])
-        a = a / ls
-        b = b / ls
-        d2 = np.sum(a * a, 1)[:, None] + np.sum(b * b, 1)[None, :] - 2.0 * a @ b.T
-        return self.signal_var * np.exp(-0.5 * np.maximum(d2, 0.0))
+        centre = a[0]
+        d2 = cdist((a - centre) / ls, (b - centre) / ls, "sqeuclidean")
+        return self.signal_var * np.exp(-0.5 * d2)
 
 
 @dataclass(eq=False)
@@ -60,6 +111,7 @@ class GPBelief:
         prior_mean: constant prior mean of the field.
         refit: hyperparameter refit schedule, or None for fixed hyperparameters.
         generation: bumped whenever the factor is rebuilt from scratch (a refit or a new kernel).
+        jitter_retries: Cholesky retries with diagonal jitter so far (:func:`cholesky`; 0 normally).
 
     Shapes: ``X`` is ``(n, d)``, ``y`` is ``(n,)``, ``L`` is ``(n, n)`` lower triangular with
     ``L L^T = k(X, X) + noise I``, ``beta = L^-1 (y - prior_mean)`` and ``alpha = L^-T beta``, both ``(n,)``.
@@ -76,6 +128,7 @@ class GPBelief:
     alpha: np.ndarray = field(init=False, repr=False)
     beta: np.ndarray = field(init=False, repr=False)
     refits: int = field(init=False, default=0)
+    jitter_retries: int = field(init=False, default=0)
     _stack: list[tuple[np.ndarray, ...]] = field(init=False, default_factory=list, repr=False)
     _kernel0: SEKernel | None = field(init=False, default=None, repr=False)
     _best: float | None = field(init=False, default=None, repr=False)
@@ -104,16 +157,21 @@ class GPBelief:
         y = np.asarray(y, dtype=np.float64).reshape(-1)
         k_new = self.kernel(X, X) + self.kernel.noise_var * np.eye(len(X))
         if self.n == 0:
-            L = np.linalg.cholesky(k_new)
+            L = self._cholesky(k_new)
         else:
             k_cross = self.kernel(self.X, X)
             b = solve_triangular(self.L, k_cross, lower=True)
-            c = np.linalg.cholesky(k_new - b.T @ b)
+            c = self._cholesky(k_new - b.T @ b)
             L = np.block([[self.L, np.zeros((self.n, len(X)))], [b.T, c]])
         self.L = L
         self.X = np.vstack([self.X, X])
         self.y = np.concatenate([self.y, y])
         self._solve()
+
+    def _cholesky(self, K: np.ndarray) -> np.ndarray:
+        L, retries = cholesky(K, "GP covariance")
+        self.jitter_retries += retries
+        return L
 
     def _solve(self) -> None:
         self._best = None
@@ -128,7 +186,7 @@ class GPBelief:
         self.generation += 1
         if self.n:
             K = self.kernel(self.X, self.X) + self.kernel.noise_var * np.eye(self.n)
-            self.L = np.linalg.cholesky(K)
+            self.L = self._cholesky(K)
             self._solve()
 
     def maybe_refit(self) -> bool:
