@@ -13,6 +13,7 @@ import argparse
 import importlib
 import logging
 import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -30,10 +31,18 @@ COMMAND_MODULES = (
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line with exit code 2 (argparse's own code for usage errors)."""
+    """argparse whose errors are one ``rlpomcp: error: ...`` line with exit code 2 (argparse's own code for
+    usage errors), and which reads ``--area -5,0,3,7`` (a negative number or list) as a value, not an option.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\.?\d|inf|nan)\S*$", re.IGNORECASE)
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        command = self.prog.removeprefix("rlpomcp").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"rlpomcp: error: {where}{message} (see `{self.prog} --help`)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

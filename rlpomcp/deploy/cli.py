@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
+import math
 import sys
 from pathlib import Path
 
-from rlpomcp.errors import UsageError
+from rlpomcp import argtypes
+from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
+from rlpomcp.errors import RlpomcpError, UsageError
+
+logger = logging.getLogger(__name__)
 
 
 def _floats(text: str, n: int | tuple[int, ...], what: str) -> tuple[float, ...]:
@@ -16,10 +22,27 @@ def _floats(text: str, n: int | tuple[int, ...], what: str) -> tuple[float, ...]
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise UsageError(f"{what} {text!r}: expected comma-separated numbers") from None
+    if not all(math.isfinite(v) for v in values):
+        raise UsageError(f"{what} {text!r}: every number must be finite (no inf or nan)")
     allowed = (n,) if isinstance(n, int) else n
     if len(values) not in allowed:
         raise UsageError(f"{what} {text!r}: expected {' or '.join(map(str, allowed))} numbers")
     return values
+
+
+class DeploymentAbortedError(RlpomcpError):
+    """An internal error stopped a deployment mid-mission; the robot was told to abort (exit 1)."""
+
+    exit_code = 1
+
+
+def _abort(link, err: BaseException) -> None:
+    """Send the final ``abort`` line; a link that is already gone is left alone."""
+    reason = f"{type(err).__name__}: {err}".splitlines()[0] if str(err) else type(err).__name__
+    try:
+        link.send({"type": "abort", "reason": reason})
+    except (OSError, ValueError):
+        logger.debug("could not send the abort line", exc_info=True)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,13 +51,28 @@ def register(sub: argparse._SubParsersAction) -> None:
         "deploy",
         help="run a planner or a trained policy on a real robot (JSON lines on stdin/stdout)",
         description='The robot answers each {"type": "measure", "locations": [...]} line on stdout with '
-        'a {"values": [...]} line on stdin. See rlpomcp/deploy/robot.py for the protocol.',
+        'a {"values": [...]} line on stdin; the last line is {"type": "done", ...} or, if anything fails '
+        'after the first request, {"type": "abort", "reason": ...} (then exit non-zero). Every location '
+        "lies inside --area. See rlpomcp/deploy/robot.py for the protocol.",
     )
-    p.add_argument("--area", required=True, help="x0,y0,x1,y1 in metres")
     p.add_argument(
-        "--spacing", type=float, required=True, help="metres between poses (0.5 in the field trial)"
+        "--area",
+        required=True,
+        help=f"x0,y0,x1,y1 in metres (negative values allowed: --area -5,0,5,10); at most "
+        f"{MAX_POSES:,} poses at the spacing",
     )
-    p.add_argument("--measurements", type=int, default=50, help="the move budget (default 50)")
+    p.add_argument(
+        "--spacing",
+        type=argtypes.bounded_float(0.0, 1e6, low_open=True),
+        required=True,
+        help="metres between poses, > 0 (0.5 in the field trial)",
+    )
+    p.add_argument(
+        "--measurements",
+        type=argtypes.bounded_int(1, MAX_MEASUREMENTS),
+        default=50,
+        help=f"the move budget, 1 to {MAX_MEASUREMENTS:,} (default 50)",
+    )
     p.add_argument("--objective", default="entropy", help="entropy, ei or pi")
     p.add_argument(
         "--method", default="naive-pomcp", help="e.g. gnn-rl-pomcp (with --checkpoint), naive-pomcp"
@@ -46,7 +84,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensor", default="point", help="point or along-path")
     p.add_argument("--depth", default=None, help="z0,z1,levels for an underwater robot (3-D lattice)")
     p.add_argument("--value-range", default="0,1", help="low,high of the sensor, mapped to [0, 1]")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=argtypes.seed, default=0, help=f"0 to {argtypes.MAX_SEED:,} (default 0)")
     p.add_argument("--log", type=Path, default=None, help="write the full trace as JSON here")
     p.set_defaults(func=cmd_deploy)
 
@@ -74,7 +112,18 @@ def cmd_deploy(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     link = JsonLinesLink(sys.stdin, sys.stdout)
-    trace = deploy(spec, link, args.method, MethodOptions(checkpoint=args.checkpoint))
+    try:
+        trace = deploy(spec, link, args.method, MethodOptions(checkpoint=args.checkpoint))
+    except BaseException as err:
+        if link.sent:
+            _abort(link, err)
+        if isinstance(err, (RlpomcpError, KeyboardInterrupt, BrokenPipeError)) or not link.sent:
+            raise
+        logger.debug("deployment failed", exc_info=True)
+        raise DeploymentAbortedError(
+            f"internal error after {link.sent} request(s) to the robot, which was sent an abort: "
+            f"{type(err).__name__}: {err}"
+        ) from None
     if args.log is not None:
         args.log.write_text(json.dumps(trace.to_dict(), indent=2) + "\n")
     link.send(

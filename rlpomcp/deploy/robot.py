@@ -9,10 +9,18 @@ The JSON-lines protocol of :class:`JsonLinesLink` (one JSON object a line):
 * rlpomcp -> robot: ``{"type": "measure", "locations": [[x, y], ...]}`` -- visit the locations in order
   (metres in the area's frame; ``[x, y, depth]`` in 3-D) and measure at each;
 * robot -> rlpomcp: ``{"values": [v, ...]}`` -- one finite value per location, in the same order;
-* rlpomcp -> robot, once at the end: ``{"type": "done", ...summary}``.
+* rlpomcp -> robot, once at the end: ``{"type": "done", ...summary}`` (exit status 0);
+* or instead, if anything goes wrong once the robot has been sent a request (a bad reply, the link
+  closing, an internal error), ``{"type": "abort", "reason": "..."}`` as the last line, so the robot can
+  stop safely; rlpomcp then exits non-zero (2 for a bad reply, 1 for an internal error) with one
+  ``rlpomcp: error: ...`` line on stderr. A robot must treat end-of-stream without ``done`` as an abort.
 
 The first requests are the few random seed samples that the belief starts from (as in simulation);
 then one request per move.
+
+Safety: every requested location lies inside the area, exactly as floats: locations are rounded to
+:data:`DECIMALS` decimals and *then* clipped to ``[x0, x1] x [y0, y1]`` (``[z0, z1]`` in depth) in the
+robot's own frame, so neither lattice arithmetic nor rounding can send the robot out of its area.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from typing import IO, Any, Protocol
 
 import numpy as np
 
+from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
 from rlpomcp.errors import DataError, UsageError
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import MethodOptions, make_policy
@@ -33,6 +42,9 @@ from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.sensors import AlongPath, Point
 
 SENSORS = ("point", "along-path")
+
+#: Decimals of the locations sent to the robot (micrometres); clipping to the area follows the rounding.
+DECIMALS = 6
 
 
 class RobotLink(Protocol):
@@ -49,14 +61,17 @@ class JsonLinesLink:
 
     reader: IO[str]
     writer: IO[str]
+    sent: int = 0
 
     def send(self, message: dict[str, Any]) -> None:
-        """Write one message and flush."""
+        """Write one message and flush (``sent`` counts the measure requests)."""
         self.writer.write(json.dumps(message) + "\n")
         self.writer.flush()
+        if message.get("type") == "measure":
+            self.sent += 1
 
     def measure(self, locations: np.ndarray) -> np.ndarray:
-        self.send({"type": "measure", "locations": np.round(locations, 6).tolist()})
+        self.send({"type": "measure", "locations": np.asarray(locations, dtype=np.float64).tolist()})
         line = self.reader.readline()
         if not line:
             raise DataError("the robot closed the link before answering a measure request")
@@ -100,6 +115,16 @@ class Deployment:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        for what, values in (
+            ("area", self.area),
+            ("value_range", self.value_range),
+            ("start", self.start or ()),
+            ("depth", self.depth or ()),
+        ):
+            if not all(math.isfinite(float(v)) for v in values):
+                raise UsageError(f"{what} {tuple(values)}: every number must be finite (no inf or nan)")
+        if not 1 <= self.measurements <= MAX_MEASUREMENTS:
+            raise UsageError(f"measurements={self.measurements} must be between 1 and {MAX_MEASUREMENTS}")
         x0, y0, x1, y1 = self.area
         if not (x1 > x0 and y1 > y0):
             raise UsageError(f"area {self.area}: need x1 > x0 and y1 > y0")
@@ -114,6 +139,20 @@ class Deployment:
             raise UsageError(f"value_range {self.value_range}: need high > low")
         if self.depth is not None and not (self.depth[1] > self.depth[0] and int(self.depth[2]) >= 2):
             raise UsageError(f"depth {self.depth}: need z1 > z0 and at least 2 levels")
+        levels = 1 if self.depth is None else int(self.depth[2])
+        poses = ((x1 - x0) / self.spacing + 1) * ((y1 - y0) / self.spacing + 1) * levels
+        if poses > MAX_POSES:
+            raise UsageError(
+                f"area {self.area} at spacing {self.spacing} m has ~{poses:.3g} poses, more than "
+                f"{MAX_POSES:,}; use a larger --spacing or a smaller --area"
+            )
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The area's low and high corners (with the depth range in 3-D). Shapes: ``(d,), (d,)``."""
+        x0, y0, x1, y1 = self.area
+        if self.depth is None:
+            return np.array([x0, y0]), np.array([x1, y1])
+        return np.array([x0, y0, self.depth[0]]), np.array([x1, y1, self.depth[1]])
 
     def lattice(self) -> Lattice:
         """The pose lattice covering the area (all poses free)."""
@@ -133,16 +172,27 @@ class Deployment:
         )
 
 
+def safe_locations(points: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``points`` rounded to :data:`DECIMALS` decimals, then clipped into ``[low, high]`` (in that order,
+    so the result is inside the box exactly). Shapes: ``(k, d), (d,), (d,) -> (k, d)``."""
+    return np.clip(np.round(np.asarray(points, dtype=np.float64), DECIMALS), low, high)
+
+
 @dataclass
 class RobotField:
-    """A field whose values come from the robot, rescaled to [0, 1] by the deployment's value range."""
+    """A field whose values come from the robot, rescaled to [0, 1] by the deployment's value range.
+
+    Every location is made safe (:func:`safe_locations`) before it reaches the link.
+    """
 
     link: RobotLink
     value_range: tuple[float, float]
+    low: np.ndarray
+    high: np.ndarray
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         lo, hi = self.value_range
-        return (self.link.measure(points) - lo) / (hi - lo)
+        return (self.link.measure(safe_locations(points, self.low, self.high)) - lo) / (hi - lo)
 
 
 def deployment_world(spec: Deployment, link: RobotLink) -> World:
@@ -155,7 +205,7 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
     info = {"scenario": "deployment", "ground_truth": False, "spacing": spec.spacing}
     return World(
         "deployment",
-        RobotField(link, spec.value_range),
+        RobotField(link, spec.value_range, *spec.bounds()),
         lattice,
         sensor,
         lattice.nearest_free(np.asarray(start_point, float)),

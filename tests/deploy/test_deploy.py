@@ -111,7 +111,7 @@ def test_deploy_cli_speaks_json_lines_and_ends_with_a_summary():
     assert all(0 <= c <= 3 for pos in done["positions"] for c in pos)
 
 
-def test_deploy_cli_bad_robot_reply_is_one_line_and_exit_2():
+def test_deploy_cli_bad_robot_reply_sends_abort_then_one_line_and_exit_2():
     proc = _start_cli()
     first = json.loads(proc.stdout.readline())
     reply = json.dumps({"values": [float("nan")] * len(first["locations"])})
@@ -119,3 +119,5 @@ def test_deploy_cli_bad_robot_reply_is_one_line_and_exit_2():
     assert proc.returncode == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "not finite" in lines[0]
+    last = json.loads(out.strip().splitlines()[-1])
+    assert last["type"] == "abort" and "not finite" in last["reason"]
