@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from rlpomcp import argtypes
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy
@@ -14,6 +15,11 @@ from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.scenarios import SCENARIOS, SPLITS, make_world
+
+
+#: Bounds of ``simulate`` (stated in its ``--help``).
+MAX_STEPS = 10_000
+MAX_ROLLOUT_BUDGET = 100_000_000
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,10 +34,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", required=True, help=f"one of: {', '.join(METHODS.names())}")
     p.add_argument("--objective", default="entropy", help=f"one of: {', '.join(OBJECTIVES.names())}")
     p.add_argument("--zscore", default="textbook", help=f"z-score of EI/PI: {' or '.join(ZSCORES)}")
-    p.add_argument("--steps", type=int, default=50, help="move budget (default 50)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the world, the belief and the policy")
+    p.add_argument(
+        "--steps",
+        type=argtypes.bounded_int(1, MAX_STEPS),
+        default=50,
+        help=f"move budget, 1 to {MAX_STEPS:,} (default 50)",
+    )
+    p.add_argument(
+        "--seed",
+        type=argtypes.seed,
+        default=0,
+        help=f"seed of the world, the belief and the policy, 0 to {argtypes.MAX_SEED:,} (default 0)",
+    )
     p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
-    p.add_argument("--rollout-budget", type=int, default=5000, help="planner rollouts for the whole episode")
+    p.add_argument(
+        "--rollout-budget",
+        type=argtypes.bounded_int(0, MAX_ROLLOUT_BUDGET),
+        default=5000,
+        help=f"planner rollouts for the whole episode, 0 to {MAX_ROLLOUT_BUDGET:,} (default 5000)",
+    )
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint (learned methods)")
     p.add_argument(
         "--params",

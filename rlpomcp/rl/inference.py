@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import logging
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -61,8 +62,14 @@ def load_module(checkpoint: Path | str):
     notices = logging.getLogger("ray._common.deprecation")
     quiet = _DropRLModuleConfigNotice()
     notices.addFilter(quiet)
+    module_dir = resolve_module_dir(checkpoint)
     try:
-        module = RLModule.from_checkpoint(str(resolve_module_dir(checkpoint)))
+        module = RLModule.from_checkpoint(str(module_dir))
+    except (pickle.UnpicklingError, EOFError, OSError, ValueError, KeyError, AttributeError) as err:
+        raise UsageError(
+            f"checkpoint {module_dir} cannot be loaded ({type(err).__name__}: {err}); it is truncated or "
+            "not an RLModule checkpoint: copy it again or pass another checkpoint_* directory"
+        ) from None
     finally:
         notices.removeFilter(quiet)
     module.eval()
