@@ -28,6 +28,8 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from rlpomcp import argtypes
+
 log = logging.getLogger(__name__)
 
 
@@ -64,7 +66,7 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         "planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)"
     )
     q.add_argument("--scenario", default="ocean-ctd", help="world to plan in (default ocean-ctd)")
-    q.add_argument("--seed", type=int, default=0, help="world and belief seed")
+    q.add_argument("--seed", type=argtypes.seed, default=0, help="world and belief seed (0 to 2**32 - 1)")
     q.add_argument("--samples", type=int, default=200, help="samples in the belief (default 200)")
     q.add_argument("--plans", type=int, default=7, help="timed plans after the cold one (default 7)")
     q.add_argument(

@@ -16,7 +16,6 @@ from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.scenarios import SCENARIOS, SPLITS, make_world
 
-
 #: Bounds of ``simulate`` (stated in its ``--help``).
 MAX_STEPS = 10_000
 MAX_ROLLOUT_BUDGET = 100_000_000
@@ -102,9 +101,7 @@ def simulate(
         raise UsageError(f"unknown split {split!r}; choose one of: {', '.join(SPLITS)}")
     if checkpoint is not None and not Path(checkpoint).exists():
         raise UsageError(f"checkpoint {checkpoint} does not exist")
-    config = EpisodeConfig(
-        steps=steps, objective=objective, zscore=zscore, rollout_budget=rollout_budget
-    )
+    config = EpisodeConfig(steps=steps, objective=objective, zscore=zscore, rollout_budget=rollout_budget)
     policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params))
     world = make_world(scenario, seed, split)
     return run_episode(world, policy, config, seed), world

@@ -11,6 +11,9 @@ import os
 import sys
 from pathlib import Path
 
+from rlpomcp import argtypes
+from rlpomcp.errors import UsageError
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``experiment`` and ``rl reward-stats``."""
@@ -29,8 +32,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     rl_sub = rl.add_subparsers(dest="rl_command", required=True)
     p = rl_sub.add_parser("reward-stats", help="measure mu_obj, sigma_obj on the training windows")
     p.add_argument("--scenario", default="ocean-ctd", help="scenario of the training windows")
-    p.add_argument("--windows", type=int, default=20, help="training windows to measure on")
-    p.add_argument("--steps", type=int, default=50, help="moves per episode")
+    p.add_argument(
+        "--windows",
+        type=argtypes.bounded_int(1, 10_000),
+        default=20,
+        help="training windows to measure on, 1 to 10,000 (default 20)",
+    )
+    p.add_argument(
+        "--steps",
+        type=argtypes.bounded_int(1, 10_000),
+        default=50,
+        help="moves per episode, 1 to 10,000 (default 50)",
+    )
     p.add_argument("--out", type=Path, default=None, help="file to write (default: the shipped one)")
     p.set_defaults(func=cmd_reward_stats)
 
@@ -42,7 +55,12 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
     p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
-    p.add_argument("--iterations", type=int, default=3, help="measured PPO updates (after one warm-up)")
+    p.add_argument(
+        "--iterations",
+        type=argtypes.bounded_int(1, 1000),
+        default=3,
+        help="measured PPO updates after one warm-up, 1 to 1,000 (default 3)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_train)
 
@@ -95,7 +113,13 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 def cmd_bench_train(args: argparse.Namespace) -> int:
     """Measure training throughput and project the paper's run."""
     from rlpomcp.experiments.bench import bench_train
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.rl.methods import LEARNING_METHODS
 
+    load_experiment(args.config)
+    if args.method not in LEARNING_METHODS or not LEARNING_METHODS.get(args.method).trainable:
+        trainable = [m for m in LEARNING_METHODS.names() if LEARNING_METHODS.get(m).trainable]
+        raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
     figures = bench_train(args.config, args.method, args.iterations)
     if args.json:
         json.dump(figures, sys.stdout, indent=2)
