@@ -23,7 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: current dir)"
     )
-    p.add_argument("--check", action="store_true", help="only validate the YAML and print it")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="validate the YAML by building the PPO config, environments, modules and evaluation settings "
+        "(no Ray session), then print it",
+    )
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=cmd_experiment)
@@ -71,6 +76,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     exp = load_experiment(args.name)
     if args.check:
+        from rlpomcp.experiments.check import check_experiment
+
+        check_experiment(exp)
         json.dump(exp.to_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0
