@@ -29,6 +29,19 @@ def _infos(episode: Any, chunks: list[Any] | None) -> list[dict[str, Any]]:
     return out
 
 
+def env_runner_restarts(algorithm: Any, result: dict) -> int:
+    """Env runners restored after a failure in this trial so far.
+
+    RLlib's ``fault_tolerance/num_remote_worker_restarts`` stays 0 on the new API stack (Ray core restarts
+    the actor; the manager only counts the other path), while ``Algorithm.restore_env_runners`` counts every
+    restored runner in its ``total_num_restored_workers`` counter: take the larger.
+    """
+    counters = getattr(algorithm, "_counters", None) or {}
+    restored = int(counters.get("total_num_restored_workers", 0) or 0)
+    reported = int((result.get("fault_tolerance", {}) or {}).get("num_remote_worker_restarts", 0) or 0)
+    return max(restored, reported)
+
+
 class RLPOMCPCallbacks(RLlibCallback):
     """Episode metrics of the IPP environments and the grouped result keys."""
 
@@ -60,11 +73,16 @@ class RLPOMCPCallbacks(RLlibCallback):
             "entropy": learner.get("entropy"),
         }
         result["train"] = {k: v for k, v in result["train"].items() if v is not None}
+        result["train"]["env_runner_restarts"] = env_runner_restarts(algorithm, result)
         result["planner"] = {k.split("/", 1)[1]: v for k, v in env.items() if str(k).startswith("planner/")}
 
 
 class ProgressCallback(Callback):
-    """Prints ``[trial] iter i/n  env steps  return  elapsed`` after every training iteration."""
+    """Prints ``[trial] iter i/n  env steps  return  objective  trained  elapsed`` after every iteration.
+
+    ``trained`` is the trial's own training time, carried over a resume; ``elapsed`` is this driver's wall
+    time; ``env-runner restarts N`` appears once an env runner was restored.
+    """
 
     def __init__(self, iterations: int, stream: TextIO | None = None):
         self.iterations = iterations
@@ -84,12 +102,15 @@ class ProgressCallback(Callback):
         planner = result.get("planner", {}) or {}
         ret = train.get("episode_return_mean")
         env_ret = planner.get("env_return")
+        restarts = int(train.get("env_runner_restarts") or 0)
         self._line(
             f"[{trial}] iter {result.get('training_iteration')}/{self.iterations}  "
             f"env steps {int(train.get('env_steps') or 0)}  "
             f"return {ret if ret is None else round(float(ret), 3)}  "
             f"objective {env_ret if env_ret is None else round(float(env_ret), 3)}  "
+            f"trained {float(result.get('time_total_s') or 0.0):.0f}s  "
             f"elapsed {time.monotonic() - self.start:.0f}s"
+            + (f"  env-runner restarts {restarts}" if restarts else "")
         )
 
     def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info) -> None:

@@ -183,10 +183,16 @@ def train(
     Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
     """
     from ray import tune
-    from ray.air.integrations.mlflow import MLflowLoggerCallback
     from ray.rllib.algorithms.ppo import PPO
 
     from rlpomcp.experiments.callbacks import ProgressCallback
+    from rlpomcp.experiments.tracking import (
+        LineageCSVLoggerCallback,
+        LineageJsonLoggerCallback,
+        ResumableMLflowLoggerCallback,
+        close_stale_runs,
+        end_open_runs,
+    )
     from rlpomcp.rl.envs import register_envs
 
     register_envs()
@@ -194,9 +200,10 @@ def train(
     exp_dir = storage / exp.name
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
-    callbacks: list[Any] = [
-        MLflowLoggerCallback(tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", save_artifact=False),
-    ]
+    mlflow_cb = ResumableMLflowLoggerCallback(
+        tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", save_artifact=False
+    )
+    callbacks: list[Any] = [mlflow_cb, LineageCSVLoggerCallback(), LineageJsonLoggerCallback()]
     if progress:
         callbacks.append(ProgressCallback(exp.run.iterations))
     run_config = tune.RunConfig(
@@ -212,9 +219,13 @@ def train(
     )
     if resume and tune.Tuner.can_restore(str(exp_dir)):
         logger.info("resuming %s", exp_dir)
+        close_stale_runs(uri, f"rlpomcp/{exp.name}")
         tuner = tune.Tuner.restore(
             str(exp_dir), trainable=PPO, resume_errored=True, param_space=_param_space(exp)
         )
+        # Tuner.restore brings back the callbacks pickled by the killed driver (a progress clock started
+        # then, loggers of older code); Tune has no public way to pass new ones, so swap them in.
+        tuner._local_tuner.get_run_config().callbacks = callbacks
     else:
         if resume:
             logger.warning("nothing to resume at %s; starting afresh", exp_dir)
@@ -228,7 +239,11 @@ def train(
             ),
             run_config=run_config,
         )
-    results = tuner.fit()
+    try:
+        results = tuner.fit()
+    except BaseException:
+        end_open_runs(mlflow_cb, "KILLED")
+        raise
     outcomes = []
     for result in results:
         cfg = result.config or {}
