@@ -79,6 +79,9 @@ def init_ray() -> bool:
         logging_level=logging.WARNING,
         log_to_driver=False,
     )
+    from rlpomcp.experiments.reaper import start_reaper
+
+    start_reaper()  # stops this session's Ray processes if the driver dies without ray.shutdown()
     return True
 
 
