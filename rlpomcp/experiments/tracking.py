@@ -55,8 +55,8 @@ class ResumableMLflowLoggerCallback(MLflowLoggerCallback):
         return MlflowClient(tracking_uri=self.tracking_uri)
 
     def _stored_run(self, trial: Any) -> str | None:
-        path = Path(trial.local_path) / RUN_ID_FILE
-        if not path.exists():
+        path = _run_id_path(trial)
+        if path is None or not path.exists():
             return None
         run_id = path.read_text().strip()
         try:
@@ -73,8 +73,10 @@ class ResumableMLflowLoggerCallback(MLflowLoggerCallback):
         run_id = self._stored_run(trial)
         if run_id is None:
             super().log_trial_start(trial)
-            trial.init_local_path()
-            (Path(trial.local_path) / RUN_ID_FILE).write_text(self._trial_runs[trial] + "\n")
+            path = _run_id_path(trial)
+            if path is not None:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(self._trial_runs[trial] + "\n")
             self._logged[trial] = 0
             return
         client = self._client()
@@ -98,6 +100,20 @@ class ResumableMLflowLoggerCallback(MLflowLoggerCallback):
         super().log_trial_result(iteration, trial, result)
         if it is not None:
             self._logged[trial] = it
+
+
+def _run_id_path(trial: Any) -> Path | None:
+    """``<trial dir>/mlflow_run_id`` in the experiment's storage (not Tune's per-session staging copy, which
+    a killed driver never syncs); None when the storage is not a local filesystem."""
+    try:
+        trial.init_local_path()
+        path = Path(trial.path)
+    except (RuntimeError, TypeError, ValueError):
+        return None
+    if "://" in str(trial.path):
+        logger.warning("trial %s stores to %s: its MLflow run is not continued on resume", trial, trial.path)
+        return None
+    return path / RUN_ID_FILE
 
 
 def close_stale_runs(tracking_uri: str, experiment_name: str) -> list[str]:
@@ -171,15 +187,17 @@ class LineageCSVLoggerCallback(CSVLoggerCallback):
 
     def log_trial_result(self, iteration: int, trial: Any, result: dict) -> None:
         if trial not in self._trial_files:
+            self._setup_trial(trial)  # copies the stored file back first when the trial has a checkpoint
             it = _iteration(result)
-            header = None
-            if it is not None:
-                header = drop_csv_rows_from(Path(trial.local_path, "progress.csv"), it)
-            self._setup_trial(trial)
-            if header and self._trial_continue[trial]:
-                self._trial_csv[trial] = csv.DictWriter(
-                    self._trial_files[trial], header, extrasaction="ignore"
-                )
+            if it is not None and self._trial_continue[trial]:
+                self._trial_files[trial].close()
+                path = Path(trial.local_path, "progress.csv")
+                header = drop_csv_rows_from(path, it)
+                self._trial_files[trial] = path.open("at")
+                if header:
+                    self._trial_csv[trial] = csv.DictWriter(
+                        self._trial_files[trial], header, extrasaction="ignore"
+                    )
         super().log_trial_result(iteration, trial, result)
 
 
