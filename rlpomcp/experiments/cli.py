@@ -72,13 +72,12 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
 
 def cmd_experiment(args: argparse.Namespace) -> int:
     """Validate, train, evaluate, print the table."""
+    from rlpomcp.experiments.check import check_experiment
     from rlpomcp.experiments.config import load_experiment
 
     exp = load_experiment(args.name)
+    check_experiment(exp)  # what Ray would find inside a trial, found here in seconds and in one line
     if args.check:
-        from rlpomcp.experiments.check import check_experiment
-
-        check_experiment(exp)
         json.dump(exp.to_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")
         return 0

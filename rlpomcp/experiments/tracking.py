@@ -101,6 +101,10 @@ class ResumableMLflowLoggerCallback(MLflowLoggerCallback):
         if it is not None:
             self._logged[trial] = it
 
+    def log_trial_end(self, trial: Any, failed: bool = False) -> None:
+        if trial in self._trial_runs:  # a trial that failed while starting never had a run
+            super().log_trial_end(trial, failed)
+
 
 def _run_id_path(trial: Any) -> Path | None:
     """``<trial dir>/mlflow_run_id`` in the experiment's storage (not Tune's per-session staging copy, which

@@ -24,6 +24,7 @@ from typing import Any, NamedTuple
 import torch
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 
+from rlpomcp.errors import RlpomcpError
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
 from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod, module_class
 
@@ -239,11 +240,18 @@ def train(
             ),
             run_config=run_config,
         )
+    quiet = _DropTrialTraceback()
+    tune_logs = [logging.getLogger(name) for name in _TUNE_FAILURE_LOGGERS]
+    for log in tune_logs:
+        log.addFilter(quiet)
     try:
         results = tuner.fit()
     except BaseException:
         end_open_runs(mlflow_cb, "KILLED")
         raise
+    finally:
+        for log in tune_logs:
+            log.removeFilter(quiet)
     outcomes = []
     for result in results:
         cfg = result.config or {}
@@ -257,12 +265,42 @@ def train(
                 trial=str(metrics.get("trial_id", Path(result.path).name)),
                 checkpoint=ckpt,
                 metrics=headline(metrics),
-                error=str(result.error) if result.error is not None else None,
+                error=trial_error_line(result.error, result.path) if result.error is not None else None,
             )
         )
-        if result.error is not None:
-            logger.warning("trial %s (%s) failed: %s", result.path, method, result.error)
     return outcomes, exp_dir
+
+
+#: Tune's loggers that repeat a trial failure (with Ray's traceback) which the outcome reports in one line.
+_TUNE_FAILURE_LOGGERS = (
+    "ray.tune.execution.tune_controller",
+    "ray.tune.tune",
+    "ray.tune.analysis.experiment_analysis",
+)
+
+
+class _DropTrialTraceback(logging.Filter):
+    """Tune logs every failed trial with Ray's full traceback, then a summary; the outcome reports it in one
+    line instead, with the trial's ``error.txt`` (which keeps the traceback)."""
+
+    PREFIXES = ("Trial task failed", "Trials did not complete", "Failed to fetch metrics")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.PREFIXES)
+
+
+def trial_error_line(error: BaseException, trial_path: str | Path | None) -> str:
+    """One line for a failed trial: the original error (not Ray's wrapper and traceback) and its log file.
+
+    Shapes: none. A ``RayTaskError`` carries the trial's own exception as ``cause``; Tune writes the full
+    traceback to ``<trial dir>/error.txt``.
+    """
+    cause = getattr(error, "cause", None) or error
+    text = " ".join(str(cause).strip().splitlines()[-1:] or [""]) if isinstance(cause, Exception) else ""
+    if not isinstance(cause, RlpomcpError):
+        text = f"{type(cause).__name__}: {text}" if text else type(cause).__name__
+    log = Path(trial_path) / "error.txt" if trial_path else None
+    return f"{text} (full log: {log})" if log is not None else text
 
 
 def headline(result: dict[str, Any]) -> dict[str, float]:
