@@ -73,7 +73,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except RlpomcpError as err:
-        print(f"rlpomcp: error: {err}", file=sys.stderr)
+        print(f"rlpomcp: error: {' '.join(str(err).split())}", file=sys.stderr)  # always one line
         return err.exit_code
     except KeyboardInterrupt:
         print("rlpomcp: interrupted", file=sys.stderr)
