@@ -149,10 +149,7 @@ def bad_files(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("line", BAD_INPUTS)
 def test_bad_input_is_one_error_line_and_exit_2(line, bad_files, capsys):
     argv = line.format(tmp=bad_files).split()
-    try:
-        rc = main(argv)
-    except SystemExit as stop:  # argparse's own exit
-        rc = stop.code
+    rc = main(argv)
     out, err = capsys.readouterr()
     lines = err.strip().splitlines()
     assert rc == 2, (line, err)
@@ -171,8 +168,7 @@ def test_negative_area_values_need_no_equals_sign():
 
 def test_bounds_are_stated_in_help(capsys):
     for command, text in (("simulate", "1 to 10,000"), ("deploy", "1 to 10,000")):
-        with pytest.raises(SystemExit):
-            main([command, "--help"])
+        assert main([command, "--help"]) == 0
         assert text in " ".join(capsys.readouterr().out.split())
 
 

@@ -66,7 +66,8 @@ def test_a_shifted_frame_gives_the_same_moves(ox, oy, method, objective, seed, s
     at_origin = _episode((0.0, 0.0), method, objective, seed, spacing)
     shifted = _episode((ox, oy), method, objective, seed, spacing)
     assert shifted.poses == at_origin.poses
-    np.testing.assert_allclose(shifted.rewards, at_origin.rewards, rtol=1e-6, atol=1e-9)
+    # rewards use the measured values, taken at locations rounded to micrometres in each frame
+    np.testing.assert_allclose(shifted.rewards, at_origin.rewards, rtol=1e-4, atol=1e-6)
 
 
 def test_the_property_tried_offsets_up_to_1e7():
