@@ -187,7 +187,7 @@ def train(
     from ray.rllib.algorithms.ppo import PPO
 
     from rlpomcp.experiments.callbacks import ProgressCallback
-    from rlpomcp.experiments.tracking import (
+    from rlpomcp.experiments.resume import (
         LineageCSVLoggerCallback,
         LineageJsonLoggerCallback,
         ResumableMLflowLoggerCallback,
