@@ -34,7 +34,8 @@ import numpy as np
 
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
 from rlpomcp.errors import DataError, UsageError
-from rlpomcp.ipp import EpisodeConfig, run_episode
+from rlpomcp.evaluation.settings import episode_config_for
+from rlpomcp.ipp import run_episode
 from rlpomcp.methods import MethodOptions, make_policy
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.world.base import World
@@ -217,7 +218,8 @@ def deploy(
     spec: Deployment, link: RobotLink, method: str, options: MethodOptions | None = None
 ) -> EpisodeTrace:
     """Run ``method`` on the robot for ``spec.measurements`` moves and return the trace."""
+    options = options or MethodOptions()
     policy = make_policy(method, options)
     world = deployment_world(spec, link)
-    config = EpisodeConfig(steps=spec.measurements, objective=spec.objective)
+    config = episode_config_for(options.checkpoint, spec.objective, spec.measurements)
     return run_episode(world, policy, config, spec.seed)

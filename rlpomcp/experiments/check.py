@@ -109,21 +109,18 @@ def check_env_and_module(exp: ExperimentConfig) -> None:
 
 
 def check_evaluation(exp: ExperimentConfig) -> None:
-    """The evaluation settings: its scenario builds a held-out world, its steps make an episode config.
-
-    (Objectives and the baseline's name are checked by :func:`parse_experiment`; extend this one function
-    when the evaluation section grows.)
+    """The evaluation settings beyond what :class:`~rlpomcp.evaluation.protocol.EvalConfig` checks itself:
+    each objective with the move budget makes an episode config. (The one place to extend as the
+    evaluation section grows.)
     """
     from rlpomcp.ipp import EpisodeConfig
-    from rlpomcp.scenarios import make_world
 
     ev = exp.evaluation
     if not ev.enabled:
         return
     try:
-        make_world(ev.scenario, 0, "test")
         for objective in ev.objectives:
-            EpisodeConfig(steps=ev.steps, objective=objective)
+            EpisodeConfig(steps=ev.steps or 50, objective=objective)
     except RlpomcpError as err:
         raise UsageError(f"evaluation: {err}") from None
 

@@ -24,8 +24,9 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from ray.air.integrations.mlflow import MLflowLoggerCallback
 from ray.tune.logger import CSVLoggerCallback, JsonLoggerCallback
+
+from rlpomcp.experiments.tracking import ExperimentMLflowCallback
 
 logger = logging.getLogger(__name__)
 
@@ -41,8 +42,8 @@ def _iteration(result: dict[str, Any]) -> int | None:
     return int(value) if isinstance(value, (int, float)) else None
 
 
-class ResumableMLflowLoggerCallback(MLflowLoggerCallback):
-    """Tune's MLflow logger, continuing a trial's run across driver restarts (see the module docstring)."""
+class ResumableMLflowLoggerCallback(ExperimentMLflowCallback):
+    """The experiment's MLflow logger, continuing a trial's run across driver restarts (module docstring)."""
 
     def setup(self, *args, **kwargs) -> None:
         super().setup(*args, **kwargs)

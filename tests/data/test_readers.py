@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from rlpomcp.data.corpus import ASSETS
 from rlpomcp.data.readers import read_erddap_csv, read_netcdf4, read_seaglider_nc, read_trajectory
 from rlpomcp.errors import UsageError
 
+ASSETS = Path(__file__).resolve().parent / "real"
 ERDDAP = ASSETS / "whoi_406-20160902T1700.csvp.gz"
 CASSETTE = Path(__file__).resolve().parents[1] / "cassettes" / "whoi_406-20160902T1700.cassette.yaml"
 
@@ -76,7 +76,8 @@ def test_seaglider_dives_are_one_deployment_with_raw_chlorophyll():
     assert int(t["salinity"].isna().sum()) == 116
     # rows without salinity (near the surface and at the dive's turn) are kept for their temperature
     assert t.loc[t["salinity"].isna(), "temperature"].notna().all()
-    assert t["depth"].max() == pytest.approx(1010.4065, abs=1e-3)
+    # ctd_depth (the CTD sample depth) is preferred over the engineering depth (max 1010.4065)
+    assert t["depth"].max() == pytest.approx(1010.5992, abs=1e-3)
 
 
 def test_voto_netcdf4_reads_2868_samples_and_blanks_5_salinities():
