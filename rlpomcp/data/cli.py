@@ -151,9 +151,12 @@ def cmd_ingest(args: argparse.Namespace) -> int:
         dropped = ", ".join(f"{k} {v}" for k, v in e.rows_dropped.items() if v) or "none"
         print(f"{e.dataset_id}: {r.action}, {e.rows} rows, {', '.join(e.variables)}; {verdict}; "
               f"rows dropped: {dropped}; {r.held_out_line}")
+    errors = [f for f in failures if not f.skipped]
+    if not results and len(failures) <= 1:  # one bad file: the error line says it all, once
+        raise UsageError(f"nothing was ingested: {failures[0].reason}" if failures
+                         else "nothing was ingested: no data files given")
     for f in failures:
         print(f"  {'skipped' if f.skipped else 'not ingested'} {f.source}: {f.reason}", file=sys.stderr)
-    errors = [f for f in failures if not f.skipped]
     if not results:
         raise UsageError(f"nothing was ingested: {(errors or failures)[0].reason}" if failures
                          else "nothing was ingested: no data files given")

@@ -64,7 +64,7 @@ def test_ingest_refuses_an_existing_id_and_lands_it_under_a_new_one(
     capsys.readouterr()
     assert main(["data", "ingest", dives[0], "--store", str(store)]) == 2
     err = capsys.readouterr().err
-    assert "already exists" in err and "--replace" in err and len(err.strip().splitlines()) == 2
+    assert "already exists" in err and "--replace" in err and len(err.strip().splitlines()) == 1
     assert CorpusStore(store).load_manifest().datasets["SG542"].sha256 == before.sha256
     assert main(["data", "ingest", *dives, "--as", "SG542-copy", "--store", str(store)]) == 0
     out = capsys.readouterr().out
