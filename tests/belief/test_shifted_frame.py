@@ -32,7 +32,9 @@ class ShiftedRobot:
     def measure(self, locations: np.ndarray) -> np.ndarray:
         local = np.array(locations, dtype=np.float64)
         local[:, :2] -= self.offset
-        return _FIELD(np.clip(local, 0.0, None))
+        # The protocol rounds requests to micrometres in each frame; snapping to 0.1 mm (far below the
+        # spacing) makes both frames measure the same field values, so only the belief's numerics differ.
+        return _FIELD(np.clip(np.round(local, 4), 0.0, None))
 
 
 def _episode(offset: tuple[float, float], method: str, objective: str, seed: int, spacing: float):
@@ -66,8 +68,7 @@ def test_a_shifted_frame_gives_the_same_moves(ox, oy, method, objective, seed, s
     at_origin = _episode((0.0, 0.0), method, objective, seed, spacing)
     shifted = _episode((ox, oy), method, objective, seed, spacing)
     assert shifted.poses == at_origin.poses
-    # rewards use the measured values, taken at locations rounded to micrometres in each frame
-    np.testing.assert_allclose(shifted.rewards, at_origin.rewards, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(shifted.rewards, at_origin.rewards, rtol=1e-6, atol=1e-9)
 
 
 def test_the_property_tried_offsets_up_to_1e7():
