@@ -13,6 +13,7 @@ import argparse
 import importlib
 import logging
 import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -31,10 +32,18 @@ COMMAND_MODULES = (
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line with exit code 2 (argparse's own code for usage errors)."""
+    """argparse whose errors are one ``rlpomcp: error: ...`` line with exit code 2 (argparse's own code for
+    usage errors), and which reads ``--area -5,0,3,7`` (a negative number or list) as a value, not an option.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\.?\d|inf|nan)\S*$", re.IGNORECASE)
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        command = self.prog.removeprefix("rlpomcp").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"rlpomcp: error: {where}{message} (see `{self.prog} --help`)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,13 +68,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as stop:  # a usage error (one line already printed), --help or --version
+        return stop.code if isinstance(stop.code, int) else 2
     level = logging.INFO if args.verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(levelname)s %(message)s")
     try:
         return int(args.func(args) or 0)
     except RlpomcpError as err:
-        print(f"rlpomcp: error: {err}", file=sys.stderr)
+        print(f"rlpomcp: error: {' '.join(str(err).split())}", file=sys.stderr)  # always one line
         return err.exit_code
     except KeyboardInterrupt:
         print("rlpomcp: interrupted", file=sys.stderr)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -217,8 +217,16 @@ class Episode:
             n_samples=int(self.belief.n),
             max_found=None if found is None else round(found, 10),
             world_max=None if (top := self.world_max()) is None else round(top, 10),
-            info={k: v for k, v in self.world.info.items() if isinstance(v, (str, int, float, bool))},
+            info=self._info(),
         )
+
+    def _info(self) -> dict[str, Any]:
+        """The world's scalar info, plus ``cholesky_jitter_retries`` when the belief needed jitter."""
+        info = {k: v for k, v in self.world.info.items() if isinstance(v, (str, int, float, bool))}
+        retries = int(getattr(self.belief, "jitter_retries", 0))
+        if retries:
+            info["cholesky_jitter_retries"] = retries
+        return info
 
 
 class MovePolicy(Protocol):

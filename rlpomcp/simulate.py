@@ -9,6 +9,7 @@ import json
 import sys
 from pathlib import Path
 
+from rlpomcp import argtypes
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.settings import episode_config_for, read_settings, resolve_method
 from rlpomcp.ipp import run_episode
@@ -17,6 +18,10 @@ from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.scenarios import SCENARIOS, SPLITS, list_windows, make_world
+
+#: Bounds of ``simulate`` (stated in its ``--help``).
+MAX_STEPS = 10_000
+MAX_ROLLOUT_BUDGET = 100_000_000
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,8 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_windows)
 
     p = sub.add_parser("simulate", help="run one IPP episode and print its result")
-    p.add_argument("--scenario", default=None,
-                   help="family[:variant], see `rlpomcp scenarios` (bay-camera with --world)")
+    p.add_argument(
+        "--scenario", default=None, help="family[:variant], see `rlpomcp scenarios` (bay-camera with --world)"
+    )
     p.add_argument(
         "--method",
         default=None,
@@ -44,14 +50,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--zscore", default=None, help=f"z-score of EI/PI: {' or '.join(ZSCORES)} (default textbook)"
     )
-    p.add_argument("--steps", type=int, default=None, help="move budget (default 50, or the checkpoint's)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the world, the belief and the policy")
+    p.add_argument(
+        "--steps",
+        type=argtypes.bounded_int(1, MAX_STEPS),
+        default=None,
+        help=f"move budget, 1 to {MAX_STEPS:,} (default 50, or the checkpoint's)",
+    )
+    p.add_argument(
+        "--seed",
+        type=argtypes.seed,
+        default=0,
+        help=f"seed of the world, the belief and the policy, 0 to {argtypes.MAX_SEED:,} (default 0)",
+    )
     p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
     p.add_argument(
         "--rollout-budget",
-        type=int,
+        type=argtypes.bounded_int(0, MAX_ROLLOUT_BUDGET),
         default=None,
-        help="planner rollouts for the whole episode (default 5000, or the checkpoint's)",
+        help=f"planner rollouts for the whole episode, 0 to {MAX_ROLLOUT_BUDGET:,} "
+        "(default 5000, or the checkpoint's)",
     )
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint (learned methods)")
     p.add_argument(
@@ -69,16 +86,30 @@ def register(sub: argparse._SubParsersAction) -> None:
 def add_world_args(p: argparse.ArgumentParser) -> None:
     """``--dataset / --window / --world / --mask`` (shared with ``evaluate`` and ``deploy``)."""
     p.add_argument("--dataset", default=None, help="glider deployment id to run on (see `rlpomcp windows`)")
-    p.add_argument("--window", type=int, default=None,
-                   help="window index within --dataset (the last part of its window_id)")
-    p.add_argument("--world", type=Path, default=None,
-                   help="your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world")
+    p.add_argument(
+        "--window",
+        type=int,
+        default=None,
+        help="window index within --dataset (the last part of its window_id)",
+    )
+    p.add_argument(
+        "--world",
+        type=Path,
+        default=None,
+        help="your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world",
+    )
     p.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
 
 
 def world_for(
-    scenario: str | None, seed: int, split: str, *, dataset: str | None = None, window: int | None = None,
-    world_path: Path | None = None, mask: str | None = None,
+    scenario: str | None,
+    seed: int,
+    split: str,
+    *,
+    dataset: str | None = None,
+    window: int | None = None,
+    world_path: Path | None = None,
+    mask: str | None = None,
 ) -> object:
     """The world a command runs on: the user's raster, a named glider window, or the seed's window."""
     if world_path is not None:

@@ -25,6 +25,7 @@ import torch
 from ray.rllib.algorithms.ppo import PPO
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 
+from rlpomcp.errors import RlpomcpError
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
 from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod, module_class
 
@@ -220,7 +221,14 @@ def train(
 
     from rlpomcp.experiments import storage as store
     from rlpomcp.experiments.callbacks import ProgressCallback
-    from rlpomcp.experiments.tracking import ExperimentMLflowCallback, flatten
+    from rlpomcp.experiments.resume import (
+        LineageCSVLoggerCallback,
+        LineageJsonLoggerCallback,
+        ResumableMLflowLoggerCallback,
+        close_stale_runs,
+        end_open_runs,
+    )
+    from rlpomcp.experiments.tracking import flatten
     from rlpomcp.rl.envs import register_envs
 
     register_envs()
@@ -229,11 +237,10 @@ def train(
     exp_dir = store.local_path(exp_uri) or (root / "runs" / exp.name).resolve()
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
-    callbacks: list[Any] = [
-        ExperimentMLflowCallback(
-            tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
-        ),
-    ]
+    mlflow_cb = ResumableMLflowLoggerCallback(
+        tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
+    )
+    callbacks: list[Any] = [mlflow_cb, LineageCSVLoggerCallback(), LineageJsonLoggerCallback()]
     if progress:
         callbacks.append(ProgressCallback(exp.run.iterations))
     run_config = tune.RunConfig(
@@ -249,9 +256,13 @@ def train(
     )
     if resume and tune.Tuner.can_restore(exp_uri):
         logger.info("resuming %s", exp_uri)
+        close_stale_runs(uri, f"rlpomcp/{exp.name}")
         tuner = tune.Tuner.restore(
             exp_uri, trainable=SettingsPPO, resume_errored=True, param_space=_param_space(exp)
         )
+        # Tuner.restore brings back the callbacks pickled by the killed driver (a progress clock started
+        # then, loggers of older code); Tune has no public way to pass new ones, so swap them in.
+        tuner._local_tuner.get_run_config().callbacks = callbacks
     else:
         if resume:
             logger.warning("nothing to resume at %s; starting afresh", exp_uri)
@@ -265,7 +276,18 @@ def train(
             ),
             run_config=run_config,
         )
-    results = tuner.fit()
+    quiet = _DropTrialTraceback()
+    tune_logs = [logging.getLogger(name) for name in _TUNE_FAILURE_LOGGERS]
+    for log in tune_logs:
+        log.addFilter(quiet)
+    try:
+        results = tuner.fit()
+    except BaseException:
+        end_open_runs(mlflow_cb, "KILLED")
+        raise
+    finally:
+        for log in tune_logs:
+            log.removeFilter(quiet)
     outcomes = []
     for result in results:
         cfg = result.config or {}
@@ -282,13 +304,43 @@ def train(
                 trial=str(metrics.get("trial_id", Path(result.path).name)),
                 checkpoint=ckpt,
                 metrics=headline(metrics),
-                error=str(result.error) if result.error is not None else None,
+                error=trial_error_line(result.error, result.path) if result.error is not None else None,
                 checkpoint_uri=ckpt_uri,
             )
         )
-        if result.error is not None:
-            logger.warning("trial %s (%s) failed: %s", result.path, method, result.error)
     return outcomes, exp_dir
+
+
+#: Tune's loggers that repeat a trial failure (with Ray's traceback) which the outcome reports in one line.
+_TUNE_FAILURE_LOGGERS = (
+    "ray.tune.execution.tune_controller",
+    "ray.tune.tune",
+    "ray.tune.analysis.experiment_analysis",
+)
+
+
+class _DropTrialTraceback(logging.Filter):
+    """Tune logs every failed trial with Ray's full traceback, then a summary; the outcome reports it in one
+    line instead, with the trial's ``error.txt`` (which keeps the traceback)."""
+
+    PREFIXES = ("Trial task failed", "Trials did not complete", "Failed to fetch metrics")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith(self.PREFIXES)
+
+
+def trial_error_line(error: BaseException, trial_path: str | Path | None) -> str:
+    """One line for a failed trial: the original error (not Ray's wrapper and traceback) and its log file.
+
+    Shapes: none. A ``RayTaskError`` carries the trial's own exception as ``cause``; Tune writes the full
+    traceback to ``<trial dir>/error.txt``.
+    """
+    cause = getattr(error, "cause", None) or error
+    text = " ".join(str(cause).strip().splitlines()[-1:] or [""]) if isinstance(cause, Exception) else ""
+    if not isinstance(cause, RlpomcpError):
+        text = f"{type(cause).__name__}: {text}" if text else type(cause).__name__
+    log = Path(trial_path) / "error.txt" if trial_path else None
+    return f"{text} (full log: {log})" if log is not None else text
 
 
 def headline(result: dict[str, Any]) -> dict[str, float]:
