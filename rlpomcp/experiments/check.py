@@ -120,7 +120,7 @@ def check_evaluation(exp: ExperimentConfig) -> None:
         return
     try:
         for objective in ev.objectives:
-            EpisodeConfig(steps=ev.steps or 50, objective=objective)
+            EpisodeConfig(steps=ev.move_budget, objective=objective)
     except RlpomcpError as err:
         raise UsageError(f"evaluation: {err}") from None
 
