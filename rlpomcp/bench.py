@@ -59,7 +59,10 @@ class PlannerBench:
 
 
 def register_bench(bench: argparse._SubParsersAction) -> None:
-    """Add ``bench planner``."""
+    """Add ``bench planner`` and ``bench approx`` (:mod:`rlpomcp.planner.approx_eval`)."""
+    from rlpomcp.planner.approx_eval import register_approx
+
+    register_approx(bench)
     q = bench.add_parser(
         "planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)"
     )

@@ -113,17 +113,19 @@ def ensure_row(u, gp, loc_xyz, cache):
 def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch):
     """One generator call: reward of the move ``e`` given the fantasies ``F[:m]``; appends its points to F.
 
-    ``edges = (edge_loc, loc_xyz)``, ``gp = (X, L, beta, theta, inv_ls)`` with ``theta = (s2, noise, prior
-    mean)``, ``cache`` the :class:`~rlpomcp.planner.rows.RowCache` arrays, ``scratch`` the simulation's
-    fantasy state. Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
+    ``edges = (edge_loc, loc_xyz, loc_w, loc_noise)``: each location's reward weight and observation
+    noise variance (1 and the kernel's noise on the exact path; cell counts and cell noises on the
+    binned one, see :mod:`rlpomcp.belief.summary`), ``gp = (X, L, beta, theta, inv_ls)`` with
+    ``theta = (s2, noise, prior mean)``, ``cache`` the :class:`~rlpomcp.planner.rows.RowCache` arrays,
+    ``scratch`` the simulation's fantasy state. Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
     """
-    edge_loc, loc_xyz = edges
+    edge_loc, loc_xyz, loc_w, loc_noise = edges
     X, L, beta, theta, inv_ls = gp
     V, pmu, pvar = cache[1], cache[3], cache[4]
     f_slot, f_loc, LF, betaF, C, S, yv, varv = scratch
     k = edge_loc.shape[1]
     n = X.shape[0]
-    s2, noise = theta[0], theta[1]
+    s2 = theta[0]
     for j in range(k):
         u = edge_loc[e, j]
         sj = ensure_row(u, gp, loc_xyz, cache)
@@ -168,7 +170,7 @@ def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scrat
             LF[m + j, i] = C[j, i]
     for j in range(k):
         for j2 in range(j + 1):
-            acc = S[j, j2] + (noise if j == j2 else 0.0) - _dot(C[j], C[j2], m)
+            acc = S[j, j2] + (loc_noise[f_loc[m + j]] if j == j2 else 0.0) - _dot(C[j], C[j2], m)
             for q in range(j2):
                 acc -= LF[m + j, m + q] * LF[m + j2, m + q]
             if j == j2:
@@ -186,10 +188,11 @@ def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scrat
         yv[j] = mu
     reward = 0.0
     for j in range(k):
-        reward += objective_value(objective, zcode, yv[j], varv[j], best)
+        reward += loc_w[f_loc[m + j]] * objective_value(objective, zcode, yv[j], varv[j], best)
     if objective != 0:
         for j in range(k):
-            best = max(best, yv[j])
+            if loc_w[f_loc[m + j]] > 0.0:
+                best = max(best, yv[j])
     return reward, best
 
 

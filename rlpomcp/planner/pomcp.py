@@ -23,6 +23,14 @@ Differences from the predecessor's code, all deliberate: the root starts expande
 is not spent on an unattributed rollout); rollouts and UCB only consider legal moves; the horizon is a
 depth in generator calls, not a discount cutoff. The planner reads only the belief, the pose, the
 lattice, ``world.move_locations``, the objective, the budgets and the episode's RNG -- never the truth.
+
+Planning belief (``POMCPConfig.belief``): ``exact`` plans on the episode's GP belief itself (the
+reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`,
+the samples and every simulated move's points averaged per lattice cell, which makes a camera move a
+rank-1 update against ~50 pseudo-observations instead of a rank-25 one against ~1,250 samples;
+``auto`` (the default) is ``binned`` when a move senses more than :data:`AUTO_BINNED_POINTS` points
+(the camera worlds) and ``exact`` otherwise (every along-path and point sensor). The evidence for the
+default (speed, and the paired effect on decisions) is in ``rlpomcp bench approx`` and the README.
 """
 
 from __future__ import annotations
@@ -35,7 +43,8 @@ import numpy as np
 from rlpomcp.errors import UsageError
 from rlpomcp.planner import _kernels
 from rlpomcp.planner.params import PlannerParams
-from rlpomcp.planner.rows import EdgeTable, RowCache
+from rlpomcp.belief.summary import BinnedBelief
+from rlpomcp.planner.rows import EdgeTable, RowCache, SummaryTable
 from rlpomcp.planner.ttest import Commitment, SearchTree, commit_moves
 from rlpomcp.records import Decision
 from rlpomcp.registry import choose
@@ -45,6 +54,9 @@ if TYPE_CHECKING:
     from rlpomcp.world.base import World
 
 OBSERVATIONS = ("mean", "sample")
+BELIEFS = ("auto", "exact", "binned")
+#: ``belief="auto"`` plans on the binned belief when a move senses more points than this.
+AUTO_BINNED_POINTS = 8
 _OBJECTIVE_CODES = {"entropy": 0, "ei": 1, "pi": 2}
 _ZSCORE_CODES = {"textbook": 0, "paper": 1}
 
@@ -59,14 +71,21 @@ class POMCPConfig:
             ``sample`` (drawn from the posterior predictive).
         early_stop: stop simulating once the most-visited root move can no longer be overtaken in visits
             (the best-arm early stop of ``tuned-pomcp``); unused rollouts stay in the episode budget.
+        belief: the belief the planner reasons with: ``exact``, ``binned`` or ``auto`` (module docstring).
+        cell: side of a ``binned`` cell in lattice spacings (1: one cell per pose).
     """
 
     exploration: float = 1.0
     observations: str = "mean"
     early_stop: bool = False
+    belief: str = "auto"
+    cell: float = 1.0
 
     def __post_init__(self) -> None:
         choose("observation model", self.observations, OBSERVATIONS)
+        choose("planning belief", self.belief, BELIEFS)
+        if not np.isfinite(self.cell) or self.cell <= 0:
+            raise UsageError(f"cell={self.cell} must be a finite number of lattice spacings > 0")
         if not np.isfinite(self.exploration) or self.exploration < 0:
             raise UsageError(f"exploration={self.exploration} must be a finite number >= 0")
 
@@ -86,6 +105,7 @@ class PlanTrace(NamedTuple):
         noise: standard normals of sampled observations (zeros for mean ones). Shape ``(S, depth, k)``.
         best: ``max mu(X#)`` at the root (0 for entropy).
         commitment: committed moves and the p-values behind them.
+        belief: the planning belief used, ``exact`` or ``binned``.
     """
 
     root: int
@@ -99,6 +119,7 @@ class PlanTrace(NamedTuple):
     noise: np.ndarray
     best: float
     commitment: Commitment
+    belief: str = "exact"
 
 
 class POMCPPlanner:
@@ -110,14 +131,45 @@ class POMCPPlanner:
         self._world: World | None = None
         self._table: EdgeTable | None = None
         self._cache: RowCache | None = None
+        self._binned: tuple[SummaryTable, RowCache] | None = None
+        self._noise: tuple[object, np.ndarray] | None = None
 
     def edge_table(self, world: World) -> EdgeTable:
         """The world's edge table (built once per world object)."""
         if world is not self._world or self._table is None:
             self._table = EdgeTable.build(world)
             self._cache = RowCache(len(self._table.loc_xyz))
+            self._binned = None
             self._world = world
         return self._table
+
+    def planning_belief(self, world: World) -> str:
+        """``exact`` or ``binned``: what ``config.belief`` resolves to on ``world``."""
+        if self.config.belief != "auto":
+            return self.config.belief
+        return "binned" if self.edge_table(world).k > AUTO_BINNED_POINTS else "exact"
+
+    def _planning(self, episode: Episode) -> tuple[object, EdgeTable, RowCache, np.ndarray, np.ndarray, str]:
+        """The belief, edge table, row cache, per-location weights and noises the search reads."""
+        table = self.edge_table(episode.world)
+        assert self._cache is not None
+        belief = episode.belief
+        kern = belief.kernel
+        if self.planning_belief(episode.world) == "exact":
+            U = len(table.loc_xyz)
+            return belief, table, self._cache, np.ones(U), np.full(U, kern.noise_var), "exact"
+        lattice = episode.world.lattice
+        origin = np.asarray(lattice.origin, np.float64)
+        cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
+        if self._binned is None:
+            summary = SummaryTable.build(table, origin, cell)
+            self._binned = (summary, RowCache(len(summary.table.loc_xyz)))
+            self._noise = None
+        summary, cache = self._binned
+        if self._noise is None or self._noise[0] != kern:
+            self._noise = (kern, summary.noise(kern))
+        binned = BinnedBelief.from_belief(belief, origin, cell)
+        return binned, summary.table, cache, summary.weight, self._noise[1], "binned"
 
     @property
     def cache_bytes(self) -> int:
@@ -136,7 +188,6 @@ class POMCPPlanner:
         if episode.remaining_steps <= 0:
             raise ValueError("the episode's move budget is spent: nothing to plan")
         table = self.edge_table(episode.world)
-        assert self._cache is not None
         legal = episode.world.lattice.legal_moves(episode.pose)
         if len(legal) == 0:
             raise ValueError(f"pose {episode.pose} has no legal move")
@@ -145,17 +196,13 @@ class POMCPPlanner:
         counted = sims
         if sims == 0:
             sims, depth = len(legal), 1
-        trace = self._search(episode, table, sims, depth, params)
+        trace = self._search(episode, sims, depth, params)
         commitment = commit_moves(trace.tree, table.transitions.shape[1], params.ttest_p, depth)
         self.last = trace._replace(commitment=commitment)
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
-    def _search(
-        self, episode: Episode, table: EdgeTable, sims: int, depth: int, params: PlannerParams
-    ) -> PlanTrace:
-        belief = episode.belief
-        cache = self._cache
-        assert cache is not None
+    def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
+        belief, table, cache, loc_w, loc_noise, mode = self._planning(episode)
         k = table.k
         cache.prepare(belief, sims * depth * k)
         objective = episode.objective
@@ -189,7 +236,8 @@ class POMCPPlanner:
         codes = (_OBJECTIVE_CODES[objective.name], _ZSCORE_CODES[objective.zscore])
         done, calls, n_nodes, n_ret = _kernels.search(
             int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration), *codes,
-            sampling, float(best), self.config.early_stop, table.transitions, (table.edge_loc, table.loc_xyz),
+            sampling, float(best), self.config.early_stop, table.transitions,
+            (table.edge_loc, table.loc_xyz, loc_w, loc_noise),
             gp, arrays, u_roll, xi, (child, npose, nvis, nW, expanded, ret_node, ret_val),
             (path_act, path_rew, path_len),
         )  # fmt: skip
@@ -206,4 +254,5 @@ class POMCPPlanner:
             xi[:done],
             float(best),
             Commitment((), ()),
+            mode,
         )

@@ -8,6 +8,9 @@
   belief's samples, extended lazily as the belief grows (the compiled loop does the arithmetic, see
   :mod:`rlpomcp.planner._kernels`). It is tied to one belief object and its ``generation``; a new belief
   or a refit starts it afresh.
+* :class:`SummaryTable` -- the same edges with each edge's locations binned into cells
+  (:mod:`rlpomcp.belief.summary`): one location per cell at the centroid, weighted by its point count,
+  for the planner's ``belief="binned"`` mode.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rlpomcp.belief.gp import GPBelief
+from rlpomcp.belief.gp import GPBelief, SEKernel
+from rlpomcp.belief.summary import aggregation_variance, bin_keys
 from rlpomcp.world.base import World
 
 
@@ -65,6 +69,82 @@ class EdgeTable:
         edge_loc = np.full((P * A, k), -1, dtype=np.int64)
         edge_loc[legal[:, 0] * A + legal[:, 1]] = inverse.reshape(-1, k)
         return cls(trans, edge_loc, np.ascontiguousarray(flat[first_idx]))
+
+
+#: Noise variance, in units of the signal variance, of the padding location of an edge with fewer cells.
+_PAD_NOISE = 1e6
+
+
+@dataclass(eq=False)
+class SummaryTable:
+    """An :class:`EdgeTable` whose locations are cells: each edge senses ``q`` cell centroids.
+
+    ``table.loc_xyz`` holds the centroids; an edge whose points fall in fewer than ``q`` cells (only
+    possible for a sensor that is not translation invariant) is padded with one extra location of
+    weight 0 and a noise of ``1e6`` signal variances, which simulates nothing.
+
+    Attributes:
+        table: the cell-level edge table. ``edge_loc`` ``(P * A, q)``, ``loc_xyz`` ``(U_c, d)``.
+        weight: points of the exact table in each cell location (0 for the padding). Shape ``(U_c,)``.
+        members: exact location indices of each cell location, padded with -1. Shape ``(U_c, g)``.
+        points: the exact table's locations. Shape ``(U, d)``.
+    """
+
+    table: EdgeTable
+    weight: np.ndarray
+    members: np.ndarray
+    points: np.ndarray
+
+    @classmethod
+    def build(cls, exact: EdgeTable, origin: np.ndarray, cell: np.ndarray) -> SummaryTable:
+        """Bin each edge's sensed locations on the grid ``(origin, cell)``. Shapes: ``(d,)``, ``(d,)``."""
+        E, k = exact.edge_loc.shape
+        legal = np.flatnonzero(exact.edge_loc[:, 0] >= 0)
+        locs = exact.edge_loc[legal]  # (El, k)
+        keys = bin_keys(exact.loc_xyz, origin, cell)[locs]  # (El, k, d)
+        edge_id = np.repeat(np.arange(len(legal)), k)
+        rows = np.column_stack([edge_id, keys.reshape(len(legal) * k, -1)])
+        _, first, grp = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        grp = grp.reshape(-1)
+        # Members of each (edge, cell) group, sorted, padded with -1 (deduplicated across edges below).
+        counts = np.bincount(grp)
+        g_max = int(counts.max())
+        order = np.lexsort((locs.reshape(-1), grp))
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        slot = np.arange(len(order)) - np.repeat(starts, counts)
+        members = np.full((len(counts), g_max), -1, dtype=np.int64)
+        members[grp[order], slot] = locs.reshape(-1)[order]
+        uniq, cell_of_group = np.unique(members, axis=0, return_inverse=True)
+        cell_of_group = cell_of_group.reshape(-1)
+        # Each edge's cells in order of first appearance among its points.
+        group_edge = edge_id[first]
+        per_edge = np.bincount(group_edge, minlength=len(legal))
+        q = int(per_edge.max())
+        valid = uniq >= 0
+        centroid = (exact.loc_xyz[np.where(valid, uniq, 0)] * valid[..., None]).sum(1) / valid.sum(1)[:, None]
+        weight = valid.sum(1).astype(np.float64)
+        pad = len(uniq)
+        if np.any(per_edge < q):
+            centroid = np.vstack([centroid, exact.loc_xyz[:1]])
+            weight = np.append(weight, 0.0)
+            uniq = np.vstack([uniq, np.full((1, g_max), -1, dtype=np.int64)])
+        edge_loc = np.full((E, q), -1, dtype=np.int64)
+        sub = np.full((len(legal), q), pad, dtype=np.int64)
+        by_first = np.lexsort((first, group_edge))
+        gstart = np.concatenate([[0], np.cumsum(per_edge)[:-1]])
+        gslot = np.arange(len(by_first)) - np.repeat(gstart, per_edge)
+        sub[group_edge[by_first], gslot] = cell_of_group[by_first]
+        edge_loc[legal] = sub
+        table = EdgeTable(exact.transitions, edge_loc, np.ascontiguousarray(centroid))
+        return cls(table, weight, uniq, exact.loc_xyz)
+
+    def noise(self, kernel: SEKernel) -> np.ndarray:
+        """Noise variance of each cell location: ``noise / count + aggregation variance``. Shape ``(U_c,)``."""
+        real = self.weight > 0
+        out = np.full(len(self.weight), _PAD_NOISE * kernel.signal_var)
+        delta = aggregation_variance(self.points, self.members[real], kernel)
+        out[real] = kernel.noise_var / self.weight[real] + delta
+        return out
 
 
 def _translation_offsets(world: World, legal: np.ndarray, pos: np.ndarray, k: int) -> np.ndarray | None:

@@ -1,0 +1,159 @@
+"""``rlpomcp bench approx``: does the binned planning belief change decisions? Paired episodes vs exact.
+
+For every scenario, objective and seed, the same ``naive-pomcp`` episode (same held-out world, start,
+seed samples and episode RNG) runs twice: planning on the exact belief and on the binned one
+(:mod:`rlpomcp.belief.summary`). The episodes diverge only through the planner's decisions. Per
+objective (scenarios pooled) and per scenario x objective, the paired difference
+``binned - exact`` of the cumulative reward is summarised by its mean, a 95 % t-interval, a 95 %
+bootstrap interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two-sided Wilcoxon
+signed-rank p (``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both
+planners is recorded beside it.
+
+``--out FILE`` writes the episodes as JSON lines as they finish (a long run keeps what it measured);
+the summary is printed (``--json`` for JSON).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_SCENARIOS = ("bay-camera:srtm", "bay-camera:topobathy")
+OBJECTIVES = ("entropy", "ei", "pi")
+
+
+@dataclass(frozen=True)
+class PairedEpisode:
+    """One scenario/objective/seed run with both planning beliefs."""
+
+    scenario: str
+    world: str
+    objective: str
+    seed: int
+    exact_reward: float
+    binned_reward: float
+    exact_rmse: float | None
+    binned_rmse: float | None
+    exact_s: float
+    binned_s: float
+    same_moves: bool
+
+
+def run_pair(scenario: str, objective: str, seed: int, steps: int = 50) -> PairedEpisode:
+    """Run the paired episode (module docstring) on the held-out world of ``seed``."""
+    from rlpomcp.ipp import EpisodeConfig, run_episode
+    from rlpomcp.planner.methods import NAIVE_PARAMS, PlannerPolicy
+    from rlpomcp.planner.params import FixedParameters
+    from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
+    from rlpomcp.scenarios import make_world
+
+    world = make_world(scenario, seed, "test")
+    config = EpisodeConfig(steps=steps, objective=objective)
+    out: dict[str, Any] = {}
+    for mode in ("exact", "binned"):
+        policy = PlannerPolicy(
+            POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
+        )
+        t0 = time.thread_time()
+        out[mode] = (run_episode(world, policy, config, seed), time.thread_time() - t0)
+    (ex, ex_s), (bi, bi_s) = out["exact"], out["binned"]
+    return PairedEpisode(
+        scenario, world.name, objective, int(seed), ex.cumulative_reward, bi.cumulative_reward,
+        ex.rmse, bi.rmse, round(ex_s, 3), round(bi_s, 3), ex.poses == bi.poses,
+    )  # fmt: skip
+
+
+def paired_summary(diff: np.ndarray, exact: np.ndarray, seed: int = 0) -> dict[str, Any]:
+    """Mean, 95 % t and bootstrap intervals and Wilcoxon p of paired differences.
+
+    Shapes: ``diff`` and ``exact`` ``(n,)`` (``exact`` only scales the relative mean).
+    """
+    from scipy import stats
+
+    diff = np.asarray(diff, np.float64)
+    n = len(diff)
+    mean = float(np.mean(diff))
+    out: dict[str, Any] = {"n": n, "mean_diff": mean}
+    out["rel_mean_diff"] = mean / float(np.mean(np.abs(exact))) if np.any(exact) else 0.0
+    if n >= 2 and np.ptp(diff) > 0:
+        half = float(stats.t.ppf(0.975, n - 1) * np.std(diff, ddof=1) / np.sqrt(n))
+        boot = stats.bootstrap(
+            (diff,), np.mean, confidence_level=0.95, method="percentile", random_state=seed, n_resamples=9999
+        )
+        out["t_ci95"] = [mean - half, mean + half]
+        out["bootstrap_ci95"] = [float(boot.confidence_interval.low), float(boot.confidence_interval.high)]
+    else:
+        out["t_ci95"] = out["bootstrap_ci95"] = [mean, mean]
+    out["wilcoxon_p"] = 1.0 if not np.any(diff) else float(stats.wilcoxon(diff, zero_method="zsplit").pvalue)
+    out["ci_contains_0"] = bool(out["t_ci95"][0] <= 0.0 <= out["t_ci95"][1])
+    return out
+
+
+def summarise(pairs: list[PairedEpisode]) -> dict[str, Any]:
+    """Per objective (scenarios pooled) and per scenario x objective: :func:`paired_summary` and times."""
+    groups: dict[str, list[PairedEpisode]] = {}
+    for p in pairs:
+        groups.setdefault(p.objective, []).append(p)
+        groups.setdefault(f"{p.scenario}/{p.objective}", []).append(p)
+    table = {}
+    for key, group in groups.items():
+        ex = np.array([p.exact_reward for p in group])
+        bi = np.array([p.binned_reward for p in group])
+        row = paired_summary(bi - ex, ex)
+        row["exact_s_mean"] = float(np.mean([p.exact_s for p in group]))
+        row["binned_s_mean"] = float(np.mean([p.binned_s for p in group]))
+        row["same_moves"] = int(sum(p.same_moves for p in group))
+        table[key] = row
+    return table
+
+
+def register_approx(bench: argparse._SubParsersAction) -> None:
+    """Add ``bench approx``."""
+    p = bench.add_parser("approx", help="paired episodes: binned vs exact planning belief (CI, Wilcoxon)")
+    p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
+    p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
+    p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
+    p.add_argument("--steps", type=int, default=50, help="moves per episode (default 50)")
+    p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_bench_approx)
+
+
+def cmd_bench_approx(args: argparse.Namespace) -> int:
+    """Run the paired episodes on one core and print the summary."""
+    from threadpoolctl import threadpool_limits
+
+    from rlpomcp.errors import UsageError
+
+    if args.seeds < 2 or args.steps < 1:
+        raise UsageError(f"--seeds {args.seeds} --steps {args.steps}: need >= 2 seeds and >= 1 step")
+    pairs: list[PairedEpisode] = []
+    with threadpool_limits(1):
+        for scenario in args.scenario or DEFAULT_SCENARIOS:
+            for seed in range(args.seeds):
+                for objective in args.objective or OBJECTIVES:
+                    pair = run_pair(scenario, objective, seed, args.steps)
+                    pairs.append(pair)
+                    if args.out is not None:
+                        with args.out.open("a") as fh:
+                            fh.write(json.dumps(asdict(pair)) + "\n")
+    table = summarise(pairs)
+    if args.json:
+        json.dump({"pairs": [asdict(p) for p in pairs], "summary": table}, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for key, row in table.items():
+            ci = row["t_ci95"]
+            print(
+                f"{key:<34} n={row['n']:<3} diff={row['mean_diff']:+.4f} ({100 * row['rel_mean_diff']:+.2f} %) "
+                f"CI95=[{ci[0]:+.4f}, {ci[1]:+.4f}] wilcoxon p={row['wilcoxon_p']:.3f} "
+                f"exact {row['exact_s_mean']:.1f} s, binned {row['binned_s_mean']:.2f} s"
+            )
+    return 0
