@@ -44,14 +44,18 @@ def learner_threads(scale: ScaleConfig) -> int:
 
 class ThreadedPPOTorchLearner(PPOTorchLearner):
     """PPO's torch learner with ``learner_config_dict["torch_threads"]`` intra-op threads (0: unchanged),
-    capped at the CPUs of its machine."""
+    capped at the CPUs of its machine, and the GNN's k-NN graph computed once per train batch
+    (:class:`rlpomcp.rl.modules.gnn.KNNColumn`)."""
 
     def build(self) -> None:
-        """Set the threads, then build as PPO does."""
+        """Set the threads, build as PPO does, then add the GNN's once-per-batch k-NN column."""
+        from rlpomcp.rl.modules.gnn import add_knn_column
+
         threads = int(self.config.learner_config_dict.get("torch_threads", 0))
         if threads > 0:
             torch.set_num_threads(min(threads, os.cpu_count() or threads))
         super().build()
+        add_knn_column(self)
 
 
 class TrialOutcome(NamedTuple):

@@ -9,7 +9,8 @@ sum over its second axis. The layer holds the same parameters as PyG's (``g``, `
 
 (0 for the neighbour term of a node without incoming edges, as PyG's scatter-mean gives). The sums are
 reordered: ``sum_j w_K(e_ij) x_j`` is formed first (gathering ``F`` input channels per edge rather than
-``K x M`` transformed ones) and then multiplied by ``g`` once per node; equal up to float rounding.
+``K x M`` transformed ones) and then multiplied by ``g`` once per node, and the Gaussian's exponent is
+expanded into small matmuls; equal up to float rounding.
 """
 
 from __future__ import annotations
@@ -55,11 +56,17 @@ class DenseGMMConv(nn.Module):
         """Shapes: see the class docstring."""
         n, k = nbr.shape
         F, M, K = self.in_channels, self.out_channels, self.kernel_size
-        diff = edge_attr.unsqueeze(-2) - self.mu  # (n, k, K, D)
-        gaussian = torch.exp((-0.5 * diff.pow(2) / (_EPS + self.sigma.pow(2))).sum(-1))  # (n, k, K)
+        # The Gaussian exponent -0.5 sum_D (e_D - mu_KD)^2 / sigma_KD^2 expanded into two (n k, D) x (D, K)
+        # products: a few small matmuls instead of an (n, k, K, D) elementwise chain and its backward. In
+        # float64, as the expansion cancels (|e| / sigma reaches tens); the products are (n k, 3) x (3, 3).
+        inv = 1.0 / (_EPS + self.sigma.double().pow(2))  # (K, D)
+        mu = self.mu.double()
+        e = edge_attr.reshape(n * k, -1).double()
+        expo = (e * e) @ (-0.5 * inv).T + e @ (mu * inv).T - 0.5 * (mu.pow(2) * inv).sum(-1)
+        gaussian = torch.exp(expo).to(x.dtype).view(n, k, K)
         count = valid.sum(-1, keepdim=True).clamp(min=1).to(x.dtype)  # (n, 1)
         weight = gaussian * (valid.to(x.dtype) / count).unsqueeze(-1)  # (n, k, K)
-        x_j = x[nbr]  # (n, k, F)
+        x_j = torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, F)  # (n, k, F)
         mixed = torch.bmm(weight.transpose(1, 2), x_j)  # (n, K, F)
         g = self.g.view(F, K, M).transpose(0, 1).reshape(K * F, M)
         return mixed.reshape(n, K * F) @ g + self.root(x) + self.bias

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
+from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
@@ -39,6 +40,8 @@ _TIE_BREAK = torch.tensor([0.5773, 0.3183, 0.7548])
 _TIE_EPS = 1e-5
 #: Size groups the k-NN search of a batch is split into.
 _KNN_GROUPS = 8
+#: Train-batch column holding :func:`knn_local` of each observation (added by :class:`KNNColumn`).
+KNN_COLUMN = "gnn_knn"
 
 
 @dataclass(frozen=True)
@@ -77,19 +80,13 @@ def _nearest(pos: torch.Tensor, mask: torch.Tensor, kk: int) -> tuple[torch.Tens
     return dist.topk(kk, dim=-1, largest=False)
 
 
-def knn_neighbours(
-    pos: torch.Tensor, mask: torch.Tensor, k: int
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """k-NN neighbourhoods of a padded batch of point sets, over the real points only, as fixed-degree rows.
+def knn_local(pos: torch.Tensor, mask: torch.Tensor, k: int) -> torch.Tensor:
+    """Each point's ``kk = max(min(k, N - 1), 1)`` nearest real points of its own graph (-1: none).
 
-    Every real node gets ``kk = max(min(k, N - 1), 1)`` neighbour slots; a slot is invalid only when its
-    graph has fewer than ``kk + 1`` real nodes. The graphs are searched in :data:`_KNN_GROUPS` groups of
-    similar size, each cut to its own width, which gives the same neighbours for less work.
+    The graphs are searched in :data:`_KNN_GROUPS` groups of similar size, each cut to its own width,
+    which gives the same neighbours for less work.
 
-    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``nbr`` ``(n_real, kk)`` neighbour index
-    into the compacted real nodes (the node itself in an invalid slot), ``valid`` ``(n_real, kk)`` bool,
-    ``offset`` ``(n_real, kk, 3)`` ``pos[neighbour] - pos[node]`` (0 in an invalid slot), and ``batch``
-    ``(n_real,)`` graph index of each real node.
+    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool -> ``(B, N, kk)`` int64 column indices.
     """
     B, N, _ = pos.shape
     kk = max(min(k, N - 1), 1)
@@ -102,10 +99,31 @@ def knn_neighbours(
         for group in widths.argsort().chunk(_KNN_GROUPS):
             w = min(max(int(widths[group].max()), kk + 1), N)
             values[group, :w], nbr[group, :w] = _nearest(pos[group, :w], mask[group, :w], kk)
-    found = torch.isfinite(values)
+    return torch.where(torch.isfinite(values), nbr, -1)
+
+
+def knn_neighbours(
+    pos: torch.Tensor, mask: torch.Tensor, k: int, local: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """k-NN neighbourhoods of a padded batch of point sets, over the real points only, as fixed-degree rows.
+
+    Every real node gets ``kk = max(min(k, N - 1), 1)`` neighbour slots; a slot is invalid only when its
+    graph has fewer than ``kk + 1`` real nodes. ``local`` is :func:`knn_local`'s answer when it is
+    already known (the learner computes it once per train batch, see :class:`KNNColumn`).
+
+    Shapes: ``pos`` ``(B, N, 3)``, ``mask`` ``(B, N)`` bool, ``local`` ``(B, N, kk)`` -> ``nbr``
+    ``(n_real, kk)`` neighbour index into the compacted real nodes (the node itself in an invalid slot),
+    ``valid`` ``(n_real, kk)`` bool, ``offset`` ``(n_real, kk, 3)`` ``pos[neighbour] - pos[node]`` (0 in
+    an invalid slot), and ``batch`` ``(n_real,)`` graph index of each real node.
+    """
+    B, N, _ = pos.shape
+    if local is None:
+        local = knn_local(pos, mask, k)
+    kk = local.shape[-1]
+    found = local >= 0
     flat_mask = mask.reshape(-1)
     valid = found.reshape(B * N, kk)[flat_mask]
-    nbr = torch.where(found, nbr, torch.arange(N, device=pos.device)[None, :, None])
+    nbr = torch.where(found, local, torch.arange(N, device=pos.device)[None, :, None])
     src = (nbr + N * torch.arange(B, device=pos.device)[:, None, None]).reshape(B * N, kk)[flat_mask]
     new_id = torch.cumsum(flat_mask.long(), 0) - 1
     flat_pos = pos.reshape(-1, pos.shape[-1])
@@ -158,10 +176,60 @@ class GNNModule(EmbeddingHeadsModule):
         width = int(used.max()) + 1 if len(used) else 1
         points, mask = obs["points"][:, :width].float(), mask[:, :width]
         pos = points[..., :3] * POS_SCALE
-        nbr, valid, offset, graph = knn_neighbours(pos, mask, self._k)
+        local = batch.get(KNN_COLUMN) if hasattr(batch, "get") else None
+        if local is not None and local.shape[-1] == max(min(self._k, width - 1), 1):
+            local = local[:, :width].long()
+        else:
+            local = None
+        nbr, valid, offset, graph = knn_neighbours(pos, mask, self._k, local)
         h = points[..., 3:4].reshape(-1, 1)[mask.reshape(-1)]
         for conv in self._convs:
             h = torch.relu(conv(h, nbr, valid, offset))
         pooled = global_add_pool(h, graph, size=points.shape[0])
         joint = torch.cat([self._graph_dense(pooled), self._meta_dense(obs["meta"].float())], dim=-1)
         return self._dense(joint)
+
+    def knn_column(self, obs: dict[str, Any]) -> torch.Tensor:
+        """:func:`knn_local` of a batch of observations (the :data:`KNN_COLUMN` of a train batch).
+
+        Shapes: ``obs["points"]`` ``(B, N, 4)``, ``obs["mask"]`` ``(B, N)`` -> ``(B, W, kk)`` int32,
+        ``W`` the widest graph of the batch.
+        """
+        mask = torch.as_tensor(obs["mask"]) > 0.5
+        used = torch.nonzero(mask.any(0))
+        width = int(used.max()) + 1 if len(used) else 1
+        pos = torch.as_tensor(obs["points"])[:, :width, :3].float() * POS_SCALE
+        with torch.no_grad():
+            return knn_local(pos, mask[:, :width], self._k).to(torch.int32)
+
+
+class KNNColumn(ConnectorV2):
+    """Learner connector piece: the k-NN graph of every GNN observation, once per train batch.
+
+    RLlib's learner runs its connector pipeline once per update and then slices and shuffles the batch
+    into minibatches for every epoch; a per-sample column travels with its sample, so
+    :meth:`GNNModule._embed` reads the neighbours instead of searching them in every minibatch of every
+    epoch (30 x per sample at the paper's settings). Same neighbours, so the same function.
+    """
+
+    def __call__(self, *, rl_module: Any, batch: dict[str, Any], episodes: Any, **kwargs) -> Any:
+        for module_id, module_batch in batch.items():
+            module = rl_module[module_id] if module_id in rl_module else None
+            if isinstance(module, GNNModule) and Columns.OBS in module_batch:
+                module_batch[KNN_COLUMN] = module.knn_column(module_batch[Columns.OBS])
+        return batch
+
+
+def add_knn_column(learner: Any) -> bool:
+    """Put :class:`KNNColumn` into ``learner``'s connector pipeline (before GAE, whose value pass then
+    uses it too) when one of its modules is a :class:`GNNModule`; True if added."""
+    from ray.rllib.connectors.learner import GeneralAdvantageEstimation
+
+    pipeline = getattr(learner, "_learner_connector", None)
+    if pipeline is None or not any(isinstance(m, GNNModule) for m in learner.module.values()):
+        return False
+    if any(type(c) is GeneralAdvantageEstimation for c in pipeline.connectors):
+        pipeline.insert_before(GeneralAdvantageEstimation, KNNColumn())
+    else:
+        pipeline.append(KNNColumn())
+    return True

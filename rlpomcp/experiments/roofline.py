@@ -1,0 +1,135 @@
+"""The learner against the machine: dense float32 matmul rate (the roofline) and the module's own rate.
+
+Why: ``bench train`` says how long the learner takes; this says how far that is from what the cores can
+do. Two measurements on the learner's threads:
+
+* :func:`matmul_gflops` -- ``torch.mm`` of two ``size x size`` float32 matrices, the best dense rate
+  torch reaches here (MKL/oneDNN sgemm);
+* :func:`module_step` -- one SGD step (forward, a loss on the policy and value outputs, backward,
+  Adam) of the RLModule on a synthetic minibatch shaped like training's (graph observations hold
+  ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves), with its
+  floating-point operations counted by ``torch.utils.flop_counter.FlopCounterMode`` (matmuls,
+  forward and backward; the elementwise work is not counted, so the rate is a matmul-equivalent one).
+  A GNN's minibatch carries its k-NN column, as the learner's connector adds it once per train batch.
+
+Each is timed both in CPU time of the calling thread with one torch thread (``*_1thread_cpu``: robust
+when the machine is shared, as it is here) and in wall time with ``threads`` threads (the learner's
+setting; noisy under load). Medians of ``repeats`` runs.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+
+def _timed(fn: Any, repeats: int, cpu: bool) -> float:
+    clock = time.thread_time if cpu else time.perf_counter
+    fn()
+    out = []
+    for _ in range(repeats):
+        t0 = clock()
+        fn()
+        out.append(clock() - t0)
+    return float(np.median(out))
+
+
+def matmul_gflops(threads: int, size: int = 1024, repeats: int = 10) -> dict[str, float]:
+    """Dense float32 matmul GFLOP/s: one thread in CPU time, ``threads`` threads in wall time."""
+    import torch
+
+    a = torch.randn(size, size)
+    b = torch.randn(size, size)
+    flops = 2.0 * size**3
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = flops / _timed(lambda: a @ b, repeats, cpu=True) / 1e9
+        torch.set_num_threads(threads)
+        many = flops / _timed(lambda: a @ b, repeats, cpu=False) / 1e9
+    finally:
+        torch.set_num_threads(before)
+    return {"matmul_gflops_1thread_cpu": round(one, 1), f"matmul_gflops_{threads}threads_wall": round(many, 1)}
+
+
+def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> dict[str, Any]:
+    """A minibatch of ``size`` observations of ``module.observation_space`` (module docstring)."""
+    import torch
+    from ray.rllib.core.columns import Columns
+
+    rng = np.random.default_rng(seed)
+    space = module.observation_space
+    obs: dict[str, torch.Tensor] = {}
+    for key, sub in space.spaces.items():
+        obs[key] = torch.tensor(rng.random((size, *sub.shape)).astype(np.float32))
+    if "points" in obs and "mask" in obs:
+        n_max = int(space["points"].shape[0])
+        points = np.zeros((size, n_max, 4), np.float32)
+        mask = np.zeros((size, n_max), np.float32)
+        for b in range(size):
+            n = min(5 + 4 * int(rng.integers(0, steps)), n_max)
+            points[b, :n, :3] = np.cumsum(rng.integers(-1, 2, (n, 3)), 0) / 10.0
+            points[b, :n, 3] = rng.random(n)
+            mask[b, :n] = 1.0
+        obs["points"], obs["mask"] = torch.tensor(points), torch.tensor(mask)
+    if "action_mask" in obs:
+        obs["action_mask"] = torch.ones_like(obs["action_mask"])
+    return {Columns.OBS: obs}
+
+
+def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) -> dict[str, float]:
+    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall)."""
+    import torch
+    from ray.rllib.core.columns import Columns
+    from torch.utils.flop_counter import FlopCounterMode
+
+    batch = synthetic_batch(module, size)
+    if hasattr(module, "knn_column"):
+        from rlpomcp.rl.modules.gnn import KNN_COLUMN
+
+        batch[KNN_COLUMN] = module.knn_column(batch[Columns.OBS])  # as the learner's connector does
+    params = [p for p in module.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=5e-5)
+
+    def step() -> None:
+        out = module.forward_train(batch)
+        loss = out[Columns.ACTION_DIST_INPUTS].pow(2).mean()
+        if hasattr(module, "compute_values"):
+            loss = loss + module.compute_values(batch, out.get(Columns.EMBEDDINGS)).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    with FlopCounterMode(display=False) as counter:
+        step()
+    flops = float(counter.get_total_flops())
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = _timed(step, repeats, cpu=True)
+        torch.set_num_threads(threads)
+        many = _timed(step, repeats, cpu=False)
+    finally:
+        torch.set_num_threads(before)
+    return {
+        "step_gflop": round(flops / 1e9, 3),
+        "mflop_per_sample_epoch": round(flops / size / 1e6, 2),
+        "step_ms_per_sample_1thread_cpu": round(1000.0 * one / size, 4),
+        f"step_ms_per_sample_{threads}threads_wall": round(1000.0 * many / size, 4),
+        "step_gflops_1thread_cpu": round(flops / one / 1e9, 2),
+        f"step_gflops_{threads}threads_wall": round(flops / many / 1e9, 2),
+    }
+
+
+def roofline(module: Any, threads: int, size: int = 128) -> dict[str, float]:
+    """:func:`matmul_gflops` and :func:`module_step`, and the module's fraction of the matmul rate."""
+    out: dict[str, float] = {**matmul_gflops(threads), **module_step(module, threads, size)}
+    out["roofline_fraction_1thread_cpu"] = round(
+        out["step_gflops_1thread_cpu"] / out["matmul_gflops_1thread_cpu"], 4
+    )
+    out[f"roofline_fraction_{threads}threads_wall"] = round(
+        out[f"step_gflops_{threads}threads_wall"] / out[f"matmul_gflops_{threads}threads_wall"], 4
+    )
+    return out
