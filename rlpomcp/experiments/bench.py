@@ -11,7 +11,14 @@ runners. Figures:
 * ``projected_paper_h_here``: the paper's 400,000 planning steps sampled by the 2 runners here, plus the
   learning of ``tune_configs/paper.yaml`` (its epochs over every sample) on this machine's learner;
 * ``projected_paper_h_32_workers``: the same with 32 runners sampling in parallel (one core each) and the
-  same single CPU learner (synchronous PPO: sampling and learning alternate).
+  same single CPU learner (synchronous PPO: sampling and learning alternate);
+* the roofline (:mod:`rlpomcp.experiments.roofline`, on the learner's threads): ``matmul_gflops_*`` the
+  machine's dense float32 matmul rate, ``mflop_per_sample_epoch`` the module's counted matmul work per
+  sample and epoch, ``learner_gflops`` that work over the measured ``learn_ms_per_sample_epoch``,
+  ``roofline_fraction`` their ratio (``learner_gflops / matmul_gflops_<threads>threads_wall``), and
+  ``projected_paper_learn_h_at_roofline`` the paper's learning at the full matmul rate (the floor of
+  this architecture on this machine). The standalone SGD step's figures (``step_*``) are beside them;
+  ``*_1thread_cpu`` are one thread's CPU time, robust on a shared machine.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ def bench_train(
     import torch
 
     from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.roofline import roofline
     from rlpomcp.experiments.runner import init_ray
     from rlpomcp.experiments.train import ppo_config
     from rlpomcp.rl.envs import register_envs
@@ -68,6 +76,7 @@ def bench_train(
             learn_s += _timer(result, "learner_update_timer") or 0.0
         wall = time.monotonic() - t0
         steps = float(results[-1].get("num_env_steps_sampled_lifetime", 0)) - float(steps0 or 0)
+        module = algo.get_module()
         algo.stop()
     finally:
         if started:
@@ -79,6 +88,11 @@ def bench_train(
     learn_ms = 1000.0 * learn_s / (steps * s.num_epochs) if learn_s > 0 else 0.0
     paper = load_experiment("paper")
     learn_h = PAPER_STEPS * paper.scale.num_epochs * learn_ms / 1000.0 / 3600.0
+    roof = roofline(module, threads, min(s.minibatch_size, 128)) if module is not None else {}
+    matmul = roof.get(f"matmul_gflops_{threads}threads_wall", 0.0)
+    flops = roof.get("mflop_per_sample_epoch", 0.0) * 1e6
+    learner_gflops = flops / (learn_ms / 1000.0) / 1e9 if learn_ms > 0 else 0.0
+    floor_h = PAPER_STEPS * paper.scale.num_epochs * flops / (matmul * 1e9) / 3600.0 if matmul > 0 else 0.0
     return {
         "config": config,
         "method": method,
@@ -100,4 +114,8 @@ def bench_train(
         "projected_paper_learn_h": round(learn_h, 2),
         "projected_paper_h_here": round(PAPER_STEPS / (2 * per_runner) / 3600.0 + learn_h, 2),
         "projected_paper_h_32_workers": round(PAPER_STEPS / (32 * per_runner) / 3600.0 + learn_h, 2),
+        "learner_gflops": round(learner_gflops, 2),
+        "roofline_fraction": round(learner_gflops / matmul, 4) if matmul > 0 else 0.0,
+        "projected_paper_learn_h_at_roofline": round(floor_h, 3),
+        **roof,
     }

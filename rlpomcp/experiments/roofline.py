@@ -51,7 +51,10 @@ def matmul_gflops(threads: int, size: int = 1024, repeats: int = 10) -> dict[str
         many = flops / _timed(lambda: a @ b, repeats, cpu=False) / 1e9
     finally:
         torch.set_num_threads(before)
-    return {"matmul_gflops_1thread_cpu": round(one, 1), f"matmul_gflops_{threads}threads_wall": round(many, 1)}
+    return {
+        "matmul_gflops_1thread_cpu": round(one, 1),
+        f"matmul_gflops_{threads}threads_wall": round(many, 1),
+    }
 
 
 def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> dict[str, Any]:
@@ -115,7 +118,7 @@ def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) ->
         torch.set_num_threads(before)
     return {
         "step_gflop": round(flops / 1e9, 3),
-        "mflop_per_sample_epoch": round(flops / size / 1e6, 2),
+        "mflop_per_sample_epoch": round(flops / size / 1e6, 4),
         "step_ms_per_sample_1thread_cpu": round(1000.0 * one / size, 4),
         f"step_ms_per_sample_{threads}threads_wall": round(1000.0 * many / size, 4),
         "step_gflops_1thread_cpu": round(flops / one / 1e9, 2),

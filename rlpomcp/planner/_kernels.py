@@ -117,7 +117,8 @@ def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scrat
     noise variance (1 and the kernel's noise on the exact path; cell counts and cell noises on the
     binned one, see :mod:`rlpomcp.belief.summary`), ``gp = (X, L, beta, theta, inv_ls)`` with
     ``theta = (s2, noise, prior mean)``, ``cache`` the :class:`~rlpomcp.planner.rows.RowCache` arrays,
-    ``scratch`` the simulation's fantasy state. Returns ``(reward, new best)``; ``yv`` holds the simulated observations.
+    ``scratch`` the simulation's fantasy state. Returns ``(reward, new best)``; ``yv`` holds the
+    simulated observations.
     """
     edge_loc, loc_xyz, loc_w, loc_noise = edges
     X, L, beta, theta, inv_ls = gp

@@ -9,6 +9,11 @@ bootstrap interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two
 signed-rank p (``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both
 planners is recorded beside it.
 
+The yardstick (``--noise``): a third episode with the exact planner on the same world with another
+episode seed (``seed + 10000``: other seed samples and rollouts), so ``exact' - exact`` is the
+run-to-run spread of the method itself; the summary gives its standard deviation beside that of
+``binned - exact``.
+
 ``--out FILE`` writes the episodes as JSON lines as they finish (a long run keeps what it measured);
 the summary is printed (``--json`` for JSON).
 """
@@ -44,10 +49,15 @@ class PairedEpisode:
     exact_s: float
     binned_s: float
     same_moves: bool
+    exact_reseeded_reward: float | None = None
 
 
-def run_pair(scenario: str, objective: str, seed: int, steps: int = 50) -> PairedEpisode:
-    """Run the paired episode (module docstring) on the held-out world of ``seed``."""
+#: Offset of the episode seed of the ``--noise`` yardstick.
+RESEED = 10_000
+
+
+def run_pair(scenario: str, objective: str, seed: int, steps: int = 50, noise: bool = False) -> PairedEpisode:
+    """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick)."""
     from rlpomcp.ipp import EpisodeConfig, run_episode
     from rlpomcp.planner.methods import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.params import FixedParameters
@@ -57,16 +67,22 @@ def run_pair(scenario: str, objective: str, seed: int, steps: int = 50) -> Paire
     world = make_world(scenario, seed, "test")
     config = EpisodeConfig(steps=steps, objective=objective)
     out: dict[str, Any] = {}
-    for mode in ("exact", "binned"):
+    runs = [("exact", seed), ("binned", seed)] + ([("exact", seed + RESEED)] if noise else [])
+    for mode, episode_seed in runs:
         policy = PlannerPolicy(
             POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
         )
         t0 = time.thread_time()
-        out[mode] = (run_episode(world, policy, config, seed), time.thread_time() - t0)
-    (ex, ex_s), (bi, bi_s) = out["exact"], out["binned"]
+        out[(mode, episode_seed)] = (
+            run_episode(world, policy, config, episode_seed),
+            time.thread_time() - t0,
+        )
+    (ex, ex_s), (bi, bi_s) = out[("exact", seed)], out[("binned", seed)]
+    again = out.get(("exact", seed + RESEED))
     return PairedEpisode(
         scenario, world.name, objective, int(seed), ex.cumulative_reward, bi.cumulative_reward,
         ex.rmse, bi.rmse, round(ex_s, 3), round(bi_s, 3), ex.poses == bi.poses,
+        None if again is None else again[0].cumulative_reward,
     )  # fmt: skip
 
 
@@ -110,6 +126,14 @@ def summarise(pairs: list[PairedEpisode]) -> dict[str, Any]:
         row["exact_s_mean"] = float(np.mean([p.exact_s for p in group]))
         row["binned_s_mean"] = float(np.mean([p.binned_s for p in group]))
         row["same_moves"] = int(sum(p.same_moves for p in group))
+        row["sd_binned_minus_exact"] = float(np.std(bi - ex, ddof=1)) if len(group) > 1 else 0.0
+        again = [
+            (p.exact_reseeded_reward, p.exact_reward) for p in group if p.exact_reseeded_reward is not None
+        ]
+        if len(again) > 1:
+            spread = np.array([a - b for a, b in again])
+            row["sd_exact_reseeded_minus_exact"] = float(np.std(spread, ddof=1))
+            row["n_reseeded"] = len(again)
         table[key] = row
     return table
 
@@ -121,6 +145,7 @@ def register_approx(bench: argparse._SubParsersAction) -> None:
     p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
     p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
     p.add_argument("--steps", type=int, default=50, help="moves per episode (default 50)")
+    p.add_argument("--noise", action="store_true", help="also run the reseeded exact yardstick")
     p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_approx)
@@ -139,21 +164,35 @@ def cmd_bench_approx(args: argparse.Namespace) -> int:
         for scenario in args.scenario or DEFAULT_SCENARIOS:
             for seed in range(args.seeds):
                 for objective in args.objective or OBJECTIVES:
-                    pair = run_pair(scenario, objective, seed, args.steps)
+                    pair = run_pair(scenario, objective, seed, args.steps, args.noise)
                     pairs.append(pair)
                     if args.out is not None:
                         with args.out.open("a") as fh:
                             fh.write(json.dumps(asdict(pair)) + "\n")
+    return _report(pairs, args.json)
+
+
+def summary_from_file(path: Path) -> dict[str, Any]:
+    """:func:`summarise` of the paired episodes in a ``--out`` JSON-lines file (to re-print a long run)."""
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return summarise([PairedEpisode(**row) for row in rows])
+
+
+def _report(pairs: list[PairedEpisode], as_json: bool) -> int:
     table = summarise(pairs)
-    if args.json:
+    if as_json:
         json.dump({"pairs": [asdict(p) for p in pairs], "summary": table}, sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         for key, row in table.items():
             ci = row["t_ci95"]
+            rel = 100 * row["rel_mean_diff"]
+            noise = row.get("sd_exact_reseeded_minus_exact")
             print(
-                f"{key:<34} n={row['n']:<3} diff={row['mean_diff']:+.4f} ({100 * row['rel_mean_diff']:+.2f} %) "
+                f"{key:<34} n={row['n']:<3} diff={row['mean_diff']:+.4f} ({rel:+.2f} %) "
                 f"CI95=[{ci[0]:+.4f}, {ci[1]:+.4f}] wilcoxon p={row['wilcoxon_p']:.3f} "
-                f"exact {row['exact_s_mean']:.1f} s, binned {row['binned_s_mean']:.2f} s"
+                f"sd={row['sd_binned_minus_exact']:.3f}"
+                + ("" if noise is None else f" sd(exact'-exact)={noise:.3f}")
+                + f" exact {row['exact_s_mean']:.1f} s, binned {row['binned_s_mean']:.2f} s"
             )
     return 0

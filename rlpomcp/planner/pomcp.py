@@ -40,10 +40,10 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from rlpomcp.belief.summary import BinnedBelief
 from rlpomcp.errors import UsageError
 from rlpomcp.planner import _kernels
 from rlpomcp.planner.params import PlannerParams
-from rlpomcp.belief.summary import BinnedBelief
 from rlpomcp.planner.rows import EdgeTable, RowCache, SummaryTable
 from rlpomcp.planner.ttest import Commitment, SearchTree, commit_moves
 from rlpomcp.records import Decision

@@ -139,7 +139,7 @@ class SummaryTable:
         return cls(table, weight, uniq, exact.loc_xyz)
 
     def noise(self, kernel: SEKernel) -> np.ndarray:
-        """Noise variance of each cell location: ``noise / count + aggregation variance``. Shape ``(U_c,)``."""
+        """Noise variance of each cell location: ``noise / count + aggregation variance``. Shape ``(U,)``."""
         real = self.weight > 0
         out = np.full(len(self.weight), _PAD_NOISE * kernel.signal_var)
         delta = aggregation_variance(self.points, self.members[real], kernel)

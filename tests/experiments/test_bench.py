@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 
 def test_bench_train_on_the_smoke_settings(ray_session):
     from rlpomcp.experiments.bench import PAPER_STEPS, bench_train
@@ -11,3 +13,24 @@ def test_bench_train_on_the_smoke_settings(ray_session):
     assert figures["env_steps_per_s"] > 0 and figures["sample_steps_per_s_per_runner"] > 0
     assert figures["paper_planning_steps"] == PAPER_STEPS
     assert figures["projected_paper_h_32_workers"] <= figures["projected_paper_h_here"]
+    assert figures["matmul_gflops_1thread_cpu"] > 0 and figures["mflop_per_sample_epoch"] > 0
+    assert 0 < figures["roofline_fraction_1thread_cpu"] < 1.5
+
+
+def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
+    import gymnasium as gym
+    import numpy as np
+
+    from rlpomcp.experiments.roofline import roofline
+    from rlpomcp.rl.encoders import GraphEncoder
+    from rlpomcp.rl.modules import GNNModule
+
+    box = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    module = GNNModule(observation_space=GraphEncoder(64).space(), action_space=box, model_config={})
+    out = roofline(module, threads=1, size=8)
+    assert out["matmul_gflops_1thread_cpu"] > 0 and out["step_gflop"] > 0
+    # Counted matmul work per sample grows with the graph: 8 graphs of 5-61 points, 64-channel layers.
+    assert 0.5 < out["mflop_per_sample_epoch"] < 50
+    assert out["roofline_fraction_1thread_cpu"] == pytest.approx(
+        out["step_gflops_1thread_cpu"] / out["matmul_gflops_1thread_cpu"], rel=1e-2
+    )

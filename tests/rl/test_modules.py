@@ -195,3 +195,21 @@ def test_knn_grouped_by_size_equals_one_graph_at_a_time():
         assert torch.equal(offset[start : start + n], one_offset)
         assert torch.equal(batch[start : start + n], torch.full((n,), b))
         start += n
+
+
+def test_knn_column_gives_the_same_outputs_on_any_minibatch():
+    """The learner's once-per-batch k-NN column, sliced and shuffled into a minibatch, changes nothing."""
+    from rlpomcp.experiments.roofline import synthetic_batch
+    from rlpomcp.rl.modules.gnn import KNN_COLUMN
+
+    module = _gnn(64)
+    batch = synthetic_batch(module, 40, steps=14, seed=1)
+    points = batch[Columns.OBS]["points"]
+    # Distinct positions: between samples at one position the k-NN order is arbitrary with or without it.
+    points[..., :3] = torch.rand(points[..., :3].shape, generator=torch.Generator().manual_seed(2))
+    column = module.knn_column(batch[Columns.OBS])
+    pick = torch.randperm(40, generator=torch.Generator().manual_seed(0))[:17]
+    mini = {Columns.OBS: {k: v[pick] for k, v in batch[Columns.OBS].items()}}
+    plain = module.forward_train(mini)[Columns.ACTION_DIST_INPUTS]
+    cached = module.forward_train({**mini, KNN_COLUMN: column[pick]})[Columns.ACTION_DIST_INPUTS]
+    assert torch.equal(plain, cached)

@@ -86,3 +86,28 @@ def test_checkpoint_restores_identical_actions(ray_session, reward_stats, tmp_pa
         a, b = restored.act(obs), trained.act(obs)
         np.testing.assert_array_equal(a, b)
         episode.execute([int(episode.legal_moves()[0])])
+
+
+def test_gnn_learner_searches_neighbours_once_per_train_batch(ray_session, reward_stats, monkeypatch):
+    """3 epochs of 2 minibatches: one batched k-NN search per update (the connector's), none per minibatch."""
+    from rlpomcp.rl.modules import gnn
+
+    batched = []
+    real = gnn.knn_local
+
+    def counting(pos, mask, k):
+        if pos.shape[0] > 1:  # the env runner's inference searches single observations
+            batched.append(pos.shape[0])
+        return real(pos, mask, k)
+
+    monkeypatch.setattr(gnn, "knn_local", counting)
+    config = _tiny(reward_stats, "gnn-rl-pomcp").training(minibatch_size=10, num_epochs=3)
+    algo = config.build_algo()
+    try:
+        learner = algo.learner_group._learner
+        assert any(isinstance(c, gnn.KNNColumn) for c in learner._learner_connector.connectors)
+        batched.clear()
+        algo.train()
+        assert len(batched) == 1 and batched[0] >= 20
+    finally:
+        algo.stop()

@@ -214,7 +214,7 @@ class KNNColumn(ConnectorV2):
 
     def __call__(self, *, rl_module: Any, batch: dict[str, Any], episodes: Any, **kwargs) -> Any:
         for module_id, module_batch in batch.items():
-            module = rl_module[module_id] if module_id in rl_module else None
+            module = rl_module.get(module_id, None)
             if isinstance(module, GNNModule) and Columns.OBS in module_batch:
                 module_batch[KNN_COLUMN] = module.knn_column(module_batch[Columns.OBS])
         return batch
