@@ -12,7 +12,17 @@ wall-clock medians beside them (``*_wall``).
 * ``speedup`` -- per generator call, the reference path (a fresh GP per call, :mod:`.planner.reference`)
   replaying the first ``reference_sims`` simulations of the same plans, over the fast path; the replay
   must give the same rewards to 1e-8 (``max_abs_reward_diff``);
-* ``episode_s`` -- a 50-step ``naive-pomcp`` episode; ``peak_rss_mb`` -- the process's peak RSS.
+* ``episode_s`` -- a 50-step ``naive-pomcp`` episode (its belief ends with ``episode_belief_n``
+  samples); ``peak_rss_mb`` -- the process's peak RSS.
+
+``--belief`` picks the planning belief (``auto``, the planner's default, resolves per world: ``binned``
+on the camera worlds, see :mod:`rlpomcp.planner.pomcp`); the reference comparison applies to the
+exact path only (``speedup`` and ``max_abs_reward_diff`` are null on a binned run).
+
+``--scenario all`` runs every scenario of :data:`ALL_SCENARIOS` with the belief size it reaches after
+50 moves (``seed_samples + 50 x points per move``) and prints one table: per scenario the default
+belief's figures and, where that is not the exact path, a short exact run beside it (``exact_*``: its
+speed and its ``max_abs_reward_diff`` against the reference).
 
 Imports nothing heavy until the command runs.
 """
@@ -36,6 +46,8 @@ class PlannerBench:
     """The benchmark's figures (see the module docstring); ``to_dict`` is what ``--json`` prints."""
 
     world: str
+    belief: str
+    points_per_move: int
     samples: int
     rollouts: int
     depth: int
@@ -46,11 +58,12 @@ class PlannerBench:
     gen_calls_per_s: float
     gen_calls_per_s_wall: float
     reference_calls: int
-    reference_calls_per_s: float
-    speedup: float
-    max_abs_reward_diff: float
-    episode_s: float
-    episode_generator_calls: int
+    reference_calls_per_s: float | None
+    speedup: float | None
+    max_abs_reward_diff: float | None
+    episode_s: float | None
+    episode_generator_calls: int | None
+    episode_belief_n: int | None
     peak_rss_mb: float
 
     def to_dict(self) -> dict[str, Any]:
@@ -66,9 +79,14 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     q = bench.add_parser(
         "planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)"
     )
-    q.add_argument("--scenario", default="ocean-ctd", help="world to plan in (default ocean-ctd)")
+    q.add_argument("--scenario", default="ocean-ctd", help="world to plan in, or 'all' (default ocean-ctd)")
+    q.add_argument(
+        "--belief", default="auto", choices=("auto", "exact", "binned"), help="planning belief (auto)"
+    )
     q.add_argument("--seed", type=int, default=0, help="world and belief seed")
-    q.add_argument("--samples", type=int, default=200, help="samples in the belief (default 200)")
+    q.add_argument(
+        "--samples", type=int, default=None, help="samples in the belief (200; with 'all', 50 moves' worth)"
+    )
     q.add_argument("--plans", type=int, default=7, help="timed plans after the cold one (default 7)")
     q.add_argument(
         "--reference-sims", type=int, default=20, help="simulations per plan the reference replays"
@@ -76,7 +94,7 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     q.add_argument("--rollouts", type=int, default=300, help="rollouts per plan (default 300)")
     q.add_argument("--depth", type=int, default=15, help="planning depth (default 15)")
     q.add_argument(
-        "--episode-steps", type=int, default=50, help="steps of the naive-pomcp episode (default 50)"
+        "--episode-steps", type=int, default=50, help="steps of the naive-pomcp episode (default 50; 0: none)"
     )
     q.add_argument("--json", action="store_true", help="print JSON")
     q.set_defaults(func=cmd_bench_planner)
@@ -108,6 +126,14 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
     return episode
 
 
+#: The scenarios of ``--scenario all``.
+ALL_SCENARIOS = ("ocean-ctd", "lake-chlorophyll", "bay-camera:srtm", "bay-camera:topobathy", "light-field")
+#: Moves whose belief size ``--scenario all`` plans against.
+ALL_MOVES = 50
+#: The paper's bar for the planner's speed, generator calls per second on one core.
+TARGET_CALLS_PER_S = 50_000
+
+
 def run_planner_bench(
     scenario: str = "ocean-ctd",
     seed: int = 0,
@@ -117,19 +143,22 @@ def run_planner_bench(
     rollouts: int = 300,
     depth: int = 15,
     episode_steps: int = 50,
+    belief: str = "auto",
 ) -> PlannerBench:
     """Run the benchmark (module docstring) and return its figures (smaller settings for tests)."""
     import numpy as np
 
     from rlpomcp.ipp import EpisodeConfig, run_episode
-    from rlpomcp.methods import make_policy
-    from rlpomcp.planner.params import PlannerParams
-    from rlpomcp.planner.pomcp import POMCPPlanner
+    from rlpomcp.planner.methods import NAIVE_PARAMS, PlannerPolicy
+    from rlpomcp.planner.params import FixedParameters, PlannerParams
+    from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
     from rlpomcp.planner.reference import replay
 
     world = _world(scenario, seed)
     params = PlannerParams(rollouts=rollouts, gamma=0.9, ttest_p=0.05, max_depth=depth)
-    planner = POMCPPlanner()
+    config = POMCPConfig(belief=belief)
+    planner = POMCPPlanner(config)
+    mode = planner.planning_belief(world)
     # Compile (cached on disk after the first run) on a throwaway episode.
     planner.plan(_belief_episode(world, 20, seed + 7, 10**9), PlannerParams(10, 0.9, 0.05, 3))
     episode = _belief_episode(world, samples, seed, 10**9)
@@ -145,6 +174,8 @@ def run_planner_bench(
             times.append(dt)
             walls.append(wall)
             n_calls.append(decision.generator_calls)
+            if mode != "exact" or reference_sims <= 0:
+                continue
             t0 = time.thread_time()
             ref = replay(trace, belief_before, world, episode.objective, simulations=reference_sims)
             ref_time += time.thread_time() - t0
@@ -155,12 +186,17 @@ def run_planner_bench(
         episode.execute(decision.moves[:1])
     fast_per_call = float(np.median(np.array(times) / np.array(n_calls)))
     wall_per_call = float(np.median(np.array(walls) / np.array(n_calls)))
-    ref_per_call = ref_time / max(ref_calls, 1)
-    t0 = time.thread_time()
-    trace = run_episode(world, make_policy("naive-pomcp"), EpisodeConfig(steps=episode_steps), seed)
-    episode_s = time.thread_time() - t0
+    ref_per_call = ref_time / ref_calls if ref_calls else None
+    episode_s = trace = None
+    if episode_steps > 0:
+        policy = PlannerPolicy(POMCPPlanner(config), FixedParameters(NAIVE_PARAMS), "naive-pomcp")
+        t0 = time.thread_time()
+        trace = run_episode(world, policy, EpisodeConfig(steps=episode_steps), seed)
+        episode_s = round(time.thread_time() - t0, 4)
     return PlannerBench(
         world=world.name,
+        belief=mode,
+        points_per_move=planner.edge_table(world).k,
         samples=samples,
         rollouts=params.rollouts,
         depth=params.max_depth,
@@ -171,11 +207,12 @@ def run_planner_bench(
         gen_calls_per_s=round(1.0 / fast_per_call, 1),
         gen_calls_per_s_wall=round(1.0 / wall_per_call, 1),
         reference_calls=ref_calls,
-        reference_calls_per_s=round(1.0 / ref_per_call, 1),
-        speedup=round(ref_per_call / fast_per_call, 1),
-        max_abs_reward_diff=diff,
-        episode_s=round(episode_s, 4),
-        episode_generator_calls=int(trace.generator_calls),
+        reference_calls_per_s=None if ref_per_call is None else round(1.0 / ref_per_call, 1),
+        speedup=None if ref_per_call is None else round(ref_per_call / fast_per_call, 1),
+        max_abs_reward_diff=diff if ref_calls else None,
+        episode_s=episode_s,
+        episode_generator_calls=None if trace is None else int(trace.generator_calls),
+        episode_belief_n=None if trace is None else int(trace.n_samples),
         peak_rss_mb=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
     )
 
@@ -184,13 +221,39 @@ def _run(args: argparse.Namespace) -> PlannerBench:
     return run_planner_bench(
         args.scenario,
         args.seed,
-        args.samples,
+        200 if args.samples is None else args.samples,
         args.plans,
         args.reference_sims,
         args.rollouts,
         args.depth,
         args.episode_steps,
+        args.belief,
     )
+
+
+def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS) -> dict[str, Any]:
+    """``--scenario all``: one row per scenario (module docstring)."""
+    from rlpomcp.ipp import EpisodeConfig
+    from rlpomcp.planner.rows import EdgeTable
+
+    seed_samples = EpisodeConfig().seed_samples
+    table: dict[str, Any] = {}
+    for scenario in scenarios:
+        k = EdgeTable.build(_world(scenario, args.seed)).k
+        samples = args.samples or seed_samples + ALL_MOVES * k
+        row = run_planner_bench(
+            scenario, args.seed, samples, args.plans, args.reference_sims, args.rollouts, args.depth,
+            args.episode_steps, args.belief,
+        ).to_dict()  # fmt: skip
+        if row["belief"] != "exact":
+            exact = run_planner_bench(
+                scenario, args.seed, samples, 2, 3, args.rollouts, args.depth, 0, "exact"
+            ).to_dict()
+            for key in ("gen_calls_per_s", "plan_s_p50", "max_abs_reward_diff", "speedup"):
+                row[f"exact_{key}"] = exact[key]
+        row["meets_target"] = row["gen_calls_per_s"] >= TARGET_CALLS_PER_S
+        table[scenario] = row
+    return {"target_gen_calls_per_s": TARGET_CALLS_PER_S, "moves": ALL_MOVES, "scenarios": table}
 
 
 def cmd_bench_planner(args: argparse.Namespace) -> int:
@@ -199,11 +262,17 @@ def cmd_bench_planner(args: argparse.Namespace) -> int:
 
     # One core for both paths: the reference's BLAS would otherwise use every core and skew the speedup.
     with threadpool_limits(1):
-        result = _run(args)
+        result = run_all(args) if args.scenario == "all" else _run(args).to_dict()
     if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
+        json.dump(result, sys.stdout, indent=2)
         sys.stdout.write("\n")
+    elif args.scenario == "all":
+        keys = ("belief", "samples", "episode_belief_n", "gen_calls_per_s", "plan_s_p50", "episode_s")
+        print(f"{'scenario':<22} " + " ".join(f"{k:>17}" for k in (*keys, "exact_reward_diff")))
+        for name, row in result["scenarios"].items():
+            diff = row.get("exact_max_abs_reward_diff", row["max_abs_reward_diff"])
+            print(f"{name:<22} " + " ".join(f"{row[k]!s:>17}" for k in keys) + f" {diff!s:>17}")
     else:
-        for key, value in result.to_dict().items():
+        for key, value in result.items():
             print(f"{key:<24} {value}")
     return 0

@@ -25,3 +25,21 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*argv, "--rollouts", "10", "--depth", "3", "--episode-steps", "2"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["rollouts"] == 10 and d["depth"] == 3 and d["max_abs_reward_diff"] <= 1e-8
+
+
+def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() -> None:
+    import argparse
+
+    from rlpomcp.bench import run_all
+
+    args = argparse.Namespace(
+        seed=0, samples=None, plans=1, reference_sims=2, rollouts=10, depth=3, episode_steps=2, belief="auto"
+    )
+    out = run_all(args, ("ocean-ctd", "bay-camera:topobathy"))
+    ocean, camera = out["scenarios"]["ocean-ctd"], out["scenarios"]["bay-camera:topobathy"]
+    assert ocean["belief"] == "exact" and ocean["samples"] == 5 + 50 * ocean["points_per_move"]
+    assert ocean["max_abs_reward_diff"] <= 1e-8 and "exact_max_abs_reward_diff" not in ocean
+    assert camera["belief"] == "binned" and camera["points_per_move"] == 9 and camera["samples"] == 455
+    assert camera["max_abs_reward_diff"] is None and camera["exact_max_abs_reward_diff"] <= 1e-8
+    assert camera["episode_belief_n"] == 5 + 2 * 9
+    assert isinstance(camera["meets_target"], bool)
