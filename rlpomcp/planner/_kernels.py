@@ -198,6 +198,71 @@ def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scrat
 
 
 @njit(cache=True)
+def generate_binned(e, m, best, xi, sampling, objective, zcode, edges, pixels, gp, cache, scratch, pscratch):
+    """A generator call of the binned belief: rewards at the edge's scored points, fantasies per cell.
+
+    ``pixels = (edge_px, px_cell)``: the scored points of each edge (sub-cell centroids, indices into
+    ``loc_xyz``, rewards weighted by ``loc_w``) and the position in the edge's cell list of the cell each
+    belongs to. Each point is scored with its mean
+    and variance under the binned belief and the earlier cell fantasies (a rank-``m`` term, where the
+    exact path's is rank ``m`` in points); then :func:`generate` conditions on the move's cells. With
+    sampled observations a point's observation is its predictive mean plus its cell's drawn residual.
+    Returns ``(reward, new best)``.
+    """
+    edge_px, px_cell = pixels
+    loc_xyz = edges[1]
+    X, L, beta, theta, inv_ls = gp
+    V, pmu, pvar = cache[1], cache[3], cache[4]
+    f_slot, f_loc, LF, betaF, C, S, yv, varv = scratch
+    px_slot, Cp, px_mu, px_var = pscratch
+    kp = edge_px.shape[1]
+    n = X.shape[0]
+    s2 = theta[0]
+    for j in range(kp):
+        px_slot[j] = ensure_row(edge_px[e, j], gp, loc_xyz, cache)
+    for j in range(kp):
+        vj = V[px_slot[j]]
+        xu = loc_xyz[edge_px[e, j]]
+        cj = Cp[j]
+        for i in range(m):
+            cj[i] = _kern(xu, loc_xyz[f_loc[i]], inv_ls, s2) - _dot(vj, V[f_slot[i]], n)
+        for i in range(m):
+            cj[i] = (cj[i] - _dot(LF[i], cj, i)) / LF[i, i]
+        px_var[j] = pvar[px_slot[j]] - _dot(cj, cj, m)
+        px_mu[j] = pmu[px_slot[j]] + (_dot(cj, betaF, m) if sampling else 0.0)
+    q = edges[0].shape[1]
+    pred = np.empty(q)
+    if sampling:
+        for c in range(q):
+            pred[c] = pmu[ensure_row(edges[0][e, c], gp, loc_xyz, cache)]
+    _, _ = generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch)
+    if sampling:
+        # generate left W_c = L_F^-1 k_D(F, c) in C[c, :m]: the cell's predictive mean before its own draw.
+        for c in range(q):
+            pred[c] = yv[c] - pred[c] - _dot(C[c], betaF, m)
+    reward = 0.0
+    for j in range(kp):
+        y = px_mu[j] + (pred[px_cell[e, j]] if sampling else 0.0)
+        px_mu[j] = y
+        reward += edges[2][edge_px[e, j]] * objective_value(objective, zcode, y, px_var[j], best)
+    if objective != 0:
+        for j in range(kp):
+            if edges[2][edge_px[e, j]] > 0.0:
+                best = max(best, px_mu[j])
+    return reward, best
+
+
+@njit(cache=True)
+def _call(e, m, best, xi, sampling, objective, zcode, edges, pixels, gp, cache, scratch, pscratch):
+    """:func:`generate_binned` when the edges carry their sensed points (binned), else :func:`generate`."""
+    if pixels[0].shape[1] > 0:
+        return generate_binned(
+            e, m, best, xi, sampling, objective, zcode, edges, pixels, gp, cache, scratch, pscratch
+        )
+    return generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch)
+
+
+@njit(cache=True)
 def search(
     root,
     depth,
@@ -211,6 +276,7 @@ def search(
     early_stop,
     transitions,
     edges,
+    pixels,
     gp,
     cache,
     u_roll,
@@ -219,6 +285,8 @@ def search(
     paths,
 ):
     """Run up to ``sims`` POMCP simulations of ``depth`` generator calls from ``root``.
+
+    ``pixels`` is :func:`generate_binned`'s (edges with zero columns on the exact path).
 
     ``tree = (child, npose, nvis, nW, expanded, ret_node, ret_val)`` and ``paths = (actions, rewards,
     lengths)`` are filled in. Returns ``(simulations run, generator calls, tree nodes, stored returns)``.
@@ -237,6 +305,8 @@ def search(
     yv = np.empty(k)
     varv = np.empty(k)
     scratch = (f_slot, f_loc, LF, betaF, C, S, yv, varv)
+    kp = pixels[0].shape[1]
+    pscratch = (np.empty(kp, np.int64), np.empty((kp, mmax)), np.empty(kp), np.empty(kp))
     legal = np.empty(A, np.int64)
     nodes_on_path = np.empty(depth, np.int64)
     n_nodes = 1
@@ -279,9 +349,10 @@ def search(
                     ba = a
             if ba < 0:
                 break
-            r, best = generate(
-                pose * A + ba, m, best, xi[sim, t], sampling, objective, zcode, edges, gp, cache, scratch
-            )
+            r, best = _call(
+                pose * A + ba, m, best, xi[sim, t], sampling, objective, zcode, edges, pixels, gp, cache,
+                scratch, pscratch,
+            )  # fmt: skip
             m += k
             ch = child[node, ba]
             if ch < 0:
@@ -310,9 +381,10 @@ def search(
             if nl == 0:
                 break
             a = legal[min(int(u_roll[sim, t] * nl), nl - 1)]
-            r, best = generate(
-                pose * A + a, m, best, xi[sim, t], sampling, objective, zcode, edges, gp, cache, scratch
-            )
+            r, best = _call(
+                pose * A + a, m, best, xi[sim, t], sampling, objective, zcode, edges, pixels, gp, cache,
+                scratch, pscratch,
+            )  # fmt: skip
             m += k
             path_act[sim, t] = a
             path_rew[sim, t] = r

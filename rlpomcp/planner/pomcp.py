@@ -149,15 +149,16 @@ class POMCPPlanner:
             return self.config.belief
         return "binned" if self.edge_table(world).k > AUTO_BINNED_POINTS else "exact"
 
-    def _planning(self, episode: Episode) -> tuple[object, EdgeTable, RowCache, np.ndarray, np.ndarray, str]:
-        """The belief, edge table, row cache, per-location weights and noises the search reads."""
+    def _planning(self, episode: Episode) -> tuple[object, EdgeTable, RowCache, tuple, tuple, str]:
+        """The belief, edge table, row cache, ``(loc_w, loc_noise)``, ``(edge_px, px_cell)`` and the mode."""
         table = self.edge_table(episode.world)
         assert self._cache is not None
         belief = episode.belief
         kern = belief.kernel
         if self.planning_belief(episode.world) == "exact":
             U = len(table.loc_xyz)
-            return belief, table, self._cache, np.ones(U), np.full(U, kern.noise_var), "exact"
+            none = np.zeros((1, 0), np.int64)
+            return belief, table, self._cache, (np.ones(U), np.full(U, kern.noise_var)), (none, none), "exact"
         lattice = episode.world.lattice
         origin = np.asarray(lattice.origin, np.float64)
         cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
@@ -169,7 +170,8 @@ class POMCPPlanner:
         if self._noise is None or self._noise[0] != kern:
             self._noise = (kern, summary.noise(kern))
         binned = BinnedBelief.from_belief(belief, origin, cell)
-        return binned, summary.table, cache, summary.weight, self._noise[1], "binned"
+        pixels = (summary.edge_px, summary.px_cell)
+        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, "binned"
 
     @property
     def cache_bytes(self) -> int:
@@ -202,14 +204,15 @@ class POMCPPlanner:
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
     def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
-        belief, table, cache, loc_w, loc_noise, mode = self._planning(episode)
+        belief, table, cache, (loc_w, loc_noise), pixels, mode = self._planning(episode)
         k = table.k
-        cache.prepare(belief, sims * depth * k)
+        cache.prepare(belief, sims * depth * (k + pixels[0].shape[1]))
         objective = episode.objective
         sampling = self.config.observations == "sample"
         u_roll = episode.rng.random((sims, depth))
         xi = episode.rng.standard_normal((sims, depth, k)) if sampling else np.zeros((sims, depth, k))
-        best = belief.best_mean() if objective.uses_best else 0.0
+        # The incumbent is the exact belief's on either path: the one the episode's own EI/PI scores against.
+        best = episode.belief.best_mean() if objective.uses_best else 0.0
         kern = belief.kernel
         theta = np.array([kern.signal_var, kern.noise_var, belief.prior_mean], dtype=np.float64)
         inv_ls = 1.0 / kern.scales(belief.dim)
@@ -237,7 +240,7 @@ class POMCPPlanner:
         done, calls, n_nodes, n_ret = _kernels.search(
             int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration), *codes,
             sampling, float(best), self.config.early_stop, table.transitions,
-            (table.edge_loc, table.loc_xyz, loc_w, loc_noise),
+            (table.edge_loc, table.loc_xyz, loc_w, loc_noise), pixels,
             gp, arrays, u_roll, xi, (child, npose, nvis, nW, expanded, ret_node, ret_val),
             (path_act, path_rew, path_len),
         )  # fmt: skip

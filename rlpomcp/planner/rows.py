@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rlpomcp.belief.gp import GPBelief, SEKernel
-from rlpomcp.belief.summary import aggregation_variance, bin_keys
+from rlpomcp.belief.summary import BinnedBelief, aggregation_variance, bin_keys
 from rlpomcp.world.base import World
 
 
@@ -83,60 +83,58 @@ class SummaryTable:
     possible for a sensor that is not translation invariant) is padded with one extra location of
     weight 0 and a noise of ``1e6`` signal variances, which simulates nothing.
 
+    The planner scores a move at the centroids of its sub-cells (each weighted by its point count: a
+    3 x 3 quadrature of a camera footprint) and conditions on its cells (see
+    :func:`rlpomcp.planner._kernels.generate_binned`), so ``table.loc_xyz`` holds the ``U_c`` cell
+    centroids followed by the sub-cell centroids.
+
     Attributes:
-        table: the cell-level edge table. ``edge_loc`` ``(P * A, q)``, ``loc_xyz`` ``(U_c, d)``.
-        weight: points of the exact table in each cell location (0 for the padding). Shape ``(U_c,)``.
-        members: exact location indices of each cell location, padded with -1. Shape ``(U_c, g)``.
+        table: the cell-level edge table. ``edge_loc`` ``(P * A, q)``, ``loc_xyz`` ``(U_c + U_s, d)``.
+        weight: points of the exact table in each location (0 for a padding). Shape ``(U_c + U_s,)``.
+        members: exact location indices of each location, padded with -1. Shape ``(U_c + U_s, g)``.
         points: the exact table's locations. Shape ``(U, d)``.
+        edge_px: each edge's scored points (the centroids of its ``cell / score_split`` sub-cells) as
+            locations of ``table`` (-1 if illegal). Shape ``(P * A, q_s)``.
+        px_cell: position in the edge's cell list of each scored point's cell. Shape ``(P * A, q_s)``.
     """
 
     table: EdgeTable
     weight: np.ndarray
     members: np.ndarray
     points: np.ndarray
+    edge_px: np.ndarray
+    px_cell: np.ndarray
 
     @classmethod
-    def build(cls, exact: EdgeTable, origin: np.ndarray, cell: np.ndarray) -> SummaryTable:
-        """Bin each edge's sensed locations on the grid ``(origin, cell)``. Shapes: ``(d,)``, ``(d,)``."""
+    def build(
+        cls, exact: EdgeTable, origin: np.ndarray, cell: np.ndarray, score_split: int = 3
+    ) -> SummaryTable:
+        """Bin each edge's sensed locations on the grid ``(origin, cell)`` (its fantasies) and on the grid
+        ``cell / score_split`` nested in it (the points its reward is scored at, weighted by their counts).
+
+        Shapes: ``origin`` and ``cell`` ``(d,)``. ``score_split`` must be odd (nested grids).
+        """
+        if score_split < 1 or score_split % 2 == 0:
+            raise ValueError(f"score_split={score_split} must be an odd number >= 1")
         E, k = exact.edge_loc.shape
-        legal = np.flatnonzero(exact.edge_loc[:, 0] >= 0)
-        locs = exact.edge_loc[legal]  # (El, k)
-        keys = bin_keys(exact.loc_xyz, origin, cell)[locs]  # (El, k, d)
-        edge_id = np.repeat(np.arange(len(legal)), k)
-        rows = np.column_stack([edge_id, keys.reshape(len(legal) * k, -1)])
-        _, first, grp = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-        grp = grp.reshape(-1)
-        # Members of each (edge, cell) group, sorted, padded with -1 (deduplicated across edges below).
-        counts = np.bincount(grp)
-        g_max = int(counts.max())
-        order = np.lexsort((locs.reshape(-1), grp))
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        slot = np.arange(len(order)) - np.repeat(starts, counts)
-        members = np.full((len(counts), g_max), -1, dtype=np.int64)
-        members[grp[order], slot] = locs.reshape(-1)[order]
-        uniq, cell_of_group = np.unique(members, axis=0, return_inverse=True)
-        cell_of_group = cell_of_group.reshape(-1)
-        # Each edge's cells in order of first appearance among its points.
-        group_edge = edge_id[first]
-        per_edge = np.bincount(group_edge, minlength=len(legal))
-        q = int(per_edge.max())
-        valid = uniq >= 0
-        centroid = (exact.loc_xyz[np.where(valid, uniq, 0)] * valid[..., None]).sum(1) / valid.sum(1)[:, None]
-        weight = valid.sum(1).astype(np.float64)
-        pad = len(uniq)
-        if np.any(per_edge < q):
-            centroid = np.vstack([centroid, exact.loc_xyz[:1]])
-            weight = np.append(weight, 0.0)
-            uniq = np.vstack([uniq, np.full((1, g_max), -1, dtype=np.int64)])
-        edge_loc = np.full((E, q), -1, dtype=np.int64)
-        sub = np.full((len(legal), q), pad, dtype=np.int64)
-        by_first = np.lexsort((first, group_edge))
-        gstart = np.concatenate([[0], np.cumsum(per_edge)[:-1]])
-        gslot = np.arange(len(by_first)) - np.repeat(gstart, per_edge)
-        sub[group_edge[by_first], gslot] = cell_of_group[by_first]
-        edge_loc[legal] = sub
-        table = EdgeTable(exact.transitions, edge_loc, np.ascontiguousarray(centroid))
-        return cls(table, weight, uniq, exact.loc_xyz)
+        c_loc, c_xyz, c_w, c_mem = _cells(exact, origin, cell)
+        f_loc, f_xyz, f_w, f_mem = _cells(exact, origin, cell / score_split)
+        U_c = len(c_xyz)
+        legal = exact.edge_loc[:, 0] >= 0
+        # The cell (position in the edge's cell list) of each scored point: the one sharing its coarse key.
+        kf = bin_keys(f_xyz, origin, cell)[np.maximum(f_loc, 0)]  # (E, q_s, d)
+        kc = bin_keys(c_xyz, origin, cell)[np.maximum(c_loc, 0)]  # (E, q, d)
+        px_cell = np.argmax(np.all(kf[:, :, None, :] == kc[:, None, :, :], axis=-1), axis=-1)
+        px_cell[~legal] = 0
+        g = max(c_mem.shape[1], f_mem.shape[1])
+        members = np.full((U_c + len(f_xyz), g), -1, dtype=np.int64)
+        members[:U_c, : c_mem.shape[1]] = c_mem
+        members[U_c:, : f_mem.shape[1]] = f_mem
+        edge_px = np.where(f_loc >= 0, f_loc + U_c, -1)
+        xyz = np.ascontiguousarray(np.vstack([c_xyz, f_xyz]))
+        table = EdgeTable(exact.transitions, c_loc, xyz)
+        weight = np.concatenate([c_w, f_w])
+        return cls(table, weight, members, exact.loc_xyz, edge_px, px_cell.astype(np.int64))
 
     def noise(self, kernel: SEKernel) -> np.ndarray:
         """Noise variance of each cell location: ``noise / count + aggregation variance``. Shape ``(U,)``."""
@@ -145,6 +143,54 @@ class SummaryTable:
         delta = aggregation_variance(self.points, self.members[real], kernel)
         out[real] = kernel.noise_var / self.weight[real] + delta
         return out
+
+
+def _cells(
+    exact: EdgeTable, origin: np.ndarray, cell: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each legal edge's sensed locations binned on the grid ``(origin, cell)``, cells deduplicated.
+
+    Shapes: returns ``edge_loc`` ``(P * A, q)`` (-1 if illegal; a padding location of weight 0 where an
+    edge has fewer than ``q`` cells), ``centroid`` ``(C, d)``, ``weight`` ``(C,)``, ``members`` ``(C, g)``.
+    """
+    E, k = exact.edge_loc.shape
+    legal = np.flatnonzero(exact.edge_loc[:, 0] >= 0)
+    locs = exact.edge_loc[legal]  # (El, k)
+    keys = bin_keys(exact.loc_xyz, origin, cell)[locs]  # (El, k, d)
+    edge_id = np.repeat(np.arange(len(legal)), k)
+    rows = np.column_stack([edge_id, keys.reshape(len(legal) * k, -1)])
+    _, first, grp = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+    grp = grp.reshape(-1)
+    # Members of each (edge, cell) group, sorted, padded with -1 (deduplicated across edges below).
+    counts = np.bincount(grp)
+    g_max = int(counts.max())
+    order = np.lexsort((locs.reshape(-1), grp))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slot = np.arange(len(order)) - np.repeat(starts, counts)
+    members = np.full((len(counts), g_max), -1, dtype=np.int64)
+    members[grp[order], slot] = locs.reshape(-1)[order]
+    uniq, cell_of_group = np.unique(members, axis=0, return_inverse=True)
+    cell_of_group = cell_of_group.reshape(-1)
+    # Each edge's cells in order of first appearance among its points.
+    group_edge = edge_id[first]
+    per_edge = np.bincount(group_edge, minlength=len(legal))
+    q = int(per_edge.max())
+    valid = uniq >= 0
+    centroid = (exact.loc_xyz[np.where(valid, uniq, 0)] * valid[..., None]).sum(1) / valid.sum(1)[:, None]
+    weight = valid.sum(1).astype(np.float64)
+    pad = len(uniq)
+    if np.any(per_edge < q):
+        centroid = np.vstack([centroid, exact.loc_xyz[:1]])
+        weight = np.append(weight, 0.0)
+        uniq = np.vstack([uniq, np.full((1, g_max), -1, dtype=np.int64)])
+    edge_loc = np.full((E, q), -1, dtype=np.int64)
+    sub = np.full((len(legal), q), pad, dtype=np.int64)
+    by_first = np.lexsort((first, group_edge))
+    gstart = np.concatenate([[0], np.cumsum(per_edge)[:-1]])
+    gslot = np.arange(len(by_first)) - np.repeat(gstart, per_edge)
+    sub[group_edge[by_first], gslot] = cell_of_group[by_first]
+    edge_loc[legal] = sub
+    return edge_loc, np.ascontiguousarray(centroid), weight, uniq
 
 
 def _translation_offsets(world: World, legal: np.ndarray, pos: np.ndarray, k: int) -> np.ndarray | None:
@@ -184,7 +230,7 @@ class RowCache:
         self.pmu = np.zeros(0)
         self.pvar = np.zeros(0)
         self.pstamp = np.zeros(0, dtype=np.int64)
-        self._belief: GPBelief | None = None
+        self._belief: GPBelief | BinnedBelief | None = None
         self._generation = -1
         self._n_seen = 0
         self._last_row: np.ndarray | None = None
@@ -199,7 +245,7 @@ class RowCache:
         """Bytes held by the row storage."""
         return int(self.V.nbytes)
 
-    def prepare(self, belief: GPBelief, new_locations: int) -> None:
+    def prepare(self, belief: GPBelief | BinnedBelief, new_locations: int) -> None:
         """Make the cache valid for ``belief`` with room for ``new_locations`` more rows; start a plan."""
         if (
             belief is not self._belief
