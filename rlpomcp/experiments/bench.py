@@ -76,7 +76,17 @@ def bench_train(
             learn_s += _timer(result, "learner_update_timer") or 0.0
         wall = time.monotonic() - t0
         steps = float(results[-1].get("num_env_steps_sampled_lifetime", 0)) - float(steps0 or 0)
-        module = algo.get_module()
+        # A full (not inference-only) copy of the trained architecture, for the roofline's SGD step.
+        runner_module = algo.get_module()
+        module = (
+            None
+            if runner_module is None
+            else type(runner_module)(
+                observation_space=runner_module.observation_space,
+                action_space=runner_module.action_space,
+                model_config=runner_module.model_config,
+            )
+        )
         algo.stop()
     finally:
         if started:

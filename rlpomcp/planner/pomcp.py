@@ -57,6 +57,9 @@ OBSERVATIONS = ("mean", "sample")
 BELIEFS = ("auto", "exact", "binned")
 #: ``belief="auto"`` plans on the binned belief when a move senses more points than this.
 AUTO_BINNED_POINTS = 8
+#: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
+#: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
+SCORE_SPLIT = 3
 _OBJECTIVE_CODES = {"entropy": 0, "ei": 1, "pi": 2}
 _ZSCORE_CODES = {"textbook": 0, "paper": 1}
 
@@ -163,13 +166,13 @@ class POMCPPlanner:
         origin = np.asarray(lattice.origin, np.float64)
         cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
         if self._binned is None:
-            summary = SummaryTable.build(table, origin, cell)
+            summary = SummaryTable.build(table, origin, cell, SCORE_SPLIT)
             self._binned = (summary, RowCache(len(summary.table.loc_xyz)))
             self._noise = None
         summary, cache = self._binned
         if self._noise is None or self._noise[0] != kern:
             self._noise = (kern, summary.noise(kern))
-        binned = BinnedBelief.from_belief(belief, origin, cell)
+        binned = BinnedBelief.from_belief(belief, origin, cell / SCORE_SPLIT)
         pixels = (summary.edge_px, summary.px_cell)
         return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, "binned"
 
