@@ -26,7 +26,7 @@ lint: $(STAMP) ## ruff
 	$(BIN)/ruff check rlpomcp tests
 
 bench: $(STAMP) ## benchmark figures as JSON
-	$(BIN)/rlpomcp bench planner --json
+	$(BIN)/rlpomcp bench planner --scenario all --json
 	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp bench train --json
 
 experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml
