@@ -6,8 +6,9 @@ then runs ~1,000 generator calls/s instead of the ~100,000 of the ocean worlds. 
 footprint lie within about one kernel lengthscale of each other and are nearly redundant, so the
 planner can reason about cells instead of pixels:
 
-* the samples are binned on a grid of ``cell`` metres per axis centred on the lattice poses
-  (``cell = lattice spacing`` puts each camera footprint in the bin of its own pose);
+* the samples are binned on a grid of ``cell`` metres per axis centred on the lattice poses (the
+  planner uses a third of the lattice spacing: 9 bins per camera footprint, whose pixels then count
+  9-fold less);
 * a bin of ``c`` samples becomes one pseudo-observation at the samples' centroid ``x_b`` with the
   samples' mean value and the noise variance ``noise / c + delta_b``, where
   ``delta_b = Var(mean_i f(x_i) - f(x_b))`` under the prior (:func:`aggregation_variance`): the error
@@ -16,8 +17,9 @@ planner can reason about cells instead of pixels:
   from the exact belief at every plan (``O(n)`` binning plus a Cholesky of the bin count), never
   replaces it, and the episode keeps scoring and updating the exact belief.
 
-The same binning summarises the planner's simulated moves (see :mod:`rlpomcp.planner.rows`), so a
-simulated camera move is a rank-1 update weighted by the footprint's pixel count.
+The same binning summarises the planner's simulated moves (see :mod:`rlpomcp.planner.rows`): a
+simulated camera move is conditioned on its whole footprint's cell (a rank-1 update) and scored at its
+sub-cells, each weighted by its pixel count.
 """
 
 from __future__ import annotations

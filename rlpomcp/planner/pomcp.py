@@ -25,9 +25,10 @@ depth in generator calls, not a discount cutoff. The planner reads only the beli
 lattice, ``world.move_locations``, the objective, the budgets and the episode's RNG -- never the truth.
 
 Planning belief (``POMCPConfig.belief``): ``exact`` plans on the episode's GP belief itself (the
-reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`,
-the samples and every simulated move's points averaged per lattice cell, which makes a camera move a
-rank-1 update against ~50 pseudo-observations instead of a rank-25 one against ~1,250 samples;
+reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`
+(the samples averaged per sub-cell, :data:`SCORE_SPLIT` x :data:`SCORE_SPLIT` per lattice cell), a
+simulated move conditions on its cell (a rank-1 update where a camera move is rank 25) and is scored at
+its sub-cells (a weighted quadrature of its points);
 ``auto`` (the default) is ``binned`` when a move senses more than :data:`AUTO_BINNED_POINTS` points
 (the camera worlds) and ``exact`` otherwise (every along-path and point sensor). The evidence for the
 default (speed, and the paired effect on decisions) is in ``rlpomcp bench approx`` and the README.
