@@ -23,6 +23,15 @@ Differences from the predecessor's code, all deliberate: the root starts expande
 is not spent on an unattributed rollout); rollouts and UCB only consider legal moves; the horizon is a
 depth in generator calls, not a discount cutoff. The planner reads only the belief, the pose, the
 lattice, ``world.move_locations``, the objective, the budgets and the episode's RNG -- never the truth.
+
+Planning belief (``POMCPConfig.belief``): ``exact`` plans on the episode's GP belief itself (the
+reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`
+(the samples averaged per sub-cell, :data:`SCORE_SPLIT` x :data:`SCORE_SPLIT` per lattice cell), a
+simulated move conditions on its cell (a rank-1 update where a camera move is rank 25) and is scored at
+its sub-cells (a weighted quadrature of its points);
+``auto`` (the default) is ``binned`` when a move senses more than :data:`AUTO_BINNED_POINTS` points
+(the camera worlds) and ``exact`` otherwise (every along-path and point sensor). The evidence for the
+default (speed, and the paired effect on decisions) is in ``rlpomcp bench approx`` and the README.
 """
 
 from __future__ import annotations
@@ -32,10 +41,11 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from rlpomcp.belief.summary import BinnedBelief
 from rlpomcp.errors import UsageError
 from rlpomcp.planner import _kernels
 from rlpomcp.planner.params import PlannerParams
-from rlpomcp.planner.rows import EdgeTable, RowCache
+from rlpomcp.planner.rows import EdgeTable, RowCache, SummaryTable
 from rlpomcp.planner.ttest import Commitment, SearchTree, commit_moves
 from rlpomcp.records import Decision
 from rlpomcp.registry import choose
@@ -45,6 +55,12 @@ if TYPE_CHECKING:
     from rlpomcp.world.base import World
 
 OBSERVATIONS = ("mean", "sample")
+BELIEFS = ("auto", "exact", "binned")
+#: ``belief="auto"`` plans on the binned belief when a move senses more points than this.
+AUTO_BINNED_POINTS = 8
+#: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
+#: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
+SCORE_SPLIT = 3
 _OBJECTIVE_CODES = {"entropy": 0, "ei": 1, "pi": 2}
 _ZSCORE_CODES = {"textbook": 0, "paper": 1}
 
@@ -59,14 +75,21 @@ class POMCPConfig:
             ``sample`` (drawn from the posterior predictive).
         early_stop: stop simulating once the most-visited root move can no longer be overtaken in visits
             (the best-arm early stop of ``tuned-pomcp``); unused rollouts stay in the episode budget.
+        belief: the belief the planner reasons with: ``exact``, ``binned`` or ``auto`` (module docstring).
+        cell: side of a ``binned`` cell in lattice spacings (1: one cell per pose).
     """
 
     exploration: float = 1.0
     observations: str = "mean"
     early_stop: bool = False
+    belief: str = "auto"
+    cell: float = 1.0
 
     def __post_init__(self) -> None:
         choose("observation model", self.observations, OBSERVATIONS)
+        choose("planning belief", self.belief, BELIEFS)
+        if not np.isfinite(self.cell) or self.cell <= 0:
+            raise UsageError(f"cell={self.cell} must be a finite number of lattice spacings > 0")
         if not np.isfinite(self.exploration) or self.exploration < 0:
             raise UsageError(f"exploration={self.exploration} must be a finite number >= 0")
 
@@ -86,6 +109,7 @@ class PlanTrace(NamedTuple):
         noise: standard normals of sampled observations (zeros for mean ones). Shape ``(S, depth, k)``.
         best: ``max mu(X#)`` at the root (0 for entropy).
         commitment: committed moves and the p-values behind them.
+        belief: the planning belief used, ``exact`` or ``binned``.
     """
 
     root: int
@@ -99,6 +123,7 @@ class PlanTrace(NamedTuple):
     noise: np.ndarray
     best: float
     commitment: Commitment
+    belief: str = "exact"
 
 
 class POMCPPlanner:
@@ -110,14 +135,47 @@ class POMCPPlanner:
         self._world: World | None = None
         self._table: EdgeTable | None = None
         self._cache: RowCache | None = None
+        self._binned: tuple[SummaryTable, RowCache] | None = None
+        self._noise: tuple[object, np.ndarray] | None = None
 
     def edge_table(self, world: World) -> EdgeTable:
         """The world's edge table (built once per world object)."""
         if world is not self._world or self._table is None:
             self._table = EdgeTable.build(world)
             self._cache = RowCache(len(self._table.loc_xyz))
+            self._binned = None
             self._world = world
         return self._table
+
+    def planning_belief(self, world: World) -> str:
+        """``exact`` or ``binned``: what ``config.belief`` resolves to on ``world``."""
+        if self.config.belief != "auto":
+            return self.config.belief
+        return "binned" if self.edge_table(world).k > AUTO_BINNED_POINTS else "exact"
+
+    def _planning(self, episode: Episode) -> tuple[object, EdgeTable, RowCache, tuple, tuple, str]:
+        """The belief, edge table, row cache, ``(loc_w, loc_noise)``, ``(edge_px, px_cell)`` and the mode."""
+        table = self.edge_table(episode.world)
+        assert self._cache is not None
+        belief = episode.belief
+        kern = belief.kernel
+        if self.planning_belief(episode.world) == "exact":
+            U = len(table.loc_xyz)
+            none = np.zeros((1, 0), np.int64)
+            return belief, table, self._cache, (np.ones(U), np.full(U, kern.noise_var)), (none, none), "exact"
+        lattice = episode.world.lattice
+        origin = np.asarray(lattice.origin, np.float64)
+        cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
+        if self._binned is None:
+            summary = SummaryTable.build(table, origin, cell, SCORE_SPLIT)
+            self._binned = (summary, RowCache(len(summary.table.loc_xyz)))
+            self._noise = None
+        summary, cache = self._binned
+        if self._noise is None or self._noise[0] != kern:
+            self._noise = (kern, summary.noise(kern))
+        binned = BinnedBelief.from_belief(belief, origin, cell / SCORE_SPLIT)
+        pixels = (summary.edge_px, summary.px_cell)
+        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, "binned"
 
     @property
     def cache_bytes(self) -> int:
@@ -136,7 +194,6 @@ class POMCPPlanner:
         if episode.remaining_steps <= 0:
             raise ValueError("the episode's move budget is spent: nothing to plan")
         table = self.edge_table(episode.world)
-        assert self._cache is not None
         legal = episode.world.lattice.legal_moves(episode.pose)
         if len(legal) == 0:
             raise ValueError(f"pose {episode.pose} has no legal move")
@@ -145,24 +202,21 @@ class POMCPPlanner:
         counted = sims
         if sims == 0:
             sims, depth = len(legal), 1
-        trace = self._search(episode, table, sims, depth, params)
+        trace = self._search(episode, sims, depth, params)
         commitment = commit_moves(trace.tree, table.transitions.shape[1], params.ttest_p, depth)
         self.last = trace._replace(commitment=commitment)
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
-    def _search(
-        self, episode: Episode, table: EdgeTable, sims: int, depth: int, params: PlannerParams
-    ) -> PlanTrace:
-        belief = episode.belief
-        cache = self._cache
-        assert cache is not None
+    def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
+        belief, table, cache, (loc_w, loc_noise), pixels, mode = self._planning(episode)
         k = table.k
-        cache.prepare(belief, sims * depth * k)
+        cache.prepare(belief, sims * depth * (k + pixels[0].shape[1]))
         objective = episode.objective
         sampling = self.config.observations == "sample"
         u_roll = episode.rng.random((sims, depth))
         xi = episode.rng.standard_normal((sims, depth, k)) if sampling else np.zeros((sims, depth, k))
-        best = belief.best_mean() if objective.uses_best else 0.0
+        # The incumbent is the exact belief's on either path: the one the episode's own EI/PI scores against.
+        best = episode.belief.best_mean() if objective.uses_best else 0.0
         kern = belief.kernel
         theta = np.array([kern.signal_var, kern.noise_var, belief.prior_mean], dtype=np.float64)
         inv_ls = 1.0 / kern.scales(belief.dim)
@@ -189,7 +243,8 @@ class POMCPPlanner:
         codes = (_OBJECTIVE_CODES[objective.name], _ZSCORE_CODES[objective.zscore])
         done, calls, n_nodes, n_ret = _kernels.search(
             int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration), *codes,
-            sampling, float(best), self.config.early_stop, table.transitions, (table.edge_loc, table.loc_xyz),
+            sampling, float(best), self.config.early_stop, table.transitions,
+            (table.edge_loc, table.loc_xyz, loc_w, loc_noise), pixels,
             gp, arrays, u_roll, xi, (child, npose, nvis, nW, expanded, ret_node, ret_val),
             (path_act, path_rew, path_len),
         )  # fmt: skip
@@ -206,4 +261,5 @@ class POMCPPlanner:
             xi[:done],
             float(best),
             Commitment((), ()),
+            mode,
         )
