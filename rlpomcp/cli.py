@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "rlpomcp.bench",
     "rlpomcp.experiments.cli",
     "rlpomcp.deploy.cli",
+    "rlpomcp.search.cli",
 )
 
 

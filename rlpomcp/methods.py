@@ -54,6 +54,11 @@ METHODS.register(
     "rlpomcp.planner.methods:make_tuned_pomcp",
     "POMCP with Beta(6,1) rollout allocation, t-test 0.05, best-arm early stop",
 )
+METHODS.register(
+    "searched-pomcp",
+    "rlpomcp.search.method:make_searched_pomcp",
+    "POMCP with fixed parameters found by a Ray Tune search on Ocean-CTD training windows",
+)
 for _name, _help in (
     ("gnn-rl-pomcp", "GNN RL-POMCP: a trained GNN sets the planner's parameters (needs --checkpoint)"),
     ("lstm-rl-pomcp", "LSTM RL-POMCP: a trained LSTM sets the planner's parameters (needs --checkpoint)"),
