@@ -116,13 +116,13 @@ def compare(
     """Run every (method, objective) as a Ray task; returns ``rewards[objective][method]``."""
     import ray
 
-    from rlpomcp.experiments.runner import init_ray
+    from rlpomcp.search.tune_search import init_local_ray
 
     for m in methods:
         METHODS.get(m)
     for o in objectives:
         OBJECTIVES.get(o)
-    started = init_ray()
+    started = init_local_ray()
     try:
         task = ray.remote(num_cpus=1)(run_rewards)
         jobs = {

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import subprocess
 import sys
 import time
@@ -249,6 +250,31 @@ class TrialLines(Callback):
         self._line(f"[{self.done}/{self.total}] trial {trial} failed")
 
 
+def init_local_ray() -> bool:
+    """Start a Ray session of this process's own unless one is running; returns whether it started one.
+
+    ``address="local"``: a plain ``ray.init()`` joins any cluster another process on the machine started
+    (``/tmp/ray/ray_current_cluster``), and then refuses ``num_cpus``. On a cluster (``RAY_ADDRESS`` set)
+    it joins that one. ``RLPOMCP_NUM_CPUS`` caps the CPUs of a local session (default: the machine's).
+    """
+    if ray.is_initialized():
+        return False
+    address = os.environ.get("RAY_ADDRESS")
+    kwargs: dict[str, Any] = {}
+    if not address:
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+        raw = os.environ.get("RLPOMCP_NUM_CPUS")
+        kwargs["num_cpus"] = int(raw) if raw else os.cpu_count()
+    ray.init(
+        address=address or "local",
+        include_dashboard=False,
+        logging_level=logging.WARNING,
+        log_to_driver=False,
+        **kwargs,
+    )
+    return True
+
+
 def _trial_count(spec: SearchSpec) -> int:
     return grid_levels(spec.budget) ** len(PARAM_RANGES) if spec.algorithm == "grid" else spec.budget
 
@@ -266,7 +292,6 @@ def run_search(
     from mlflow.tracking import MlflowClient
     from ray.air.integrations.mlflow import MLflowLoggerCallback
 
-    from rlpomcp.experiments.runner import init_ray
     from rlpomcp.experiments.train import default_tracking_uri, ensure_mlflow_experiment
 
     start = time.monotonic()
@@ -283,7 +308,7 @@ def run_search(
     name = f"{episodes.scenario.replace(':', '-')}-{episodes.objective}-{spec.algorithm}"
     parent = client.create_run(experiment_id, run_name=name, tags={"kind": "search-params"})
     parent_id = parent.info.run_id
-    started = init_ray()
+    started = init_local_ray()
     status = "FAILED"
     try:
         ncpu = max(int(ray.available_resources().get("CPU", 1)), 1)
