@@ -295,6 +295,7 @@ def run_search(
     from rlpomcp.experiments.train import default_tracking_uri, ensure_mlflow_experiment
 
     start = time.monotonic()
+    commit = source_commit()
     stream = stream or sys.stderr
     root = Path(root).resolve()
     episodes = spec.episodes
@@ -368,7 +369,7 @@ def run_search(
             "score": "mean cumulative reward" if len(episodes.objectives) == 1 else "mean gain over greedy",
             "episodes": asdict(episodes) | {"worlds": worlds, "digest": episodes.digest()},
             "references": {m: {o: float(sum(v) / len(v)) for o, v in d.items()} for m, d in refs.items()},
-            "commit": source_commit(),
+            "commit": commit,
             "rlpomcp_version": __version__,
             "wall_s": round(time.monotonic() - start, 1),
             "created_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
