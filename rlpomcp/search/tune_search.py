@@ -129,12 +129,12 @@ def grid_values(name: str, levels: int) -> list[float]:
     return out
 
 
-def search_space(algorithm: str, budget: int) -> tuple[dict[str, Any], Any, int]:
-    """Tune's param space, search algorithm and ``num_samples`` for ``algorithm``."""
+def search_space(algorithm: str, budget: int) -> tuple[dict[str, Any], int]:
+    """Tune's param space and ``num_samples`` for ``algorithm`` (a grid is one sample of every point)."""
     if algorithm == "grid":
         levels = grid_levels(budget)
         space = {name: tune.grid_search(grid_values(name, levels)) for name in PARAM_RANGES}
-        return space, None, 1
+        return space, 1
     (r_lo, r_hi), (g_lo, g_hi) = PARAM_RANGES["rollouts"], PARAM_RANGES["gamma"]
     (p_lo, p_hi), (d_lo, d_hi) = PARAM_RANGES["ttest_p"], PARAM_RANGES["max_depth"]
     space = {
@@ -143,7 +143,7 @@ def search_space(algorithm: str, budget: int) -> tuple[dict[str, Any], Any, int]
         "ttest_p": tune.loguniform(p_lo, p_hi),
         "max_depth": tune.randint(int(d_lo), int(d_hi) + 1),
     }
-    return space, None, budget
+    return space, budget
 
 
 def make_searcher(algorithm: str, seed: int) -> Any:
@@ -300,7 +300,7 @@ def run_search(
     root = Path(root).resolve()
     episodes = spec.episodes
     searcher = make_searcher(spec.algorithm, spec.seed)
-    space, _, num_samples = search_space(spec.algorithm, spec.budget)
+    space, num_samples = search_space(spec.algorithm, spec.budget)
     worlds = episodes.world_names()
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, MLFLOW_EXPERIMENT, root)
@@ -309,9 +309,10 @@ def run_search(
     name = f"{episodes.scenario.replace(':', '-')}-{episodes.objective}-{spec.algorithm}"
     parent = client.create_run(experiment_id, run_name=name, tags={"kind": "search-params"})
     parent_id = parent.info.run_id
-    started = init_local_ray()
+    started = False
     status = "FAILED"
     try:
+        started = init_local_ray()
         ncpu = max(int(ray.available_resources().get("CPU", 1)), 1)
         per_trial = len(episodes.keys()) * len(episodes.objectives)
         if progress:
