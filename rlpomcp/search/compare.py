@@ -4,14 +4,16 @@
 ``0..seeds-1`` of the held-out split (world and episode seed as ``rlpomcp simulate --seed``) for each
 objective, one Ray task per (method, objective), and prints, per objective and method, the mean
 cumulative reward and the mean paired difference to the reference method (the first one) with its 95 %
-CI (``scipy.stats.ttest_rel``) and how many episodes it won. This is the diagnosis behind the shipped
-parameters (``assets/params/README.md``); ``rlpomcp evaluate`` is the project's full protocol.
+CI (``scipy.stats.ttest_rel``) and how many episodes it won. Each (method, objective) is logged as it
+finishes. This is the diagnosis behind the shipped parameters (``assets/params/PROVENANCE.md``);
+``rlpomcp evaluate`` is the project's full protocol.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -23,6 +25,8 @@ from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import METHODS, make_policy
 from rlpomcp.objectives import OBJECTIVES
 from rlpomcp.scenarios import make_world
+
+logger = logging.getLogger(__name__)
 
 
 class PairedRow(NamedTuple):
@@ -130,7 +134,14 @@ def compare(
             for o in objectives
             for m in methods
         }
-        return {o: {m: ray.get(jobs[(o, m)]) for m in methods} for o in objectives}
+        done: dict[tuple[str, str], list[float]] = {}
+        pending = {ref: key for key, ref in jobs.items()}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            key = pending.pop(ready[0])
+            done[key] = ray.get(ready[0])
+            logger.info("%s %s: %s", key[0], key[1], done[key])
+        return {o: {m: done[(o, m)] for m in methods} for o in objectives}
     finally:
         if started:
             ray.shutdown()
@@ -148,6 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=50)
     p.add_argument("--json", default=None, help="also write the per-episode rewards here")
     args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
     methods = args.methods.split(",")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     rewards = compare(args.scenario, methods, args.objectives.split(","), seeds, args.split, args.steps)
