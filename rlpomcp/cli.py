@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "rlpomcp.experiments.cli",
     "rlpomcp.evaluation.cli",
     "rlpomcp.deploy.cli",
+    "rlpomcp.search.cli",
 )
 
 
