@@ -26,4 +26,4 @@ run:
 evaluation:                  # the paper's protocol: every environment, 50 moves (rlpomcp.evaluation.protocol)
   size: paper
   objectives: [entropy, ei, pi]
-  methods: [lawnmower, random, greedy, naive-pomcp, tuned-pomcp]
+  methods: [lawnmower, random, greedy, naive-pomcp, tuned-pomcp, searched-pomcp]

@@ -26,5 +26,5 @@ evaluation:                  # rlpomcp.evaluation.protocol.EvalConfig (see `rlpo
   size: quick                # named size: quick (3 held-out ocean windows ...) or paper (30 ...)
   environments: [ocean-ctd]  # the quickstart evaluates on held-out ocean windows only
   objectives: [entropy, ei, pi]
-  methods: [lawnmower, random, greedy, naive-pomcp, tuned-pomcp]   # beside the trained policy
+  methods: [lawnmower, random, greedy, naive-pomcp, tuned-pomcp, searched-pomcp]   # beside the trained policy
   steps: 50                  # the paper's 50 moves

@@ -19,9 +19,9 @@ from rlpomcp.errors import UsageError
 from rlpomcp.objectives import OBJECTIVES
 
 #: The classical methods every evaluation runs beside the trained ones.
-CLASSICAL_METHODS = ("lawnmower", "random", "greedy", "naive-pomcp", "tuned-pomcp")
+CLASSICAL_METHODS = ("lawnmower", "random", "greedy", "naive-pomcp", "tuned-pomcp", "searched-pomcp")
 #: Baselines the paired differences are taken against.
-BASELINES = ("naive-pomcp", "tuned-pomcp")
+BASELINES = ("naive-pomcp", "tuned-pomcp", "searched-pomcp")
 
 
 class EnvironmentSize(NamedTuple):

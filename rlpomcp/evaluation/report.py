@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rlpomcp.evaluation.protocol import BASELINES
 from rlpomcp.evaluation.stats import Headline, Interval, MethodSummary, PairedSummary
 
 REPORT_FILE = "report.md"
@@ -145,7 +146,7 @@ def write_report(
     ]
     for env in envs:
         lines += [f"## {env}", "", method_table(summary, env, methods), ""]
-        for baseline in ("naive-pomcp", "tuned-pomcp"):
+        for baseline in BASELINES:
             table = paired_markdown(pairs, env, baseline, methods)
             if table:
                 lines += [table, ""]

@@ -229,11 +229,13 @@ class Headline(NamedTuple):
     paper_pct: float | None
 
 
-#: The paper's three headline comparisons (its figures for reference).
+#: The paper's three headline comparisons (its figures for reference), and two against the searched baseline.
 HEADLINES = (
     ("learned parameter selection vs end-to-end RL", "gnn-rl-pomcp", "gnn-rl", 9.53),
     ("learned parameter selection vs naive POMCP", "gnn-rl-pomcp", "naive-pomcp", 3.82),
     ("empirically tuned vs naive POMCP", "tuned-pomcp", "naive-pomcp", 0.3),
+    ("learned parameter selection vs searched fixed parameters", "gnn-rl-pomcp", "searched-pomcp", None),
+    ("searched fixed parameters vs naive POMCP", "searched-pomcp", "naive-pomcp", None),
 )
 
 

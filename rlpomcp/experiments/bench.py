@@ -50,7 +50,7 @@ def bench_train(
 
     from rlpomcp.experiments.config import load_experiment
     from rlpomcp.experiments.roofline import roofline
-    from rlpomcp.experiments.runner import init_ray
+    from rlpomcp.experiments.session import init_ray
     from rlpomcp.experiments.train import ppo_config
     from rlpomcp.rl.envs import register_envs
 

@@ -21,12 +21,12 @@ Outputs, under the project root (the current directory by default):
 from __future__ import annotations
 
 import logging
-import os
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 from rlpomcp.experiments.config import ExperimentConfig
+from rlpomcp.experiments.session import init_ray
 from rlpomcp.experiments.storage import eval_uri, upload_dir
 from rlpomcp.experiments.train import TrialOutcome, artifact_root, default_tracking_uri, train
 
@@ -58,29 +58,6 @@ class ExperimentReport(NamedTuple):
     tracking_uri: str
     mlflow_experiment: str
     wall_s: float
-
-
-def init_ray() -> bool:
-    """Start a local Ray session unless one is running; returns whether this call started it."""
-    import ray
-
-    if ray.is_initialized():
-        return False
-    if not os.environ.get("RAY_ADDRESS"):
-        # A session of our own on this machine: no token to share. On a cluster (RAY_ADDRESS set, e.g.
-        # under `ray job submit`) the cluster's own authentication mode applies.
-        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
-    num_cpus = os.environ.get("RLPOMCP_NUM_CPUS")
-    ray.init(
-        num_cpus=int(num_cpus) if num_cpus else None,
-        include_dashboard=False,
-        logging_level=logging.WARNING,
-        log_to_driver=False,
-    )
-    from rlpomcp.experiments.reaper import start_reaper
-
-    start_reaper()  # stops this session's Ray processes if the driver dies without ray.shutdown()
-    return True
 
 
 def run_experiment(

@@ -120,13 +120,13 @@ def compare(
     """Run every (method, objective) as a Ray task; returns ``rewards[objective][method]``."""
     import ray
 
-    from rlpomcp.search.tune_search import init_local_ray
+    from rlpomcp.experiments.session import init_ray
 
     for m in methods:
         METHODS.get(m)
     for o in objectives:
         OBJECTIVES.get(o)
-    started = init_local_ray()
+    started = init_ray()
     try:
         task = ray.remote(num_cpus=1)(run_rewards)
         jobs = {

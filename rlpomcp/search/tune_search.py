@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import subprocess
 import sys
 import time
@@ -34,6 +33,7 @@ from ray.tune import Callback
 
 from rlpomcp import __version__
 from rlpomcp.errors import DataError, UsageError
+from rlpomcp.experiments.session import init_ray
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.registry import choose
 from rlpomcp.search.episodes import (
@@ -250,31 +250,6 @@ class TrialLines(Callback):
         self._line(f"[{self.done}/{self.total}] trial {trial} failed")
 
 
-def init_local_ray() -> bool:
-    """Start a Ray session of this process's own unless one is running; returns whether it started one.
-
-    ``address="local"``: a plain ``ray.init()`` joins any cluster another process on the machine started
-    (``/tmp/ray/ray_current_cluster``), and then refuses ``num_cpus``. On a cluster (``RAY_ADDRESS`` set)
-    it joins that one. ``RLPOMCP_NUM_CPUS`` caps the CPUs of a local session (default: the machine's).
-    """
-    if ray.is_initialized():
-        return False
-    address = os.environ.get("RAY_ADDRESS")
-    kwargs: dict[str, Any] = {}
-    if not address:
-        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
-        raw = os.environ.get("RLPOMCP_NUM_CPUS")
-        kwargs["num_cpus"] = int(raw) if raw else os.cpu_count()
-    ray.init(
-        address=address or "local",
-        include_dashboard=False,
-        logging_level=logging.WARNING,
-        log_to_driver=False,
-        **kwargs,
-    )
-    return True
-
-
 def _trial_count(spec: SearchSpec) -> int:
     return grid_levels(spec.budget) ** len(PARAM_RANGES) if spec.algorithm == "grid" else spec.budget
 
@@ -312,7 +287,7 @@ def run_search(
     started = False
     status = "FAILED"
     try:
-        started = init_local_ray()
+        started = init_ray()
         ncpu = max(int(ray.available_resources().get("CPU", 1)), 1)
         per_trial = len(episodes.keys()) * len(episodes.objectives)
         if progress:
