@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from experiments.tiny import TINY_ENV, TINY_SCALE
+
 
 def test_experiment_leaves_a_checkpoint_and_a_table(smoke_run):
     report, root = smoke_run
@@ -230,16 +232,9 @@ def test_one_tune_grid_over_methods_and_seeds(ray_session, tmp_path):
         {
             "methods": ["metadata-rl-pomcp", "lstm-rl"],
             "seeds": [0, 1],
-            "env": {"world_pool": 1, "steps": 5},
+            "env": TINY_ENV,
             "model": {"lstm-rl": {"max_seq_len": 5}},
-            "scale": {
-                "num_env_runners": 0,
-                "rollout_fragment_length": 5,
-                "train_batch_size": 10,
-                "minibatch_size": 10,
-                "num_epochs": 1,
-                "max_concurrent_trials": 2,
-            },
+            "scale": TINY_SCALE | {"max_concurrent_trials": 2},
             "run": {"iterations": 1, "checkpoint_every": 0, "max_failures": 0},
             "evaluation": {"enabled": False},
         },

@@ -18,19 +18,15 @@ import psutil
 import pytest
 import yaml
 
+from experiments.tiny import TINY_ENV, TINY_SCALE
+
 ITERATIONS = 6
 CONFIG = {
     "name": "killed",
     "methods": ["metadata-rl-pomcp"],
     "seeds": [0],
-    "env": {"world_pool": 1, "steps": 5},
-    "scale": {
-        "num_env_runners": 0,
-        "rollout_fragment_length": 5,
-        "train_batch_size": 10,
-        "minibatch_size": 10,
-        "num_epochs": 1,
-    },
+    "env": TINY_ENV,
+    "scale": TINY_SCALE,
     "run": {"iterations": ITERATIONS, "checkpoint_every": 2, "max_failures": 0},
     "evaluation": {"enabled": False},
 }

@@ -6,21 +6,16 @@ from pathlib import Path
 
 import pytest
 
+from experiments.tiny import TINY_ENV, TINY_SCALE
 from rlpomcp.errors import UsageError
 from rlpomcp.experiments.check import check_experiment
 from rlpomcp.experiments.config import parse_experiment
 
 BAD_MODEL = {
     "methods": ["metadata-rl-pomcp"],
-    "env": {"world_pool": 1, "steps": 5},
+    "env": TINY_ENV,
     "model": {"metadata-rl-pomcp": {"hiddn": [8]}},
-    "scale": {
-        "num_env_runners": 0,
-        "rollout_fragment_length": 5,
-        "train_batch_size": 10,
-        "minibatch_size": 10,
-        "num_epochs": 1,
-    },
+    "scale": TINY_SCALE,
     "run": {"iterations": 1, "checkpoint_every": 0, "max_failures": 0},
     "evaluation": {"enabled": False},
 }
