@@ -10,9 +10,13 @@ import json
 import sys
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import CLASSICAL_METHODS, SIZES, EvalConfig, method_entries
+
+if TYPE_CHECKING:
+    from rlpomcp.experiments.config import ExperimentConfig
 
 
 def _add_protocol_flags(p: argparse.ArgumentParser, size_default: str | None) -> None:
@@ -51,7 +55,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--checkpoint", type=Path, action="append", default=[], help="a trained checkpoint (repeatable)"
     )
-    p.add_argument("--experiment", default=None, help="also evaluate every trial of runs/NAME")
+    p.add_argument(
+        "--experiment", default=None, help="also evaluate every trial of experiment NAME (from its storage)"
+    )
     _add_protocol_flags(p, "quick")
     p.set_defaults(func=cmd_evaluate)
 
@@ -114,6 +120,19 @@ def _finish(result, args: argparse.Namespace) -> int:
     return 0
 
 
+def trained_checkpoints(name: str, root: Path) -> tuple[ExperimentConfig, list[Path]]:
+    """Experiment ``name``'s config and the newest checkpoint of each of its trials, read from its storage
+    root (``$RLPOMCP_STORAGE`` / ``run.storage`` / ``runs/``; a remote root is copied under
+    ``runs/.cache``)."""
+    from rlpomcp.evaluation.pipeline import experiment_checkpoints
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.storage import experiment_uri, local_copy
+
+    exp = load_experiment(name)
+    folder = local_copy(experiment_uri(exp, root), root / "runs" / ".cache")
+    return exp, experiment_checkpoints(folder)
+
+
 def _tracking(args: argparse.Namespace, root: Path) -> str | None:
     from rlpomcp.experiments.train import default_tracking_uri
 
@@ -122,7 +141,7 @@ def _tracking(args: argparse.Namespace, root: Path) -> str | None:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run the protocol on the given methods and checkpoints."""
-    from rlpomcp.evaluation.pipeline import evaluate, experiment_checkpoints
+    from rlpomcp.evaluation.pipeline import evaluate
     from rlpomcp.experiments.train import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
@@ -134,7 +153,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if not Path(c).exists():
             raise UsageError(f"checkpoint {c} does not exist")
     if args.experiment:
-        checkpoints += experiment_checkpoints(root / "runs" / args.experiment)
+        checkpoints += trained_checkpoints(args.experiment, root)[1]
     entries = method_entries(cfg.methods, checkpoints)
     out = args.out or root / "runs" / "eval" / (args.experiment or cfg.size)
     uri = _tracking(args, root)
@@ -155,13 +174,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """Evaluate every trained policy of experiment ``name`` with its ``evaluation:`` section."""
-    from rlpomcp.evaluation.pipeline import evaluate, experiment_checkpoints
-    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.evaluation.pipeline import evaluate
     from rlpomcp.experiments.train import artifact_root
 
-    exp = load_experiment(args.name)
     root = Path(args.root or Path.cwd()).resolve()
-    checkpoints = experiment_checkpoints(root / "runs" / exp.name)
+    exp, checkpoints = trained_checkpoints(args.name, root)
     cfg = protocol_config(exp.evaluation, args)
     entries = method_entries(cfg.methods, checkpoints)
     uri = _tracking(args, root)
