@@ -118,28 +118,20 @@ def run_one(entry: MethodEntry, key: EpisodeKey, steps: int, base: dict[str, Any
     params = {
         name: [float(p[name]) for p in trace.params] for name in ("rollouts", "gamma", "ttest_p", "max_depth")
     }
+    same = ("world", "steps", "cumulative_reward", "rmse", "max_found", "world_max", "generator_calls")
+    same += ("rollouts_used", "rollout_budget", "plans", "start_pose")
     return EvalEpisode(
         method=entry.label,
         env=key.env,
         world_index=key.world,
-        world=trace.world,
         objective=key.objective,
         seed=key.seed,
-        steps=trace.steps,
-        cumulative_reward=trace.cumulative_reward,
         rewards=list(trace.rewards),
-        rmse=trace.rmse,
-        max_found=trace.max_found,
-        world_max=trace.world_max,
-        generator_calls=trace.generator_calls,
-        rollouts_used=trace.rollouts_used,
-        rollout_budget=trace.rollout_budget,
-        plans=trace.plans,
         plan_wall_s=round(policy.wall, 6),
         plan_steps=list(policy.plan_steps) if trace.params else [],
         poses=list(trace.poses),
-        start_pose=trace.start_pose,
         checkpoint=str(entry.checkpoint or ""),
+        **{name: getattr(trace, name) for name in same},
         **params,
     )
 

@@ -74,10 +74,6 @@ class GliderScenario:
     """Horizontal distance, in spacings, from a pose to the nearest sample beyond which it is masked."""
     sensor_points: int = 4
     """Along-path samples per move."""
-    time_blocks: int = 5
-    """Contiguous blocks of a single deployment; one is held out."""
-    test_fraction: float = 0.2
-    """Share of deployments held out when several carry the variable."""
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,6 @@ LAKE_CHLOROPHYLL = GliderScenario(
     variables=("chlorophyll",),
     spacing=3.0,
     window=WindowConfig(extent=120.0, min_points=20, min_span=30.0, max_depth=150.0),
-    time_blocks=3,
 )
 
 
