@@ -23,8 +23,9 @@ test: $(STAMP) ## the test suite (slow tests deselected)
 test-slow: $(STAMP) ## only the slow tests
 	RAY_AUTH_MODE=disabled $(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
 
-lint: $(STAMP) ## ruff
-	$(BIN)/ruff check rlpomcp tests
+lint: $(STAMP) ## ruff: lint and formatting
+	$(BIN)/ruff check rlpomcp tests scripts
+	$(BIN)/ruff format --check rlpomcp tests scripts
 
 bench: $(STAMP) ## benchmark figures as JSON
 	$(BIN)/rlpomcp bench planner --scenario all --json

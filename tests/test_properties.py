@@ -67,8 +67,13 @@ def _assert_stays_in_the_workspace(world: World, poses: list[int]) -> None:
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(world=small_worlds(), name=st.sampled_from(sorted(POLICIES)), seed=st.integers(0, 1000),
-       steps=st.integers(1, 25), objective=st.sampled_from(["entropy", "ei", "pi"]))
+@given(
+    world=small_worlds(),
+    name=st.sampled_from(sorted(POLICIES)),
+    seed=st.integers(0, 1000),
+    steps=st.integers(1, 25),
+    objective=st.sampled_from(["entropy", "ei", "pi"]),
+)
 def test_no_policy_leaves_a_random_small_lattice_or_enters_its_mask(world, name, seed, steps, objective):
     if all(len(world.lattice.legal_moves(p)) == 0 for p in world.lattice.free_indices()):
         return
@@ -88,8 +93,12 @@ def _scenario_world(spec: str, seed: int) -> World:
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(spec=st.sampled_from(["bay-camera:srtm", "bay-camera:topobathy", "light-field"]),
-       world_seed=st.integers(0, 2), name=st.sampled_from(sorted(POLICIES)), seed=st.integers(0, 1000))
+@given(
+    spec=st.sampled_from(["bay-camera:srtm", "bay-camera:topobathy", "light-field"]),
+    world_seed=st.integers(0, 2),
+    name=st.sampled_from(sorted(POLICIES)),
+    seed=st.integers(0, 1000),
+)
 def test_no_policy_leaves_a_scenario_workspace_or_enters_its_mask(spec, world_seed, name, seed):
     world = _scenario_world(spec, world_seed)
     _assert_stays_in_the_workspace(world, _run(world, name, EpisodeConfig(steps=12, seed_samples=2), seed))

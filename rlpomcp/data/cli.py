@@ -20,8 +20,12 @@ SERVER_NAMES = ("ioos-gliders", "secoora", "cencoos")
 
 
 def _store_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--store", type=Path, default=None,
-                   help="corpus store directory (default $RLPOMCP_STORE, else <checkout>/corpus)")
+    p.add_argument(
+        "--store",
+        type=Path,
+        default=None,
+        help="corpus store directory (default $RLPOMCP_STORE, else <checkout>/corpus)",
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,8 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--start", default=None, help="first day (default the paper's 2005-01-01)")
     p.add_argument("--end", default=None, help="last day (default the paper's 2020-07-25)")
     p.add_argument("--bbox", default=None, help="WEST,SOUTH,EAST,NORTH in degrees")
-    p.add_argument("--variables", default="temperature,salinity,conductivity",
-                   help="sensor variables wanted (time, position and depth or pressure always come)")
+    p.add_argument(
+        "--variables",
+        default="temperature,salinity,conductivity",
+        help="sensor variables wanted (time, position and depth or pressure always come)",
+    )
     p.add_argument("--dataset", action="append", default=None, help="fetch this dataset id (repeatable)")
     p.add_argument("--search", default=None, help="full-text catalogue search (presets choose one)")
     p.add_argument("--workers", type=int, default=4, help="datasets fetched at once (default 4)")
@@ -51,10 +58,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--replace", action="store_true", help="overwrite a dataset whose id already exists")
     p.add_argument("--append", action="store_true", help="merge into the existing dataset (more dives)")
     p.add_argument("--as", dest="as_id", default=None, metavar="NEW_ID", help="land under this dataset id")
-    p.add_argument("--columns", default=None, metavar="NAME=COLUMN,...",
-                   help="plain CSV column map, e.g. time=t,latitude=lat,longitude=lon,depth=z,temperature=T")
-    p.add_argument("--held-out", choices=("yes", "no"), default=None,
-                   help="pin a new dataset's side of the split (default: the id-hash rule decides)")
+    p.add_argument(
+        "--columns",
+        default=None,
+        metavar="NAME=COLUMN,...",
+        help="plain CSV column map, e.g. time=t,latitude=lat,longitude=lon,depth=z,temperature=T",
+    )
+    p.add_argument(
+        "--held-out",
+        choices=("yes", "no"),
+        default=None,
+        help="pin a new dataset's side of the split (default: the id-hash rule decides)",
+    )
     _store_arg(p)
     p.set_defaults(func=cmd_ingest)
 
@@ -62,8 +77,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_servers)
 
-    listings = (("list", cmd_list, "print every dataset of the corpus"),
-                ("stats", cmd_stats, "print corpus totals: datasets, rows, sensors, dates, split"))
+    listings = (
+        ("list", cmd_list, "print every dataset of the corpus"),
+        ("stats", cmd_stats, "print corpus totals: datasets, rows, sensors, dates, split"),
+    )
     for name, func, what in listings:
         p = dsub.add_parser(name, help=what)
         p.add_argument("--json", action="store_true", help="print JSON")
@@ -76,11 +93,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = dsub.add_parser("review", help="re-judge the corpus and draw a contact sheet of kept/rejected tracks")
     p.add_argument("--out", type=Path, default=None, help="contact sheet PNG to write (none if omitted)")
-    p.add_argument("--reject", action="append", default=[], metavar="ID[:REASON]",
-                   help="add a dataset to the reject list (repeatable)")
+    p.add_argument(
+        "--reject",
+        action="append",
+        default=[],
+        metavar="ID[:REASON]",
+        help="add a dataset to the reject list (repeatable)",
+    )
     p.add_argument("--accept", action="append", default=[], metavar="ID", help="take an id off the list")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="change a quality threshold (e.g. max_time_gap_h=6); recorded in the manifest")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change a quality threshold (e.g. max_time_gap_h=6); recorded in the manifest",
+    )
     _store_arg(p)
     p.set_defaults(func=cmd_review)
 
@@ -114,15 +141,30 @@ def cmd_fetch(args: argparse.Namespace) -> int:
     from rlpomcp.data.corpus import record_split
     from rlpomcp.data.erddap import PAPER_END, PAPER_START, SERVER_SEARCH, FetchConfig, fetch_corpus
 
-    cfg = FetchConfig(connect_timeout_s=args.connect_timeout, read_timeout_s=args.timeout,
-                      retries=args.retries, workers=args.workers, progress=not args.no_progress)
+    cfg = FetchConfig(
+        connect_timeout_s=args.connect_timeout,
+        read_timeout_s=args.timeout,
+        retries=args.retries,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
     store = _open(args, embedded=False)
     sensors = tuple(v.strip() for v in args.variables.split(",") if v.strip())
-    report = fetch_corpus(args.server, store, start=args.start or PAPER_START, end=args.end or PAPER_END,
-                          bbox=_bbox(args.bbox), sensors=sensors, datasets=args.dataset,
-                          search=args.search or SERVER_SEARCH.get(args.server), config=cfg)
-    print(f"{report.server}: {report.found} datasets found, {len(report.fetched)} fetched "
-          f"({report.rows} rows), {len(report.skipped)} already whole, {len(report.failed)} failed")
+    report = fetch_corpus(
+        args.server,
+        store,
+        start=args.start or PAPER_START,
+        end=args.end or PAPER_END,
+        bbox=_bbox(args.bbox),
+        sensors=sensors,
+        datasets=args.dataset,
+        search=args.search or SERVER_SEARCH.get(args.server),
+        config=cfg,
+    )
+    print(
+        f"{report.server}: {report.found} datasets found, {len(report.fetched)} fetched "
+        f"({report.rows} rows), {len(report.skipped)} already whole, {len(report.failed)} failed"
+    )
     if report.fetched:
         record_split(store)
     for failure in report.failed:
@@ -143,23 +185,38 @@ def cmd_ingest(args: argparse.Namespace) -> int:
     columns = parse_column_map(args.columns) if args.columns else None
     held = None if args.held_out is None else args.held_out == "yes"
     store = _open(args)
-    results, failures = ingest_paths(store, args.paths, replace=args.replace, as_id=args.as_id,
-                                     append=args.append, columns=columns, held_out=held)
+    results, failures = ingest_paths(
+        store,
+        args.paths,
+        replace=args.replace,
+        as_id=args.as_id,
+        append=args.append,
+        columns=columns,
+        held_out=held,
+    )
     for r in results:
         e, q = r.entry, r.entry.quality
         verdict = "kept" if q.get("kept") else "rejected: " + "; ".join(q.get("reasons", []))
         dropped = ", ".join(f"{k} {v}" for k, v in e.rows_dropped.items() if v) or "none"
-        print(f"{e.dataset_id}: {r.action}, {e.rows} rows, {', '.join(e.variables)}; {verdict}; "
-              f"rows dropped: {dropped}; {r.held_out_line}")
+        print(
+            f"{e.dataset_id}: {r.action}, {e.rows} rows, {', '.join(e.variables)}; {verdict}; "
+            f"rows dropped: {dropped}; {r.held_out_line}"
+        )
     errors = [f for f in failures if not f.skipped]
     if not results and len(failures) <= 1:  # one bad file: the error line says it all, once
-        raise UsageError(f"nothing was ingested: {failures[0].reason}" if failures
-                         else "nothing was ingested: no data files given")
+        raise UsageError(
+            f"nothing was ingested: {failures[0].reason}"
+            if failures
+            else "nothing was ingested: no data files given"
+        )
     for f in failures:
         print(f"  {'skipped' if f.skipped else 'not ingested'} {f.source}: {f.reason}", file=sys.stderr)
     if not results:
-        raise UsageError(f"nothing was ingested: {(errors or failures)[0].reason}" if failures
-                         else "nothing was ingested: no data files given")
+        raise UsageError(
+            f"nothing was ingested: {(errors or failures)[0].reason}"
+            if failures
+            else "nothing was ingested: no data files given"
+        )
     return 1 if errors else 0
 
 
@@ -187,10 +244,22 @@ def _rows(store) -> list[dict[str, Any]]:  # noqa: ANN001
     out = []
     for e in store.entries():
         v = current_verdict(store, e, reject)
-        out.append({"dataset_id": e.dataset_id, "server": e.server, "rows": e.rows, "variables": e.variables,
-                    "time_start": e.time_start, "time_end": e.time_end, "bbox": e.bbox, "kept": v.kept,
-                    "reasons": v.reasons, "split": split.get(e.dataset_id, "-") if v.kept else "-",
-                    "held_out_why": e.held_out_why, "rows_dropped": e.rows_dropped})
+        out.append(
+            {
+                "dataset_id": e.dataset_id,
+                "server": e.server,
+                "rows": e.rows,
+                "variables": e.variables,
+                "time_start": e.time_start,
+                "time_end": e.time_end,
+                "bbox": e.bbox,
+                "kept": v.kept,
+                "reasons": v.reasons,
+                "split": split.get(e.dataset_id, "-") if v.kept else "-",
+                "held_out_why": e.held_out_why,
+                "rows_dropped": e.rows_dropped,
+            }
+        )
     return out
 
 
@@ -204,8 +273,10 @@ def cmd_list(args: argparse.Namespace) -> int:
     print(f"{'dataset':<34} {'rows':>8} {'from':<10} {'to':<10} {'split':<5} {'verdict':<8} sensors / server")
     for r in rows:
         verdict = "kept" if r["kept"] else "rejected"
-        print(f"{r['dataset_id']:<34} {r['rows']:>8} {r['time_start'][:10]:<10} {r['time_end'][:10]:<10} "
-              f"{r['split']:<5} {verdict:<8} {','.join(r['variables'])} / {r['server']}")
+        print(
+            f"{r['dataset_id']:<34} {r['rows']:>8} {r['time_start'][:10]:<10} {r['time_end'][:10]:<10} "
+            f"{r['split']:<5} {verdict:<8} {','.join(r['variables'])} / {r['server']}"
+        )
     print(f"{len(rows)} datasets in {store.root}; split (test = held out, every variable):")
     for r in rows:
         print(f"  {r['dataset_id']}: {r['split']}, {r['held_out_why']}")
@@ -218,8 +289,12 @@ def cmd_stats(args: argparse.Namespace) -> int:
     rows = _rows(store)
     kept = [r for r in rows if r["kept"]]
     stats = {
-        "store": str(store.root), "datasets": len(rows), "kept": len(kept), "rejected": len(rows) - len(kept),
-        "rows": sum(r["rows"] for r in rows), "rows_kept": sum(r["rows"] for r in kept),
+        "store": str(store.root),
+        "datasets": len(rows),
+        "kept": len(kept),
+        "rejected": len(rows) - len(kept),
+        "rows": sum(r["rows"] for r in rows),
+        "rows_kept": sum(r["rows"] for r in kept),
         "sensors": dict(Counter(v for r in kept for v in r["variables"])),
         "servers": dict(Counter(r["server"] for r in rows)),
         "first": min((r["time_start"] for r in rows), default=""),
@@ -248,8 +323,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
         print(f"{p.dataset_id}: {p.problem}")
     n = len(store.load_manifest().datasets)
     if problems:
-        print(f"{len(problems)} of {n} datasets do not match the manifest; re-fetch or re-ingest them",
-              file=sys.stderr)
+        print(
+            f"{len(problems)} of {n} datasets do not match the manifest; re-fetch or re-ingest them",
+            file=sys.stderr,
+        )
         return 1
     print(f"{n} datasets verified in {store.root}")
     return 0

@@ -80,8 +80,14 @@ def read_embedded(dataset_id: str) -> Trajectory:
     c = dict(meta["cleaning"])
     c["blanked"] = tuple((str(v), int(n)) for v, n in c.get("blanked", ()))
     attrs = {**meta.get("attrs", {}), "provenance": f"rlpomcp/assets/glider/corpus/{meta['provenance']}"}
-    return Trajectory(dataset_id, table, dict(meta["units"]), f"rlpomcp/assets/glider/corpus/{meta['file']}",
-                      CleaningReport(**c), attrs)
+    return Trajectory(
+        dataset_id,
+        table,
+        dict(meta["units"]),
+        f"rlpomcp/assets/glider/corpus/{meta['file']}",
+        CleaningReport(**c),
+        attrs,
+    )
 
 
 def ensure_default_corpus(store: CorpusStore) -> list[str]:
@@ -89,8 +95,11 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
     manifest = store.load_manifest()
     if "pinned" not in manifest.split:
         store.update_manifest(lambda m: m.split.setdefault("pinned", dict(PINNED)))
-    missing = [ds for ds in embedded_ids()
-               if ds not in manifest.datasets or store.entry_problem(manifest.datasets[ds], rehash=False)]
+    missing = [
+        ds
+        for ds in embedded_ids()
+        if ds not in manifest.datasets or store.entry_problem(manifest.datasets[ds], rehash=False)
+    ]
     for ds in missing:
         traj = read_embedded(ds)
         land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
@@ -141,8 +150,9 @@ def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
         rows_out=len(table),
         blanked=tuple(blanked.items()),
     )
-    return Trajectory(ident, table, {c: units.get(c, "1") for c in table.columns}, source, report,
-                      dict(parts[0].attrs))
+    return Trajectory(
+        ident, table, {c: units.get(c, "1") for c in table.columns}, source, report, dict(parts[0].attrs)
+    )
 
 
 def _expand(paths: Sequence[Path]) -> tuple[list[Path], list[IngestFailure]]:
@@ -165,8 +175,9 @@ def _expand(paths: Sequence[Path]) -> tuple[list[Path], list[IngestFailure]]:
     return files, skipped
 
 
-def _read_groups(paths: Sequence[Path], columns: dict[str, str] | None
-                 ) -> tuple[dict[str, list[Trajectory]], list[IngestFailure]]:
+def _read_groups(
+    paths: Sequence[Path], columns: dict[str, str] | None
+) -> tuple[dict[str, list[Trajectory]], list[IngestFailure]]:
     groups: dict[str, list[Trajectory]] = OrderedDict()
     files, failures = _expand(paths)
     for p in files:
@@ -180,9 +191,15 @@ def _read_groups(paths: Sequence[Path], columns: dict[str, str] | None
 
 
 def ingest_paths(
-    store: CorpusStore, paths: Sequence[Path | str], server: str = "local", *,
-    replace: bool = False, as_id: str | None = None, append: bool = False,
-    columns: dict[str, str] | None = None, held_out: bool | None = None,
+    store: CorpusStore,
+    paths: Sequence[Path | str],
+    server: str = "local",
+    *,
+    replace: bool = False,
+    as_id: str | None = None,
+    append: bool = False,
+    columns: dict[str, str] | None = None,
+    held_out: bool | None = None,
 ) -> tuple[list[IngestResult], list[IngestFailure]]:
     """Read local files (folders: every data file in them), merge those of one platform (same reader
     id: Seaglider dives, NGDAC profiles), judge and land them (module docstring's rules).
@@ -207,16 +224,26 @@ def ingest_paths(
             elif replace:
                 action = "replaced"
             else:
-                failures.append(IngestFailure(traj.source, f"dataset {ds!r} already exists in {store.root}; "
-                                              f"give --replace, --append (merge) or --as NEW_ID"))
+                failures.append(
+                    IngestFailure(
+                        traj.source,
+                        f"dataset {ds!r} already exists in {store.root}; "
+                        f"give --replace, --append (merge) or --as NEW_ID",
+                    )
+                )
                 continue
         elif append:
             failures.append(IngestFailure(traj.source, f"--append: no dataset {ds!r} to append to"))
             continue
         if held_out is not None:
             if ds in existing and existing[ds].held_out not in (None, held_out):
-                failures.append(IngestFailure(traj.source, f"--held-out: {ds!r} is already on the other side "
-                                              "of the split, and a decided side never moves"))
+                failures.append(
+                    IngestFailure(
+                        traj.source,
+                        f"--held-out: {ds!r} is already on the other side "
+                        "of the split, and a decided side never moves",
+                    )
+                )
                 continue
             store.update_manifest(lambda m, ds=ds: _pin(m, ds, bool(held_out)))
         try:
@@ -232,8 +259,10 @@ def ingest_paths(
 
 
 def _pin(manifest: Manifest, dataset_id: str, held_out: bool) -> None:
-    manifest.split.setdefault("pinned", {})[dataset_id] = {"held_out": held_out,
-                                                           "why": "by data ingest --held-out"}
+    manifest.split.setdefault("pinned", {})[dataset_id] = {
+        "held_out": held_out,
+        "why": "by data ingest --held-out",
+    }
 
 
 def record_split(store: CorpusStore) -> dict[str, Any]:
@@ -245,8 +274,9 @@ def record_split(store: CorpusStore) -> dict[str, Any]:
         for ds, e in manifest.datasets.items():
             if e.held_out is None:
                 e.held_out, e.held_out_why = decide(ds, pinned)
-        carriers = {ds: (bool(e.held_out), tuple(e.variables)) for ds, e in manifest.datasets.items()
-                    if ds in kept}
+        carriers = {
+            ds: (bool(e.held_out), tuple(e.variables)) for ds, e in manifest.datasets.items() if ds in kept
+        }
         manifest.split = {"pinned": pinned, **build_record(carriers)}
 
     return store.update_manifest(change).split
@@ -264,8 +294,11 @@ def split_record(store: CorpusStore | None = None) -> dict[str, Any]:
 def dataset_split(store: CorpusStore, variable: str = "temperature") -> dict[str, str]:
     """Dataset id -> ``train`` or ``test`` (held out), for the datasets that carry ``variable``."""
     kept = set(kept_ids(store))
-    return {e.dataset_id: ("test" if e.held_out else "train") for e in store.entries()
-            if e.dataset_id in kept and (variable in e.variables or not variable)}
+    return {
+        e.dataset_id: ("test" if e.held_out else "train")
+        for e in store.entries()
+        if e.dataset_id in kept and (variable in e.variables or not variable)
+    }
 
 
 class CorpusView(Sequence):
@@ -320,8 +353,12 @@ def _usable_store() -> CorpusStore:
         return store
     except OSError as err:
         fallback = CorpusStore(Path(tempfile.gettempdir()) / f"rlpomcp-shipped-corpus-{os.getuid()}")
-        log.warning("cannot write the corpus store %s (%s); using the shipped data only (in %s)",
-                    store.root, err, fallback.root)
+        log.warning(
+            "cannot write the corpus store %s (%s); using the shipped data only (in %s)",
+            store.root,
+            err,
+            fallback.root,
+        )
         ensure_default_corpus(fallback)
         return fallback
 

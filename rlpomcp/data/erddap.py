@@ -40,8 +40,17 @@ SERVER_SEARCH: dict[str, str | None] = {"ioos-gliders": None, "secoora": "glider
 #: The paper's corpus dates.
 PAPER_START, PAPER_END = "2005-01-01", "2020-07-25"
 SENSOR_VARIABLES = ("temperature", "salinity", "conductivity")
-CATALOGUE_COLUMNS = ("datasetID", "title", "cdm_data_type", "minLongitude", "maxLongitude",
-                     "minLatitude", "maxLatitude", "minTime", "maxTime")
+CATALOGUE_COLUMNS = (
+    "datasetID",
+    "title",
+    "cdm_data_type",
+    "minLongitude",
+    "maxLongitude",
+    "minLatitude",
+    "maxLatitude",
+    "minTime",
+    "maxTime",
+)
 
 
 class BBox(NamedTuple):
@@ -128,8 +137,14 @@ def _erddap(server: str, dataset_id: str, variables: Sequence[str], constraints:
     """The quoted tabledap ``.csvp`` URL, built by erddapy's URL functions (no server-list lookup)."""
     from erddapy.core.url import get_download_url, quote_url
 
-    url = get_download_url(server, dataset_id=dataset_id, protocol="tabledap", variables=list(variables),
-                           response="csvp", constraints=constraints or None)
+    url = get_download_url(
+        server,
+        dataset_id=dataset_id,
+        protocol="tabledap",
+        variables=list(variables),
+        response="csvp",
+        constraints=constraints or None,
+    )
     return quote_url(url)
 
 
@@ -225,15 +240,27 @@ def search_catalogue(
     """Trajectory datasets of ``server``'s ``allDatasets`` overlapping the dates and box (and ``search``)."""
     from erddapy.core.url import parse_dates
 
-    cons: dict[str, Any] = {"maxTime>=": parse_dates(start), "minTime<=": parse_dates(end),
-                            "cdm_data_type=~": "Trajectory.*"}
+    cons: dict[str, Any] = {
+        "maxTime>=": parse_dates(start),
+        "minTime<=": parse_dates(end),
+        "cdm_data_type=~": "Trajectory.*",
+    }
     if bbox is not None:
-        cons.update({"maxLongitude>=": bbox.west, "minLongitude<=": bbox.east,
-                     "maxLatitude>=": bbox.south, "minLatitude<=": bbox.north})
+        cons.update(
+            {
+                "maxLongitude>=": bbox.west,
+                "minLongitude<=": bbox.east,
+                "maxLatitude>=": bbox.south,
+                "minLatitude<=": bbox.north,
+            }
+        )
     table = pd.read_csv(io.BytesIO(http.get(_erddap(server, "allDatasets", CATALOGUE_COLUMNS, cons))))
     table.columns = [c.split(" (")[0] for c in table.columns]
-    entries = [CatalogEntry(str(r.datasetID), str(r.title), _time(r.minTime), _time(r.maxTime))
-               for r in table.itertuples() if str(r.datasetID) != "allDatasets"]
+    entries = [
+        CatalogEntry(str(r.datasetID), str(r.title), _time(r.minTime), _time(r.maxTime))
+        for r in table.itertuples()
+        if str(r.datasetID) != "allDatasets"
+    ]
     if search:
         from erddapy.core.url import get_search_url
 
@@ -275,30 +302,51 @@ def choose_variables(available: Sequence[str], sensors: Sequence[str] = SENSOR_V
 
 
 def build_request(
-    server: str, dataset_id: str, variables: Sequence[str], *, start: str | None = None,
-    end: str | None = None, bbox: BBox | None = None, entry: CatalogEntry | None = None,
+    server: str,
+    dataset_id: str,
+    variables: Sequence[str],
+    *,
+    start: str | None = None,
+    end: str | None = None,
+    bbox: BBox | None = None,
+    entry: CatalogEntry | None = None,
 ) -> DatasetRequest:
     """The tabledap request for one dataset.
 
     Time bounds are left out when the catalogue shows that the dataset lies inside them.
     """
     cons: dict[str, Any] = {}
-    inside = (entry is not None and entry.min_time is not None and entry.max_time is not None
-              and start is not None and end is not None
-              and entry.min_time >= _time(start) and entry.max_time <= _time(end))
+    inside = (
+        entry is not None
+        and entry.min_time is not None
+        and entry.max_time is not None
+        and start is not None
+        and end is not None
+        and entry.min_time >= _time(start)
+        and entry.max_time <= _time(end)
+    )
     if not inside:
         if start is not None:
             cons["time>="] = start
         if end is not None:
             cons["time<="] = end
     if bbox is not None:
-        cons.update({"longitude>=": bbox.west, "longitude<=": bbox.east,
-                     "latitude>=": bbox.south, "latitude<=": bbox.north})
+        cons.update(
+            {
+                "longitude>=": bbox.west,
+                "longitude<=": bbox.east,
+                "latitude>=": bbox.south,
+                "latitude<=": bbox.north,
+            }
+        )
     return DatasetRequest(dataset_id, tuple(variables), _erddap(server, dataset_id, variables, cons))
 
 
 def fetch_dataset(
-    http: ErddapHttp, store: CorpusStore, server: str, request: DatasetRequest,
+    http: ErddapHttp,
+    store: CorpusStore,
+    server: str,
+    request: DatasetRequest,
     quality: QualityConfig | None = None,
 ) -> int:
     """Download one dataset into the store's temp area, read and clean it, land it; returns rows kept."""
@@ -316,8 +364,15 @@ def fetch_dataset(
 
 
 def _one(
-    http: ErddapHttp, store: CorpusStore, server: str, entry: CatalogEntry, sensors: Sequence[str],
-    start: str | None, end: str | None, bbox: BBox | None, quality: QualityConfig | None,
+    http: ErddapHttp,
+    store: CorpusStore,
+    server: str,
+    entry: CatalogEntry,
+    sensors: Sequence[str],
+    start: str | None,
+    end: str | None,
+    bbox: BBox | None,
+    quality: QualityConfig | None,
 ) -> int:
     variables = choose_variables(dataset_variables(http, server, entry.dataset_id), sensors)
     req = build_request(server, entry.dataset_id, variables, start=start, end=end, bbox=bbox, entry=entry)
@@ -370,8 +425,9 @@ def fetch_corpus(
         if todo:
             store.clean_tmp()
         pool = ThreadPoolExecutor(max_workers=max(1, cfg.workers))
-        futures = {pool.submit(_one, http, store, url, e, sensors, start, end, bbox, quality): e
-                   for e in todo}
+        futures = {
+            pool.submit(_one, http, store, url, e, sensors, start, end, bbox, quality): e for e in todo
+        }
         bar = tqdm(total=len(todo), desc="datasets", unit="ds", disable=not cfg.progress or not todo)
         try:
             for fut in as_completed(futures):

@@ -95,8 +95,9 @@ class QualityVerdict:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> QualityVerdict:
         """Inverse of :meth:`to_dict`."""
-        return cls(kept=bool(d["kept"]), reasons=list(d.get("reasons", [])),
-                   metrics=dict(d.get("metrics", {})))
+        return cls(
+            kept=bool(d["kept"]), reasons=list(d.get("reasons", [])), metrics=dict(d.get("metrics", {}))
+        )
 
 
 def haversine_km(lat1: np.ndarray, lon1: np.ndarray, lat2: np.ndarray, lon2: np.ndarray) -> np.ndarray:
@@ -122,14 +123,20 @@ def track_metrics(table: pd.DataFrame) -> dict[str, float]:
     t = table.dropna(subset=["time", "latitude", "longitude"]).sort_values("time", kind="stable")
     n = len(t)
     if n < 2:
-        return {"rows": float(n), "duration_h": 0.0, "extent_km": 0.0, "max_time_gap_h": 0.0,
-                "max_distance_gap_km": 0.0}
+        return {
+            "rows": float(n),
+            "duration_h": 0.0,
+            "extent_km": 0.0,
+            "max_time_gap_h": 0.0,
+            "max_distance_gap_km": 0.0,
+        }
     times = pd.to_datetime(t["time"], utc=True)
     secs = (times - times.iloc[0]).dt.total_seconds().to_numpy()
     lat, lon = t["latitude"].to_numpy(float), t["longitude"].to_numpy(float)
     steps = haversine_km(lat[:-1], lon[:-1], lat[1:], lon[1:])
-    extent = haversine_km(np.array([lat.min()]), np.array([lon.min()]),
-                          np.array([lat.max()]), np.array([lon.max()]))
+    extent = haversine_km(
+        np.array([lat.min()]), np.array([lon.min()]), np.array([lat.max()]), np.array([lon.max()])
+    )
     return {
         "rows": float(n),
         "duration_h": float((secs[-1] - secs[0]) / 3600.0),
@@ -229,8 +236,9 @@ def read_reject_list(path: Path) -> dict[str, str]:
         if not words:
             continue
         if len(words) > 1:
-            log.warning("%s:%d: more than one word before '#', taking %r as the dataset id",
-                        path, lineno, words[0])
+            log.warning(
+                "%s:%d: more than one word before '#', taking %r as the dataset id", path, lineno, words[0]
+            )
         out[words[0]] = comment.strip()
     return out
 

@@ -41,8 +41,9 @@ def kept_ids(store: CorpusStore) -> list[str]:
     return [e.dataset_id for e in store.entries() if current_verdict(store, e, reject).kept]
 
 
-def edit_reject_list(store: CorpusStore, reject: dict[str, str] | None = None,
-                     accept: list[str] | None = None) -> dict[str, str]:
+def edit_reject_list(
+    store: CorpusStore, reject: dict[str, str] | None = None, accept: list[str] | None = None
+) -> dict[str, str]:
     """Add ``reject`` (id -> reason) to and drop ``accept`` ids from the store's reject list; returns it."""
     entries = read_reject_list(store.reject_path)
     entries.update(reject or {})
@@ -57,8 +58,12 @@ def rejudge(store: CorpusStore, config: QualityConfig | None = None) -> Manifest
     """Re-measure every stored table with ``config`` and the reject list; record verdicts and config."""
     cfg = config or QualityConfig()
     reject = read_reject_list(store.reject_path)
-    verdicts = {e.dataset_id: assess(store.read_table(e.dataset_id), cfg, dataset_id=e.dataset_id,
-                                     reject_list=reject).to_dict() for e in store.entries()}
+    verdicts = {
+        e.dataset_id: assess(
+            store.read_table(e.dataset_id), cfg, dataset_id=e.dataset_id, reject_list=reject
+        ).to_dict()
+        for e in store.entries()
+    }
 
     def change(manifest: Manifest) -> None:
         for ds, verdict in verdicts.items():
@@ -104,8 +109,11 @@ def contact_sheet(store: CorpusStore, out: Path, *, columns: int = 6, max_tracks
         ax.tick_params(labelsize=5)
     if not judged:
         axes.flat[0].text(0.5, 0.5, "the store is empty", ha="center", va="center")
-    fig.suptitle(f"{store.root}: {sum(v.kept for _, v in judged)} kept, "
-                 f"{sum(not v.kept for _, v in judged)} rejected (green kept, red rejected)", fontsize=9)
+    fig.suptitle(
+        f"{store.root}: {sum(v.kept for _, v in judged)} kept, "
+        f"{sum(not v.kept for _, v in judged)} rejected (green kept, red rejected)",
+        fontsize=9,
+    )
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -142,15 +142,22 @@ class Manifest:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
-        return {"version": self.version, "split": self.split, "quality_config": self.quality_config,
-                "datasets": {k: asdict(v) for k, v in sorted(self.datasets.items())}}
+        return {
+            "version": self.version,
+            "split": self.split,
+            "quality_config": self.quality_config,
+            "datasets": {k: asdict(v) for k, v in sorted(self.datasets.items())},
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Manifest:
         """Inverse of :meth:`to_dict`."""
-        return cls(datasets={k: ManifestEntry.from_dict(v) for k, v in d.get("datasets", {}).items()},
-                   split=dict(d.get("split", {})), quality_config=dict(d.get("quality_config", {})),
-                   version=int(d.get("version", MANIFEST_VERSION)))
+        return cls(
+            datasets={k: ManifestEntry.from_dict(v) for k, v in d.get("datasets", {}).items()},
+            split=dict(d.get("split", {})),
+            quality_config=dict(d.get("quality_config", {})),
+            version=int(d.get("version", MANIFEST_VERSION)),
+        )
 
 
 def _fsync_write(path: Path, data: bytes) -> None:
@@ -273,16 +280,27 @@ class CorpusStore:
         times = pd.to_datetime(table["time"], utc=True)
         base = {"time", "latitude", "longitude", "depth"}
         entry = ManifestEntry(
-            dataset_id=dataset_id, server=server, source=source, file=rel, rows=len(table),
+            dataset_id=dataset_id,
+            server=server,
+            source=source,
+            file=rel,
+            rows=len(table),
             variables=[c for c in table.columns if c not in base and table[c].notna().any()],
             units={k: str(v) for k, v in units.items()},
             time_start=times.min().isoformat(timespec="seconds") if len(table) else "",
             time_end=times.max().isoformat(timespec="seconds") if len(table) else "",
-            bbox=[float(table["longitude"].min()), float(table["latitude"].min()),
-                  float(table["longitude"].max()), float(table["latitude"].max())],
-            sha256=file_sha256(tmp), size=tmp.stat().st_size,
+            bbox=[
+                float(table["longitude"].min()),
+                float(table["latitude"].min()),
+                float(table["longitude"].max()),
+                float(table["latitude"].max()),
+            ],
+            sha256=file_sha256(tmp),
+            size=tmp.stat().st_size,
             fetched_at=datetime.now(UTC).isoformat(timespec="seconds"),
-            quality=dict(quality), cleaning=dict(cleaning or {}), attrs=dict(attrs or {}),
+            quality=dict(quality),
+            cleaning=dict(cleaning or {}),
+            attrs=dict(attrs or {}),
             rows_dropped=dict(rows_dropped or {}),
         )
 
@@ -317,8 +335,11 @@ class CorpusStore:
     def verify(self) -> list[VerifyProblem]:
         """Re-hash every file against the manifest; also name parquet files the manifest does not list."""
         manifest = self.load_manifest()
-        problems = [VerifyProblem(ds, why) for ds, e in sorted(manifest.datasets.items())
-                    if (why := self.entry_problem(e)) is not None]
+        problems = [
+            VerifyProblem(ds, why)
+            for ds, e in sorted(manifest.datasets.items())
+            if (why := self.entry_problem(e)) is not None
+        ]
         listed = {e.file for e in manifest.datasets.values()}
         if self.data_dir.is_dir():
             for p in sorted(self.data_dir.glob("*.parquet")):
@@ -336,14 +357,22 @@ class CorpusStore:
         table = pd.read_parquet(self.root / entry.file)
         c = dict(entry.cleaning)
         c["blanked"] = tuple((str(v), int(n)) for v, n in c.get("blanked", ()))
-        report = CleaningReport(**c) if c.get("rows_in") is not None else CleaningReport(
-            len(table), 0, 0, 0, len(table))
+        report = (
+            CleaningReport(**c)
+            if c.get("rows_in") is not None
+            else CleaningReport(len(table), 0, 0, 0, len(table))
+        )
         return Trajectory(dataset_id, table, dict(entry.units), entry.source, report, dict(entry.attrs))
 
 
 def land_trajectory(
-    store: CorpusStore, traj: Trajectory, *, server: str, source: str | None = None,
-    dataset_id: str | None = None, config: QualityConfig | None = None,
+    store: CorpusStore,
+    traj: Trajectory,
+    *,
+    server: str,
+    source: str | None = None,
+    dataset_id: str | None = None,
+    config: QualityConfig | None = None,
 ) -> ManifestEntry:
     """Drop in-air / surface rows, judge ``traj`` with the quality filter (and the reject list), store it.
 
@@ -357,9 +386,19 @@ def land_trajectory(
         config = QualityConfig(**store.load_manifest().quality_config)
     table, dropped = filter_rows(traj.table, config)
     if table.empty:
-        raise DataError(f"{ds}: every row is shallower than {config.min_depth_m:g} m or has salinity below "
-                        f"{config.min_salinity:g} ({dropped}); is the glider in the water?")
+        raise DataError(
+            f"{ds}: every row is shallower than {config.min_depth_m:g} m or has salinity below "
+            f"{config.min_salinity:g} ({dropped}); is the glider in the water?"
+        )
     verdict = assess(table, config, dataset_id=ds, reject_list=read_reject_list(store.reject_path))
-    return store.put(ds, table, server=server, source=source or traj.source, units=traj.units,
-                     quality=verdict.to_dict(), cleaning=asdict(traj.cleaning), attrs=dict(traj.attrs),
-                     rows_dropped=dropped)
+    return store.put(
+        ds,
+        table,
+        server=server,
+        source=source or traj.source,
+        units=traj.units,
+        quality=verdict.to_dict(),
+        cleaning=asdict(traj.cleaning),
+        attrs=dict(traj.attrs),
+        rows_dropped=dropped,
+    )

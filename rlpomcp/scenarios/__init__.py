@@ -51,8 +51,12 @@ class ScenarioFamily:
         choose("split", split, SPLITS)
 
     def build(
-        self, variant: str | None, seed: int, split: str,
-        dataset: str | None = None, window: int | None = None,
+        self,
+        variant: str | None,
+        seed: int,
+        split: str,
+        dataset: str | None = None,
+        window: int | None = None,
     ) -> World:
         """Build one world of this family (``dataset`` / ``window`` name a glider window exactly)."""
         self._check(variant, split)
@@ -61,8 +65,10 @@ class ScenarioFamily:
         if dataset is None and window is None:
             return builder(variant, int(seed), split)
         if self.windows is None:
-            raise UsageError(f"scenario {self.name!r} has no corpus windows; --dataset/--window apply to "
-                             f"ocean-ctd and lake-chlorophyll")
+            raise UsageError(
+                f"scenario {self.name!r} has no corpus windows; --dataset/--window apply to "
+                f"ocean-ctd and lake-chlorophyll"
+            )
         return builder(variant, int(seed), split, dataset=dataset, window=window)
 
     def list_windows(self, variant: str | None, split: str) -> list:

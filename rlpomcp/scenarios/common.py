@@ -50,8 +50,15 @@ from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.scattered import ScatteredField
 from rlpomcp.world.sensors import AlongPath
 
-__all__ = ["DEFAULT_SPLIT_SEED", "GliderScenario", "WindowRef", "build_glider_world", "describe_split",
-           "list_glider_windows", "plan_split"]
+__all__ = [
+    "DEFAULT_SPLIT_SEED",
+    "GliderScenario",
+    "WindowRef",
+    "build_glider_world",
+    "describe_split",
+    "list_glider_windows",
+    "plan_split",
+]
 
 
 @dataclass(frozen=True)
@@ -116,8 +123,12 @@ def window_config(scenario: GliderScenario, variable: str) -> WindowConfig:
     from dataclasses import replace
 
     q = quality_config()
-    return replace(scenario.window, min_range=q.min_range(variable), max_time_gap_h=q.max_time_gap_h,
-                   max_distance_gap_km=q.max_distance_gap_km)
+    return replace(
+        scenario.window,
+        min_range=q.min_range(variable),
+        max_time_gap_h=q.max_time_gap_h,
+        max_distance_gap_km=q.max_distance_gap_km,
+    )
 
 
 def quality_config() -> QualityConfig:
@@ -141,7 +152,11 @@ def window_pool(
 
 @lru_cache(maxsize=64)
 def _window_pool(
-    scenario: GliderScenario, variable: str, split: str, split_seed: int, corpus_key: tuple,
+    scenario: GliderScenario,
+    variable: str,
+    split: str,
+    split_seed: int,
+    corpus_key: tuple,
     config: WindowConfig,
 ) -> tuple[Window, ...]:
     plan = plan_split(scenario, variable, split_seed)
@@ -200,8 +215,18 @@ def list_glider_windows(
 ) -> list[WindowRef]:
     """Every window of the split, in seed order (seed ``k`` builds entry ``k``)."""
     return [
-        WindowRef(window_id(w), w.trajectory_id, w.variable, w.index, k, w.rows, len(w.values), w.units,
-                  w.value_range, (str(w.time_range[0]), str(w.time_range[1])))
+        WindowRef(
+            window_id(w),
+            w.trajectory_id,
+            w.variable,
+            w.index,
+            k,
+            w.rows,
+            len(w.values),
+            w.units,
+            w.value_range,
+            (str(w.time_range[0]), str(w.time_range[1])),
+        )
         for k, w in enumerate(seed_pool(scenario, variant, split, split_seed))
     ]
 
@@ -225,8 +250,10 @@ def describe_split(scenario: GliderScenario, split_seed: int = DEFAULT_SPLIT_SEE
             for p in pieces:
                 e = entries[p.trajectory_id]
                 n = sum(w.trajectory_id == p.trajectory_id for w in pool)
-                lines.append(f"      {p.trajectory_id}: {n} windows, {e.units.get(variable, '?')}, "
-                             f"{e.time_start[:16]} to {e.time_end[:16]} UTC ({e.held_out_why})")
+                lines.append(
+                    f"      {p.trajectory_id}: {n} windows, {e.units.get(variable, '?')}, "
+                    f"{e.time_start[:16]} to {e.time_end[:16]} UTC ({e.held_out_why})"
+                )
     lines.append(f"  held-out windows in all: {distinct} distinct")
     return "\n".join(lines)
 
@@ -303,8 +330,14 @@ def world_from_window(
 
 
 def build_glider_world(
-    scenario: GliderScenario, variant: str | None, seed: int, split: str,
-    split_seed: int = DEFAULT_SPLIT_SEED, *, dataset: str | None = None, window: int | None = None,
+    scenario: GliderScenario,
+    variant: str | None,
+    seed: int,
+    split: str,
+    split_seed: int = DEFAULT_SPLIT_SEED,
+    *,
+    dataset: str | None = None,
+    window: int | None = None,
 ) -> World:
     """Build the world of seed ``seed`` (window ``seed mod n`` of the split's pool, module docstring),
     or of the named ``dataset`` / ``window`` (its index among that deployment's windows)."""
@@ -325,27 +358,39 @@ def build_glider_world(
 
 
 def _named_world(
-    scenario: GliderScenario, pool: list[Window], variant: str | None, seed: int, split: str,
-    split_seed: int, dataset: str, window: int | None,
+    scenario: GliderScenario,
+    pool: list[Window],
+    variant: str | None,
+    seed: int,
+    split: str,
+    split_seed: int,
+    dataset: str,
+    window: int | None,
 ) -> World:
     mine = [(k, w) for k, w in enumerate(pool) if w.trajectory_id == dataset]
     if not mine:
         sides = dataset_side(dataset)
         have = sorted({w.trajectory_id for w in pool})
-        raise UsageError(f"dataset {dataset!r} has no {split} windows of {scenario.name}"
-                         f"{':' + variant if variant else ''} ({sides}); those with some: {', '.join(have)}")
+        raise UsageError(
+            f"dataset {dataset!r} has no {split} windows of {scenario.name}"
+            f"{':' + variant if variant else ''} ({sides}); those with some: {', '.join(have)}"
+        )
     variables = sorted({w.variable for _, w in mine})
     if variant is None and len(variables) > 1 and window is not None:
-        raise UsageError(f"{dataset} has windows of {', '.join(variables)}; name one, e.g. "
-                         f"--scenario {scenario.name}:{variables[0]}")
+        raise UsageError(
+            f"{dataset} has windows of {', '.join(variables)}; name one, e.g. "
+            f"--scenario {scenario.name}:{variables[0]}"
+        )
     if window is None:
         k, w = mine[int(seed) % len(mine)]
     else:
         match = [(k, w) for k, w in mine if w.index == window]
         if not match:
             n = len(mine)
-            raise UsageError(f"{dataset} has {n} {split} windows of {mine[0][1].variable} (0..{n - 1}), "
-                             f"not {window}; list them with `rlpomcp windows`")
+            raise UsageError(
+                f"{dataset} has {n} {split} windows of {mine[0][1].variable} (0..{n - 1}), "
+                f"not {window}; list them with `rlpomcp windows`"
+            )
         k, w = match[0]
     return world_from_window(scenario, w, k, split, split_seed)
 
@@ -355,5 +400,6 @@ def dataset_side(dataset: str) -> str:
     for e in corpus_entries():
         if e.dataset_id == dataset:
             return f"it is {'held out' if e.held_out else 'a training deployment'} and carries " + (
-                ", ".join(e.variables))
+                ", ".join(e.variables)
+            )
     return "it is not a kept dataset of the corpus; see `rlpomcp data list`"

@@ -23,7 +23,7 @@ WHOI_GZ = ASSETS / "whoi_406-20160902T1700.csvp.gz"
 def _real_slices(n: int, rows: int) -> dict[str, bytes]:
     lines = gzip.decompress(WHOI_GZ.read_bytes()).decode().splitlines(keepends=True)
     header, body = lines[0], lines[1:]
-    return {f"glider_{i}": (header + "".join(body[i * rows:(i + 1) * rows])).encode() for i in range(n)}
+    return {f"glider_{i}": (header + "".join(body[i * rows : (i + 1) * rows])).encode() for i in range(n)}
 
 
 class FakeErddap:
@@ -36,11 +36,15 @@ class FakeErddap:
         self.lock = threading.Lock()
 
     def catalogue(self) -> bytes:
-        rows = ["datasetID,title,cdm_data_type,minLongitude (degrees_east),maxLongitude (degrees_east),"
-                "minLatitude (degrees_north),maxLatitude (degrees_north),minTime (UTC),maxTime (UTC)"]
+        rows = [
+            "datasetID,title,cdm_data_type,minLongitude (degrees_east),maxLongitude (degrees_east),"
+            "minLatitude (degrees_north),maxLatitude (degrees_north),minTime (UTC),maxTime (UTC)"
+        ]
         rows.append("allDatasets,all,Other,,,,,,")
-        rows += [f"{d},glider {d},TrajectoryProfile,-72,-70,40,42,2016-09-02T00:00:00Z,2016-09-21T00:00:00Z"
-                 for d in self.bodies]
+        rows += [
+            f"{d},glider {d},TrajectoryProfile,-72,-70,40,42,2016-09-02T00:00:00Z,2016-09-21T00:00:00Z"
+            for d in self.bodies
+        ]
         return ("\n".join(rows) + "\n").encode()
 
     @staticmethod

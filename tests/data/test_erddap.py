@@ -35,8 +35,9 @@ ROOT = Path(__file__).resolve().parents[2]
 CASSETTE = ROOT / "tests" / "cassettes" / "whoi_406-20160902T1700.cassette.yaml"
 WHOI_ID = "whoi_406-20160902T1700"
 WHOI_VARIABLES = ("latitude", "longitude", "pressure", "profile_id", "salinity", "temperature", "time")
-FAST = FetchConfig(connect_timeout_s=1.0, read_timeout_s=0.4, retries=2, backoff_s=0.01, workers=2,
-                   progress=False)
+FAST = FetchConfig(
+    connect_timeout_s=1.0, read_timeout_s=0.4, retries=2, backoff_s=0.01, workers=2, progress=False
+)
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +74,12 @@ def test_erddapy_request_replays_the_recorded_reply_into_the_store(tmp_path: Pat
 
 def test_variables_prefer_depth_and_need_a_sensor() -> None:
     assert choose_variables(["time", "latitude", "longitude", "depth", "pressure", "temperature", "u"]) == (
-        "depth", "latitude", "longitude", "temperature", "time")
+        "depth",
+        "latitude",
+        "longitude",
+        "temperature",
+        "time",
+    )
     with pytest.raises(PermanentError, match="none of"):
         choose_variables(["time", "latitude", "longitude", "depth"])
 
@@ -86,10 +92,12 @@ def test_unknown_server_name_lists_the_presets() -> None:
 def test_time_bounds_left_out_only_when_the_catalogue_shows_they_cut_nothing() -> None:
     url = build_request("https://x.org/erddap", "d", ("time",), start="2016-01-01", end="2016-12-31").url
     assert "time%3E%3D" in url and "time%3C%3D" in url
-    inside = CatalogEntry("d", min_time=pd.Timestamp("2016-09-02", tz="UTC"),
-                          max_time=pd.Timestamp("2016-09-20", tz="UTC"))
-    req = build_request("https://x.org/erddap", "d", ("time",), start="2016-01-01", end="2016-12-31",
-                        entry=inside)
+    inside = CatalogEntry(
+        "d", min_time=pd.Timestamp("2016-09-02", tz="UTC"), max_time=pd.Timestamp("2016-09-20", tz="UTC")
+    )
+    req = build_request(
+        "https://x.org/erddap", "d", ("time",), start="2016-01-01", end="2016-12-31", entry=inside
+    )
     assert req.url == "https://x.org/erddap/tabledap/d.csvp?time"
 
 
@@ -151,8 +159,9 @@ def test_unreachable_server_raises_fetch_error_and_writes_nothing(tmp_path: Path
     assert not store.root.exists()
 
 
-def test_a_request_for_an_unknown_dataset_is_not_retried(fake_erddap: tuple[str, FakeErddap],
-                                                        tmp_path: Path) -> None:
+def test_a_request_for_an_unknown_dataset_is_not_retried(
+    fake_erddap: tuple[str, FakeErddap], tmp_path: Path
+) -> None:
     url, _ = fake_erddap
     store = CorpusStore(tmp_path / "corpus")
     http = ErddapHttp(FAST)

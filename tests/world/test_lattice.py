@@ -52,8 +52,11 @@ def test_step_raises_on_an_illegal_move_and_returns_the_neighbour_otherwise():
 
 
 def test_positions_are_origin_plus_index_times_spacing():
-    lattice = Lattice(origin=np.array([10.0, 20.0, 0.0]), spacing=np.array([25.0, 25.0, 5.0]),
-                      free=np.ones((2, 3, 4), dtype=bool))
+    lattice = Lattice(
+        origin=np.array([10.0, 20.0, 0.0]),
+        spacing=np.array([25.0, 25.0, 5.0]),
+        free=np.ones((2, 3, 4), dtype=bool),
+    )
     pose = int(np.ravel_multi_index((1, 2, 3), (2, 3, 4)))
     assert np.allclose(lattice.positions(pose), [35.0, 70.0, 15.0])
     assert lattice.positions(np.array([0, pose])).shape == (2, 3)
