@@ -14,7 +14,7 @@ import json
 import os
 import subprocess
 import tempfile
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -257,12 +257,5 @@ def episode_config_for(
         )
     settings = read_settings(checkpoint)
     config = settings.episode_config(objective, steps)
-    settings.check_episode(replace_fields(config, overrides), "this run")
+    settings.check_episode(replace(config, **overrides), "this run")
     return config
-
-
-def replace_fields(config: Any, values: dict[str, Any]) -> Any:
-    """``dataclasses.replace`` for the given fields only."""
-    from dataclasses import replace
-
-    return replace(config, **values) if values else config

@@ -105,13 +105,17 @@ def mean_ci(values: np.ndarray) -> Interval:
     return Interval(float(np.mean(values)), low, high)
 
 
+def _unit(world: int, seed: int, one_world: bool) -> object:
+    """The resampling unit of an episode: its world, or the episode itself when there is one world."""
+    return (world, seed) if one_world else world
+
+
 def _unit_means(rows: Sequence[EvalEpisode], value) -> dict[object, float]:
     """Per resampling unit, the mean of ``value(row)``: units are worlds, or episodes for one world."""
-    worlds = {r.world_index for r in rows}
+    one_world = len({r.world_index for r in rows}) == 1
     groups: dict[object, list[float]] = defaultdict(list)
     for r in rows:
-        unit = r.world_index if len(worlds) > 1 else (r.world_index, r.seed)
-        groups[unit].append(float(value(r)))
+        groups[_unit(r.world_index, r.seed, one_world)].append(float(value(r)))
     return {u: float(np.mean(v)) for u, v in sorted(groups.items(), key=lambda kv: str(kv[0]))}
 
 
@@ -174,7 +178,7 @@ def paired(
     s_by_unit: dict[object, list[float]] = defaultdict(list)
     one_world = len({k[0] for k in common}) == 1
     for k in common:
-        unit = k if one_world else k[0]
+        unit = _unit(k[0], k[1], one_world)
         d_by_unit[unit].append(a[k].cumulative_reward - b[k].cumulative_reward)
         if k in rand:
             s_by_unit[unit].append(best[k] - rand[k].cumulative_reward)
