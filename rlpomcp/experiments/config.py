@@ -63,6 +63,10 @@ class RunConfigSpec:
 
     Attributes:
         iterations: PPO updates per trial (the paper's 250).
+        time_budget_s: also stop a trial when its training time (Tune's ``time_total_s``, which a resumed
+            trial carries on from) reaches this many seconds; 0: no time limit. A guard for a fixed machine
+            window: the iteration count is the experiment, the budget only cuts it short (the trial's
+            ``training_iteration`` says where).
         checkpoint_every: checkpoint every N updates (0: only at the end).
         max_failures: Tune retries of a failed trial (FailureConfig).
         restart_failed_env_runners: RLlib restarts env runners that crash.
@@ -73,6 +77,7 @@ class RunConfigSpec:
     """
 
     iterations: int = 4
+    time_budget_s: float = 0.0
     checkpoint_every: int = 2
     max_failures: int = 1
     restart_failed_env_runners: bool = True
@@ -125,6 +130,7 @@ _NON_NEGATIVE = {
     "max_num_env_runner_restarts",
     "num_cpus_per_env_runner",
     "num_cpus_for_main_process",
+    "time_budget_s",
 }
 _POSITIVE = {
     "num_envs_per_env_runner",

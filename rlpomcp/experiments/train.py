@@ -185,6 +185,14 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
     return config
 
 
+def stop_criteria(exp: ExperimentConfig) -> dict[str, float]:
+    """Tune's ``stop``: the iteration count, and the training-time guard when one is set."""
+    stop: dict[str, float] = {"training_iteration": exp.run.iterations}
+    if exp.run.time_budget_s > 0:
+        stop["time_total_s"] = exp.run.time_budget_s
+    return stop
+
+
 def _param_space(exp: ExperimentConfig) -> dict[str, Any]:
     """Tune's search space: a grid over the methods' env configs and the seeds."""
     from ray import tune
@@ -250,7 +258,7 @@ def train(
     run_config = tune.RunConfig(
         name=exp.name,
         storage_path=storage_path,
-        stop={"training_iteration": exp.run.iterations},
+        stop=stop_criteria(exp),
         checkpoint_config=tune.CheckpointConfig(
             checkpoint_frequency=exp.run.checkpoint_every, checkpoint_at_end=True, num_to_keep=None
         ),

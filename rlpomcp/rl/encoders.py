@@ -11,9 +11,13 @@ Samples are rows ``[x, y, z, value]``: the position in lattice cells from the la
 * ``fixed-length``: ``meta`` and ``recent``: the last 10 samples, newest last, with a validity column
   (``(10, 5)``; rows before the first sample are zero).
 * ``graph``: ``points`` ``(max_points, 4)``, ``mask`` ``(max_points,)`` (1 for a real sample) and
-  ``meta``. At most ``max_points`` samples (default :data:`GRAPH_MAX_POINTS` = 256, enough for the
-  5 seed samples and 50 along-path moves of 4 points in Ocean-CTD); beyond that the **oldest** samples
-  are dropped and a warning is logged once per environment.
+  ``meta``. The default :data:`GRAPH_MAX_POINTS` = 1,280 holds every sample of every shipped scenario
+  after 50 moves (Ocean-CTD and Lake 205, Bay-Camera topobathy 455, srtm 1,255, light-field 55;
+  ``rlpomcp bench planner --scenario all`` reports them). The padding costs the model nothing: it cuts
+  the columns no sample of a batch uses before message passing. A belief larger than ``max_points``
+  (a user's own wider footprint) is **thinned evenly over the whole history** (the first and the newest
+  sample always kept), so the graph still covers the whole path; a warning says so once per
+  environment.
 * ``last-sample``: ``meta`` and ``last``: the latest sample ``(4,)`` (for the LSTM, whose state holds
   the rest).
 """
@@ -39,7 +43,7 @@ OBS_BOUND = 1e4
 #: Lattice cells per unit of encoded position.
 POS_SCALE = 10.0
 #: Default maximum number of samples in a graph observation.
-GRAPH_MAX_POINTS = 256
+GRAPH_MAX_POINTS = 1280
 #: Length of the metadata vector.
 META_DIM = 7
 #: Columns of a sample row: x, y, z, value.
@@ -67,6 +71,16 @@ def encode_samples(episode: Episode) -> np.ndarray:
     out[:, : grid.shape[1]] = grid
     out[:, 3] = np.asarray(episode.belief.y, dtype=np.float32)
     return out
+
+
+def thin_indices(n: int, keep: int) -> np.ndarray:
+    """``keep`` indices spread evenly over ``0 .. n - 1``, first and last included, in order.
+
+    Shapes: returns ``(min(n, keep),)`` int64.
+    """
+    if n <= keep:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, keep).round().astype(np.int64))
 
 
 def _meta_space() -> gym.spaces.Box:
@@ -148,17 +162,19 @@ class GraphEncoder:
         )
 
     def encode(self, episode: Episode) -> dict[str, np.ndarray]:
-        """Observation of the episode now (the oldest samples dropped beyond ``max_points``)."""
+        """Observation of the episode now (thinned evenly over the history beyond ``max_points``)."""
         samples = encode_samples(episode)
         if len(samples) > self.max_points:
             if not self._warned:
                 logger.warning(
-                    "graph observation: %d samples exceed max_points=%d; the oldest are dropped",
+                    "graph observation: %d samples exceed max_points=%d; every %.1fth is kept over the "
+                    "whole history (raise env.max_points to keep all)",
                     len(samples),
                     self.max_points,
+                    len(samples) / self.max_points,
                 )
                 self._warned = True
-            samples = samples[-self.max_points :]
+            samples = samples[thin_indices(len(samples), self.max_points)]
         points = np.zeros((self.max_points, SAMPLE_DIM), dtype=np.float32)
         mask = np.zeros(self.max_points, dtype=np.float32)
         points[: len(samples)] = samples

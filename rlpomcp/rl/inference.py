@@ -21,7 +21,7 @@ from rlpomcp.methods import MethodOptions
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.records import Decision
 from rlpomcp.rl.actions import action_to_params
-from rlpomcp.rl.encoders import make_encoder
+from rlpomcp.rl.encoders import GRAPH_MAX_POINTS, make_encoder
 from rlpomcp.rl.envs import MAX_MOVES
 from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod
 
@@ -83,7 +83,7 @@ class ModuleActor:
         self.module = module
         self.method = method
         space = module.observation_space
-        max_points = int(space["points"].shape[0]) if "points" in space.spaces else 256
+        max_points = int(space["points"].shape[0]) if "points" in space.spaces else GRAPH_MAX_POINTS
         self.encoder = make_encoder(str(method.encoder), max_points)
         expected = set(self.encoder.space().spaces) | ({"action_mask"} if method.env == "EndToEnd" else set())
         if set(space.spaces) != expected:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from rlpomcp.rl.encoders import ENCODERS, GraphEncoder
+from rlpomcp.rl.encoders import ENCODERS, GRAPH_MAX_POINTS, GraphEncoder, thin_indices
 from rlpomcp.rl.envs import EndToEndEnv, ParameterSelectionEnv
 from rlpomcp.rl.reward import ObjectiveStats, RewardStats, shaped_reward
 
@@ -56,16 +56,27 @@ def test_parameter_selection_episode_ends_at_the_move_budget(reward_stats):
     assert env.episode.step_index == 10 and 1 <= steps <= 10 and info["param_rollouts"] == 300
 
 
-def test_graph_encoder_drops_the_oldest_and_says_so(reward_stats, caplog):
+def test_graph_encoder_thins_the_whole_history_beyond_the_cap_and_says_so(reward_stats, caplog):
     env = EndToEndEnv(_cfg(reward_stats, encoder="graph", max_points=8))
     env.reset(seed=0)
     with caplog.at_level(logging.WARNING, logger="rlpomcp.rl.encoders"):
         for _ in range(3):
             obs, *_ = env.step(int(np.flatnonzero(env.action_mask())[0]))
-    assert obs["mask"].sum() == 8
-    newest = env.episode.belief.y[-1]
-    assert obs["points"][7, 3] == pytest.approx(newest, abs=1e-6)
-    assert "oldest are dropped" in caplog.text
+    y = env.episode.belief.y
+    assert len(y) > 8 and obs["mask"].sum() == 8
+    assert obs["points"][0, 3] == pytest.approx(y[0], abs=1e-6)
+    assert obs["points"][7, 3] == pytest.approx(y[-1], abs=1e-6)
+    assert "whole history" in caplog.text
+
+
+def test_thin_indices_spread_over_the_history_in_order():
+    idx = thin_indices(1255, 256)
+    assert len(idx) == 256 and idx[0] == 0 and idx[-1] == 1254 and np.all(np.diff(idx) > 0)
+    assert np.array_equal(thin_indices(5, 8), np.arange(5))
+
+
+def test_default_graph_cap_holds_every_shipped_scenario_after_50_moves():
+    assert GRAPH_MAX_POINTS >= 5 + 50 * 25  # bay-camera srtm: 25 pixels a move, the largest footprint
 
 
 def test_graph_padding_is_zero(reward_stats):
