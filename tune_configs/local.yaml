@@ -22,7 +22,7 @@ ppo:
   lr: 0.0003
   lambda_: 0.95
   vf_clip_param: 100000.0    # effectively off (see above)
-  vf_loss_coeff: 0.05
+  vf_loss_coeff: 0.02
   entropy_coeff: 0.0
 scale:
   num_env_runners: 1

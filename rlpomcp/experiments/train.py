@@ -165,6 +165,9 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
         .learners(
             num_learners=s.num_learners,
             num_gpus_per_learner=s.num_gpus_per_learner,
+            # The local learner lives in the trial's own process: reserve num_cpus_for_main_process
+            # for both (RLlib's "auto" would reserve at least 1 CPU however small the main process is).
+            num_cpus_per_learner=s.num_cpus_for_main_process if s.num_learners == 0 else "auto",
             learner_class=ThreadedPPOTorchLearner,
             learner_config_dict={"torch_threads": learner_threads(s)},
         )
