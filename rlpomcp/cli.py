@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "rlpomcp.evaluation.cli",
     "rlpomcp.deploy.cli",
     "rlpomcp.search.cli",
+    "rlpomcp.rl.policies",
 )
 
 

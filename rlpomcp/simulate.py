@@ -17,6 +17,7 @@ from rlpomcp.methods import METHODS, MethodOptions, make_policy
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
+from rlpomcp.rl.policies import checkpoint_for
 from rlpomcp.scenarios import SCENARIOS, SPLITS, list_windows, make_world
 
 #: Bounds of ``simulate`` (stated in its ``--help``).
@@ -190,6 +191,7 @@ def simulate(
     """
     if split not in SPLITS:
         raise UsageError(f"unknown split {split!r}; choose one of: {', '.join(SPLITS)}")
+    checkpoint = checkpoint_for(method, checkpoint)
     if checkpoint is not None and not Path(checkpoint).exists():
         raise UsageError(f"checkpoint {checkpoint} does not exist")
     method = resolve_method(method, checkpoint)

@@ -10,6 +10,10 @@
 # survival bonus alone is 50), so with the default the value head gets no gradient at all (the quickstart
 # logs vf_loss 9 clipped vs 500-2,700 unclipped and vf_explained_var <= 0 for all 10 updates). The clip is
 # lifted and the value loss weighted down (the value head shares the GNN embedding with the policy).
+# gamma 1 (not 0.99): one RL-POMCP env step commits one to many moves (the t-test), and each move earns
+# the survival bonus, so with any discount per env step a policy gains return by committing more moves per
+# plan (a higher ttest_p) whatever that does to the map -- a first 6-update run drifted that way (mean p
+# 0.129 -> 0.152). The episode is finite (the move budget), so no discount is needed.
 # lr 3e-4 / lambda 0.95 / 8 epochs are the usual PPO settings for a run of tens of updates, not hundreds.
 name: local
 description: GNN RL-POMCP and GNN RL trained on one 2-core machine (~65 min each, side by side), paper-size evaluation
@@ -20,6 +24,7 @@ env:
   world_pool: 256            # training windows drawn per episode
 ppo:
   lr: 0.0003
+  gamma: 1.0
   lambda_: 0.95
   vf_clip_param: 100000.0    # effectively off (see above)
   vf_loss_coeff: 0.02

@@ -96,7 +96,9 @@ def cmd_deploy(args: argparse.Namespace) -> int:
     from rlpomcp.deploy.robot import Deployment, JsonLinesLink, deploy
     from rlpomcp.evaluation.settings import resolve_method
     from rlpomcp.methods import MethodOptions
+    from rlpomcp.rl.policies import checkpoint_for
 
+    args.checkpoint = checkpoint_for(args.method, args.checkpoint)
     if args.checkpoint is not None and not args.checkpoint.exists():
         raise UsageError(f"checkpoint {args.checkpoint} does not exist")
     depth = None

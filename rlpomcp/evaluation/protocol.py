@@ -165,12 +165,20 @@ class MethodEntry(NamedTuple):
 def method_entries(classical: tuple[str, ...], checkpoints: list[Path]) -> list[MethodEntry]:
     """The classical methods plus one entry per checkpoint (its method read from its run settings).
 
-    Two checkpoints of one method are labelled ``method@<trial directory>`` so both stay in the table.
+    A learned method named among ``classical`` without a checkpoint of its own runs its shipped policy
+    (:func:`rlpomcp.rl.policies.checkpoint_for`). Two checkpoints of one method are labelled
+    ``method@<trial directory>`` so both stay in the table.
     """
     from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.rl.policies import checkpoint_for
 
-    entries = [MethodEntry(name, name) for name in dict.fromkeys(classical)]
-    learned = [(read_settings(c).method, Path(c)) for c in checkpoints]
+    entries, learned = [], [(read_settings(c).method, Path(c)) for c in checkpoints]
+    for name in dict.fromkeys(classical):
+        shipped = checkpoint_for(name, None)
+        if shipped is None:
+            entries.append(MethodEntry(name, name))
+        elif name not in {m for m, _ in learned}:
+            learned.append((name, shipped))
     counts: dict[str, int] = {}
     for method, _ in learned:
         counts[method] = counts.get(method, 0) + 1

@@ -155,9 +155,12 @@ class LearnedMovePolicy:
 
 
 def _checkpoint(options: MethodOptions, name: str) -> Path:
-    if options.checkpoint is None:
-        raise UsageError(f"method {name!r} is learned: pass --checkpoint PATH (from `rlpomcp experiment`)")
-    return Path(options.checkpoint)
+    """``options.checkpoint``, else the shipped policy of ``name`` (see ``rlpomcp.rl.policies``)."""
+    from rlpomcp.rl.policies import checkpoint_for
+
+    checkpoint = checkpoint_for(name, options.checkpoint)
+    assert checkpoint is not None, f"{name} is not a learned method"
+    return checkpoint
 
 
 def make_learned(name: str, options: MethodOptions):
