@@ -28,8 +28,10 @@ COMMAND_MODULES = (
     "rlpomcp.experiments.cli",
     "rlpomcp.evaluation.cli",
     "rlpomcp.deploy.cli",
+    "rlpomcp.deploy.simrobot",
     "rlpomcp.search.cli",
     "rlpomcp.rl.policies",
+    "rlpomcp.rl.gnn_bench",
 )
 
 

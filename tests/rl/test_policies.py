@@ -1,0 +1,109 @@
+"""Shipped and user policies: the shipped files are the evaluated ones, and a learned method needs no
+``--checkpoint`` when its policy ships."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from rlpomcp.errors import UsageError
+from rlpomcp.evaluation.settings import SETTINGS_FILE, read_settings
+from rlpomcp.rl import policies
+from rlpomcp.rl.policies import (
+    MODULE_DIRNAME,
+    SHIPPED_DIR,
+    checkpoint_for,
+    list_policies,
+    shipped_methods,
+    shipped_policy,
+    verify_manifest,
+    write_manifest,
+)
+
+SHIPPED = "gnn-rl-pomcp"
+
+
+def test_gnn_rl_pomcp_ships_with_settings_record_and_report():
+    assert SHIPPED in shipped_methods()
+    folder = SHIPPED_DIR / SHIPPED
+    assert (folder / MODULE_DIRNAME / SETTINGS_FILE).is_file()
+    record = json.loads((folder / "record.json").read_text())
+    assert record["method"] == SHIPPED and record["training"]["updates"] >= 1
+    assert record["evaluation"]["paired"], "the record carries the paired evaluation rows"
+    assert (folder / "evaluation" / "report.md").is_file()
+    assert read_settings(folder / MODULE_DIRNAME).method == SHIPPED
+
+
+@pytest.mark.parametrize("method", shipped_methods() or [SHIPPED])
+def test_shipped_policy_files_match_their_recorded_sha256(method):
+    assert verify_manifest(SHIPPED_DIR / method) == []
+
+
+def test_shipped_policy_is_small_enough_for_the_repository():
+    size = sum(p.stat().st_size for p in (SHIPPED_DIR / SHIPPED).rglob("*") if p.is_file())
+    assert size < 5 * 2**20
+
+
+def test_manifest_names_changed_missing_and_unlisted_files(tmp_path):
+    (tmp_path / "a").write_text("one")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "b").write_text("two")
+    write_manifest(tmp_path)
+    assert verify_manifest(tmp_path) == []
+    (tmp_path / "a").write_text("changed")
+    (tmp_path / "sub" / "b").unlink()
+    (tmp_path / "c").write_text("new")
+    assert verify_manifest(tmp_path) == ["a: sha256 differs", "sub/b: missing", "c: not in SHA256SUMS"]
+
+
+def test_learned_method_without_checkpoint_runs_the_shipped_policy():
+    assert checkpoint_for(SHIPPED, None) == shipped_policy(SHIPPED)
+
+
+def test_explicit_checkpoint_wins_and_classical_methods_need_none(tmp_path):
+    assert checkpoint_for(SHIPPED, tmp_path) == tmp_path
+    assert checkpoint_for("naive-pomcp", None) is None
+    assert checkpoint_for(None, None) is None
+
+
+def test_learned_method_with_no_shipped_policy_says_how_to_get_one(monkeypatch, tmp_path):
+    monkeypatch.setattr(policies, "SHIPPED_DIR", tmp_path)
+    with pytest.raises(UsageError, match="no policy of it ships.*--checkpoint.*rlpomcp policies"):
+        checkpoint_for("gnn-rl-pomcp", None)
+
+
+def test_policies_lists_the_shipped_one_and_the_newest_checkpoint_of_each_trial(tmp_path):
+    module = SHIPPED_DIR / SHIPPED / MODULE_DIRNAME
+    for name in ("checkpoint_000000", "checkpoint_000001"):
+        shutil.copytree(module, tmp_path / "exp" / "trial_0" / name)
+    rows = list_policies(tmp_path)
+    assert [(r.method, r.source) for r in rows][:1] == [(SHIPPED, "shipped")]
+    mine = [r for r in rows if r.source == "runs"]
+    assert len(mine) == 1 and mine[0].path.name == "checkpoint_000001"
+    assert mine[0].scenario.startswith("ocean-ctd train")
+
+
+def test_policies_command_prints_json_and_a_table(tmp_path):
+    cmd = [sys.executable, "-m", "rlpomcp", "policies", "--runs", str(tmp_path)]
+    out = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=120, check=True).stdout
+    rows = json.loads(out)
+    assert any(r["method"] == SHIPPED and r["source"] == "shipped" for r in rows)
+    table = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True).stdout
+    assert table.splitlines()[0].split()[:2] == ["method", "source"]
+    assert "(none needed)" in table
+
+
+def test_evaluation_runs_the_shipped_policy_for_a_learned_method_named_without_checkpoint(tmp_path):
+    from rlpomcp.evaluation.protocol import method_entries
+
+    entries = method_entries(("naive-pomcp", SHIPPED), [])
+    assert [(e.label, e.method) for e in entries] == [("naive-pomcp", "naive-pomcp"), (SHIPPED, SHIPPED)]
+    assert entries[1].checkpoint == shipped_policy(SHIPPED)
+    mine = tmp_path / "trial" / "checkpoint_000003"
+    shutil.copytree(SHIPPED_DIR / SHIPPED / MODULE_DIRNAME, mine)
+    entries = method_entries(("naive-pomcp", SHIPPED), [mine])
+    assert [e.checkpoint for e in entries if e.method == SHIPPED] == [mine]
