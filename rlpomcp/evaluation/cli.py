@@ -49,8 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--methods",
         default=None,
-        help=f"comma-separated classical methods (default {','.join(CLASSICAL_METHODS)}; 'none' for only "
-        "checkpoints)",
+        help=f"comma-separated methods (default {','.join(CLASSICAL_METHODS)}; 'none' for only "
+        "checkpoints); a learned one without a --checkpoint of its own runs its shipped policy",
     )
     p.add_argument(
         "--checkpoint", type=Path, action="append", default=[], help="a trained checkpoint (repeatable)"
