@@ -213,3 +213,21 @@ def test_knn_column_gives_the_same_outputs_on_any_minibatch():
     plain = module.forward_train(mini)[Columns.ACTION_DIST_INPUTS]
     cached = module.forward_train({**mini, KNN_COLUMN: column[pick]})[Columns.ACTION_DIST_INPUTS]
     assert torch.equal(plain, cached)
+
+
+def test_gnn_log_std_bound_caps_the_policy_spread_and_leaves_the_mean():
+    rng = np.random.default_rng(0)
+    obs = _graph_obs(rng.random((12, 4)).astype(np.float32), 32, rng.random(7).astype(np.float32))
+    torch.manual_seed(0)
+    free = _gnn()
+    torch.manual_seed(0)
+    bounded = GNNModule(
+        observation_space=GraphEncoder(32).space(), action_space=BOX, model_config={"log_std_max": -1.0}
+    )
+    with torch.no_grad():
+        bounded._pi.bias[4:] = 2.0
+        free._pi.bias[4:] = 2.0
+        a = free.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
+        b = bounded.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
+    assert torch.equal(a[:, :4], b[:, :4])
+    assert (b[:, 4:] <= -1.0).all() and (a[:, 4:] > -1.0).any()

@@ -93,19 +93,30 @@ class EmbeddingHeadsModule(TorchRLModule, ValueFunctionAPI):
     Shapes: ``_embed(batch)`` ``(B, E)`` -> ``ACTION_DIST_INPUTS`` ``(B, A)``, values ``(B,)``.
     """
 
+    #: Upper bound of a Box policy's log-std (None: unbounded, RLlib's and the paper's default).
+    _log_std_max: float | None = None
+
     def _embed(self, batch: dict[str, Any]) -> torch.Tensor:
         raise NotImplementedError
+
+    def _policy_inputs(self, emb: torch.Tensor, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The policy head's output: masked logits, or a Box's mean and log-std (clamped when bounded)."""
+        out = self._pi(emb)
+        if self._log_std_max is not None and isinstance(self.action_space, gym.spaces.Box):
+            mean, log_std = out.chunk(2, dim=-1)
+            out = torch.cat([mean, log_std.clamp(max=self._log_std_max)], dim=-1)
+        return mask_logits(out, obs)
 
     @override(TorchRLModule)
     def _forward(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
         emb = self._embed(batch)
-        return {Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS])}
+        return {Columns.ACTION_DIST_INPUTS: self._policy_inputs(emb, batch[Columns.OBS])}
 
     @override(TorchRLModule)
     def _forward_train(self, batch: dict[str, Any], **kwargs) -> dict[str, Any]:
         emb = self._embed(batch)
         return {
-            Columns.ACTION_DIST_INPUTS: mask_logits(self._pi(emb), batch[Columns.OBS]),
+            Columns.ACTION_DIST_INPUTS: self._policy_inputs(emb, batch[Columns.OBS]),
             Columns.EMBEDDINGS: emb,
         }
 

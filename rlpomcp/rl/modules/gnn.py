@@ -56,6 +56,9 @@ class GNNConfig:
         graph_dense: dense layer after the pool.
         meta_dense: dense layer of the metadata side.
         dense: dense layer after the concatenation (the embedding the heads read).
+        log_std_max: upper bound of the parameter policy's log-std (None: unbounded). With an unbounded
+            log-std the ``local`` run's std grew from 1 to ~3.5 in 140 updates: nearly every sampled action
+            lies outside ``[-1, 1]`` and is clipped to a range end, so exploration is bang-bang.
     """
 
     k: int = 6
@@ -65,6 +68,7 @@ class GNNConfig:
     graph_dense: int = 192
     meta_dense: int = 92
     dense: int = 256
+    log_std_max: float | None = None
 
 
 def _nearest(pos: torch.Tensor, mask: torch.Tensor, kk: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -157,6 +161,7 @@ class GNNModule(EmbeddingHeadsModule):
     def setup(self) -> None:
         cfg = config_from_model_config(GNNConfig, self.model_config)
         self._k = cfg.k
+        self._log_std_max = cfg.log_std_max
         width = 1
         self._convs = nn.ModuleList()
         for _ in range(cfg.conv_layers):
