@@ -81,7 +81,8 @@ def test_policies_lists_the_shipped_one_and_the_newest_checkpoint_of_each_trial(
     for name in ("checkpoint_000000", "checkpoint_000001"):
         shutil.copytree(module, tmp_path / "exp" / "trial_0" / name)
     rows = list_policies(tmp_path)
-    assert [(r.method, r.source) for r in rows][:1] == [(SHIPPED, "shipped")]
+    shipped = [r.method for r in rows if r.source == "shipped"]
+    assert SHIPPED in shipped and rows[: len(shipped)] == [r for r in rows if r.source == "shipped"]
     mine = [r for r in rows if r.source == "runs"]
     assert len(mine) == 1 and mine[0].path.name == "checkpoint_000001"
     assert mine[0].scenario.startswith("ocean-ctd train")
