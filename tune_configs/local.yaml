@@ -1,8 +1,9 @@
 # local: the trained policy that ships (rlpomcp/assets/policies/), sized for one 2-core machine.
 # GNN RL-POMCP and GNN RL (the end-to-end comparison) train side by side, one core each: 1 env runner
 # x 800 env steps per update, 8 epochs of minibatch 200, stopped at 300 updates or 65 minutes of training
-# time per trial, whichever comes first (the time guard is what stops both here; each checkpoint's
-# rlpomcp_settings.json and MLflow say how many updates were done). Resumable: make experiment NAME=local
+# time per trial, whichever comes first (the shipped run: GNN RL-POMCP stopped by the time guard at 213
+# updates / 170,400 env steps, GNN RL at 300 updates / 240,000 env steps after 64 min; MLflow and each
+# trial's result.json say how many updates were done). Resumable: make experiment NAME=local
 # again (or rlpomcp experiment local --resume) continues from the last checkpoint (every 5 updates).
 #
 # Why these PPO settings and not RLlib's defaults (lr 5e-5, 30 epochs, vf_clip_param 10): RLlib's
