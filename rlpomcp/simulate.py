@@ -13,7 +13,7 @@ from rlpomcp import argtypes
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.settings import episode_config_for, read_settings, resolve_method
 from rlpomcp.ipp import run_episode
-from rlpomcp.methods import METHODS, MethodOptions, make_policy
+from rlpomcp.methods import METHODS, MethodOptions, make_policy, split_method
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--method",
         default=None,
-        help=f"one of: {', '.join(METHODS.names())} (read from --checkpoint when one is given)",
+        help=f"one of: {', '.join(METHODS.names())} (read from --checkpoint when one is given); "
+        "searched-pomcp@SCENARIO or searched-pomcp@FILE.json take another search's parameters",
     )
     p.add_argument("--objective", default="entropy", help=f"one of: {', '.join(OBJECTIVES.names())}")
     p.add_argument(
@@ -76,6 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="fixed planner parameters for naive-pomcp / tuned-pomcp, e.g. "
         "rollouts=200,gamma=0.95,ttest_p=0.05,max_depth=12 (unnamed ones keep the method's defaults)",
+    )
+    p.add_argument(
+        "--params-file",
+        type=Path,
+        default=None,
+        help="searched-pomcp: read its parameters from this searched-parameters file "
+        "(written by `rlpomcp search-params`; same as --method searched-pomcp@FILE)",
     )
     add_world_args(p)
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
@@ -177,6 +185,7 @@ def simulate(
     rollout_budget: int | None = None,
     checkpoint: Path | None = None,
     params: PlannerParams | None = None,
+    params_file: Path | None = None,
     dataset: str | None = None,
     window: int | None = None,
     world_path: Path | None = None,
@@ -186,7 +195,7 @@ def simulate(
 
     With a ``checkpoint`` the method and the episode settings are the ones it was trained with (run
     settings); ``None`` settings take those or the defaults, and an explicit one that contradicts the
-    checkpoint is a UsageError.
+    checkpoint is a UsageError. ``params_file`` is searched-pomcp's parameters file.
     """
     if split not in SPLITS:
         raise UsageError(f"unknown split {split!r}; choose one of: {', '.join(SPLITS)}")
@@ -195,7 +204,12 @@ def simulate(
     method = resolve_method(method, checkpoint)
     overrides = {"zscore": zscore, "rollout_budget": rollout_budget}
     config = episode_config_for(checkpoint, objective, steps, overrides)
-    policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params))
+    source = None
+    if params_file is not None:
+        if split_method(method)[0] != "searched-pomcp":
+            raise UsageError(f"--params-file applies to searched-pomcp, not {method!r}")
+        source = str(params_file)
+    policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params, params_source=source))
     world = world_for(scenario, seed, split, dataset=dataset, window=window, world_path=world_path, mask=mask)
     if checkpoint is not None and split == "test":
         read_settings(checkpoint).check_world(world)
@@ -238,6 +252,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         rollout_budget=args.rollout_budget,
         checkpoint=args.checkpoint,
         params=parse_params(args.params, args.method or ""),
+        params_file=args.params_file,
         dataset=args.dataset,
         window=args.window,
         world_path=args.world,

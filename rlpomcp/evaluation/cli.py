@@ -50,7 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--methods",
         default=None,
         help=f"comma-separated classical methods (default {','.join(CLASSICAL_METHODS)}; 'none' for only "
-        "checkpoints)",
+        "checkpoints; searched-pomcp@SCENARIO or searched-pomcp@FILE.json: searched-pomcp with another "
+        "search's parameters, in its own row)",
     )
     p.add_argument(
         "--checkpoint", type=Path, action="append", default=[], help="a trained checkpoint (repeatable)"

@@ -65,7 +65,8 @@ class EvalConfig:
         size: a named size of :data:`SIZES` (``quick`` or ``paper``).
         environments: restrict to these environment specs of the size (empty: all of them).
         objectives: objectives run on every (world, seed).
-        methods: classical methods evaluated beside the trained checkpoints.
+        methods: classical methods evaluated beside the trained checkpoints; ``searched-pomcp@SOURCE``
+            runs searched-pomcp with the parameters of SOURCE (a file or a scenario's search), labelled so.
         steps: move budget per episode (0: the size's; a checkpoint's own budget is not forced on it).
         worlds: override the worlds per environment (0: the size's).
         seeds: override the seeds per world (0: the size's).
@@ -104,13 +105,14 @@ class EvalConfig:
                     f"evaluation.objectives: unknown objective {name!r}; "
                     f"known: {', '.join(OBJECTIVES.names())}"
                 )
-        from rlpomcp.methods import METHODS
+        from rlpomcp.errors import DataError
+        from rlpomcp.methods import check_method
 
         for name in self.methods:
-            if name not in METHODS:
-                raise UsageError(
-                    f"evaluation.methods: unknown method {name!r}; known: {', '.join(METHODS.names())}"
-                )
+            try:
+                check_method(name)
+            except (UsageError, DataError) as err:
+                raise type(err)(f"evaluation.methods: {err}") from None
         for key in ("steps", "worlds", "seeds", "workers"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -165,11 +167,18 @@ class MethodEntry(NamedTuple):
 def method_entries(classical: tuple[str, ...], checkpoints: list[Path]) -> list[MethodEntry]:
     """The classical methods plus one entry per checkpoint (its method read from its run settings).
 
-    Two checkpoints of one method are labelled ``method@<trial directory>`` so both stay in the table.
+    Two checkpoints of one method are labelled ``method@<trial directory>`` so both stay in the table; a
+    ``searched-pomcp@path/to/FILE.json`` is labelled ``searched-pomcp@FILE.json``.
     """
     from rlpomcp.evaluation.settings import read_settings
 
-    entries = [MethodEntry(name, name) for name in dict.fromkeys(classical)]
+    entries: list[MethodEntry] = []
+    for name in dict.fromkeys(classical):
+        base, _, source = name.partition("@")
+        label = f"{base}@{Path(source).name}" if source else name
+        if any(e.label == label for e in entries):
+            raise UsageError(f"methods {name!r} and {label!r} would share the label {label!r}; rename a file")
+        entries.append(MethodEntry(label, name))
     learned = [(read_settings(c).method, Path(c)) for c in checkpoints]
     counts: dict[str, int] = {}
     for method, _ in learned:
