@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -162,6 +163,12 @@ def write_report(
     return path
 
 
+def metric_name(*parts: str) -> str:
+    """An MLflow metric name from ``parts`` joined by ``/``: characters MLflow refuses in a name (the ``@``
+    of ``searched-pomcp@FILE`` or ``method@trial`` labels) become ``_``."""
+    return re.sub(r"[^A-Za-z0-9_\-. :/]", "_", "/".join(parts))
+
+
 def log_evaluation_run(
     tracking_uri: str,
     experiment: str,
@@ -187,14 +194,13 @@ def log_evaluation_run(
     for key, value in params.items():
         client.log_param(run_id, key, str(value)[:6000])
     for s in summary:
-        base = f"eval/{s.env}/{s.objective}/{s.method}"
         if math.isfinite(s.reward.value):
-            client.log_metric(run_id, f"{base}/mean_reward", s.reward.value)
+            name = metric_name("eval", s.env, s.objective, s.method, "mean_reward")
+            client.log_metric(run_id, name, s.reward.value)
     for p in pairs:
         if p.baseline == "naive-pomcp" and math.isfinite(p.change_pct.value):
-            client.log_metric(
-                run_id, f"eval/{p.env}/{p.objective}/{p.method}/change_pct_vs_naive", p.change_pct.value
-            )
+            name = metric_name("eval", p.env, p.objective, p.method, "change_pct_vs_naive")
+            client.log_metric(run_id, name, p.change_pct.value)
     for f in files:
         client.log_artifact(run_id, str(f), artifact_path="evaluation")
     client.set_terminated(run_id, "FINISHED")

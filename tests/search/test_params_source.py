@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 
 import pytest
+from mlflow.tracking import MlflowClient
 
 from rlpomcp.cli import main
 from rlpomcp.errors import DataError, UsageError
+from rlpomcp.evaluation.pipeline import evaluate
 from rlpomcp.evaluation.protocol import EvalConfig, method_entries
-from rlpomcp.evaluation.run import run_evaluation
-from rlpomcp.evaluation.stats import paired_table
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import MethodOptions, check_method, make_policy, split_method
 from rlpomcp.planner.params import PlannerParams
@@ -102,7 +102,7 @@ def test_the_protocol_checks_a_source_before_running(tmp_path):
     assert check_method("searched-pomcp") == "searched-pomcp"
 
 
-def test_an_evaluation_runs_two_searched_parameter_sets_paired(tmp_path, params_file):
+def test_an_evaluation_runs_two_searched_parameter_sets_paired_and_logs_them(tmp_path, params_file):
     cfg = EvalConfig(
         environments=("light-field",),
         objectives=("pi",),
@@ -111,20 +111,21 @@ def test_an_evaluation_runs_two_searched_parameter_sets_paired(tmp_path, params_
         workers=1,
     )
     entries = method_entries(cfg.methods, [])
-    assert [e.label for e in entries] == [
-        "naive-pomcp",
-        "searched-pomcp",
-        "searched-pomcp@light-field.all.json",
-    ]
-    rows = run_evaluation(cfg, entries, tmp_path / "eval", progress=False)
-    own = [r for r in rows if r.method == "searched-pomcp@light-field.all.json"]
-    ocean = [r for r in rows if r.method == "searched-pomcp"]
+    labels = [e.label for e in entries]
+    assert labels == ["naive-pomcp", "searched-pomcp", "searched-pomcp@light-field.all.json"]
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    result = evaluate(cfg, entries, tmp_path / "eval", title="t", tracking_uri=uri, progress=False)
+    own = [r for r in result.rows if r.method == labels[2]]
+    ocean = [r for r in result.rows if r.method == "searched-pomcp"]
     assert own and len(own) == len(ocean)
-    assert all(r.rollouts == [OWN.rollouts] * len(r.rollouts) and r.max_depth for r in own)
+    assert all(r.rollouts == [OWN.rollouts] * len(r.rollouts) for r in own)
     assert {(r.world_index, r.seed) for r in own} == {(r.world_index, r.seed) for r in ocean}
-    pairs = {(p.method, p.baseline) for p in paired_table(rows, ("naive-pomcp", "searched-pomcp"))}
-    assert ("searched-pomcp@light-field.all.json", "searched-pomcp") in pairs
-    assert ("searched-pomcp@light-field.all.json", "naive-pomcp") in pairs
+    pairs = {(p.method, p.baseline) for p in result.pairs}
+    assert (labels[2], "searched-pomcp") in pairs and (labels[2], "naive-pomcp") in pairs
+    assert labels[2] in (tmp_path / "eval" / "report.md").read_text()
+    run = MlflowClient(tracking_uri=uri).get_run(result.mlflow_run)
+    assert run.info.status == "FINISHED"
+    assert "eval/light-field/pi/searched-pomcp_light-field.all.json/mean_reward" in run.data.metrics
 
 
 def test_two_files_with_one_name_are_refused(tmp_path):
