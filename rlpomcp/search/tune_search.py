@@ -32,7 +32,7 @@ from ray import tune
 from ray.tune import Callback
 
 from rlpomcp import __version__
-from rlpomcp.errors import DataError, UsageError
+from rlpomcp.errors import DataError, RlpomcpError, UsageError
 from rlpomcp.experiments.session import init_ray
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.registry import choose
@@ -326,8 +326,14 @@ def run_search(
         trials = [
             {"config": dict(r.config or {}), **dict(r.metrics or {})}
             for r in grid
-            if r.error is None and r.metrics
+            if r.error is None and "score" in (r.metrics or {})
         ]
+        unfinished = sum(1 for r in grid if r.error is None and "score" not in (r.metrics or {}))
+        if unfinished:
+            raise RlpomcpError(
+                f"the search stopped with {unfinished} trial(s) unfinished ({len(trials)} finished; "
+                "interrupted?): no parameters file written"
+            )
         if not trials:
             errors = "; ".join(str(r.error) for r in grid if r.error is not None)[:500]
             raise DataError(f"every trial of the search failed: {errors}")
