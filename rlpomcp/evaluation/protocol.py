@@ -167,19 +167,27 @@ class MethodEntry(NamedTuple):
 def method_entries(classical: tuple[str, ...], checkpoints: list[Path]) -> list[MethodEntry]:
     """The classical methods plus one entry per checkpoint (its method read from its run settings).
 
-    Two checkpoints of one method are labelled ``method@<trial directory>`` so both stay in the table; a
-    ``searched-pomcp@path/to/FILE.json`` is labelled ``searched-pomcp@FILE.json``.
+    A learned method named among ``classical`` without a checkpoint of its own runs its shipped policy
+    (:func:`rlpomcp.rl.policies.checkpoint_for`). Two checkpoints of one method are labelled
+    ``method@<trial directory>`` so both stay in the table; a ``searched-pomcp@path/to/FILE.json`` is
+    labelled ``searched-pomcp@FILE.json``.
     """
     from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.rl.policies import checkpoint_for
 
     entries: list[MethodEntry] = []
+    learned = [(read_settings(c).method, Path(c)) for c in checkpoints]
     for name in dict.fromkeys(classical):
+        shipped = checkpoint_for(name, None)
+        if shipped is not None:
+            if name not in {m for m, _ in learned}:
+                learned.append((name, shipped))
+            continue
         base, _, source = name.partition("@")
         label = f"{base}@{Path(source).name}" if source else name
         if any(e.label == label for e in entries):
-            raise UsageError(f"methods {name!r} and {label!r} would share the label {label!r}; rename a file")
+            raise UsageError(f"{name!r} would be labelled {label!r} like another method; rename a file")
         entries.append(MethodEntry(label, name))
-    learned = [(read_settings(c).method, Path(c)) for c in checkpoints]
     counts: dict[str, int] = {}
     for method, _ in learned:
         counts[method] = counts.get(method, 0) + 1

@@ -165,6 +165,9 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
         .learners(
             num_learners=s.num_learners,
             num_gpus_per_learner=s.num_gpus_per_learner,
+            # The local learner lives in the trial's own process: reserve num_cpus_for_main_process
+            # for both (RLlib's "auto" would reserve at least 1 CPU however small the main process is).
+            num_cpus_per_learner=s.num_cpus_for_main_process if s.num_learners == 0 else "auto",
             learner_class=ThreadedPPOTorchLearner,
             learner_config_dict={"torch_threads": learner_threads(s)},
         )
@@ -183,6 +186,14 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
         .debugging(seed=seed)
     )
     return config
+
+
+def stop_criteria(exp: ExperimentConfig) -> dict[str, float]:
+    """Tune's ``stop``: the iteration count, and the training-time guard when one is set."""
+    stop: dict[str, float] = {"training_iteration": exp.run.iterations}
+    if exp.run.time_budget_s > 0:
+        stop["time_total_s"] = exp.run.time_budget_s
+    return stop
 
 
 def _param_space(exp: ExperimentConfig) -> dict[str, Any]:
@@ -250,7 +261,7 @@ def train(
     run_config = tune.RunConfig(
         name=exp.name,
         storage_path=storage_path,
-        stop={"training_iteration": exp.run.iterations},
+        stop=stop_criteria(exp),
         checkpoint_config=tune.CheckpointConfig(
             checkpoint_frequency=exp.run.checkpoint_every, checkpoint_at_end=True, num_to_keep=None
         ),

@@ -131,5 +131,5 @@ def test_an_evaluation_runs_two_searched_parameter_sets_paired_and_logs_them(tmp
 def test_two_files_with_one_name_are_refused(tmp_path):
     a = write_params(tmp_path / "a" / "x.all.json", OWN, {})
     b = write_params(tmp_path / "b" / "x.all.json", PI, {})
-    with pytest.raises(UsageError, match="share the label"):
+    with pytest.raises(UsageError, match="would be labelled"):
         method_entries((f"searched-pomcp@{a}", f"searched-pomcp@{b}"), [])
