@@ -50,7 +50,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--methods",
         default=None,
         help=f"comma-separated methods (default {','.join(CLASSICAL_METHODS)}; 'none' for only "
-        "checkpoints); a learned one without a --checkpoint of its own runs its shipped policy",
+        "checkpoints); a learned one without a --checkpoint of its own runs its shipped policy; "
+        "searched-pomcp@SCENARIO or searched-pomcp@FILE.json: searched-pomcp with another search's "
+        "parameters, in its own row",
     )
     p.add_argument(
         "--checkpoint", type=Path, action="append", default=[], help="a trained checkpoint (repeatable)"
