@@ -1,8 +1,13 @@
 """rlpomcp: learned parameter selection for POMCP informative path planning.
 
-Data flow (each layer depends only on the ones above it):
-``data`` -> ``world`` -> ``belief`` -> ``objectives`` -> ``planner`` -> ``ipp`` (the one episode loop)
--> ``rl`` -> ``experiments`` -> ``deploy``.
+Layers, lowest first (each imports only its own package and the layers below; :mod:`rlpomcp.layers`
+declares them and ``tests/test_layers.py`` checks every import, lazy ones included): the foundation
+(``errors``, ``registry``) -> ``objectives`` -> ``base`` (shared records and protocols) -> ``records``,
+``methods`` (the method registry) -> ``data`` -> ``world`` -> ``belief`` -> ``scenarios`` -> ``ipp`` (the
+one episode loop) -> ``planner``, ``baselines`` (move policies) -> ``rl`` -> ``evaluation`` ->
+``experiments`` -> ``search`` -> ``deploy``, ``simulate``, ``bench`` -> the command line.
+
+Layer 0 of :data:`rlpomcp.layers.LAYERS`: imports nothing of the package.
 """
 
 __version__ = "0.1.0"

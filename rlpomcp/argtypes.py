@@ -1,6 +1,9 @@
 """argparse value types with bounds, so a bad number is one usage line (exit 2) before anything runs.
 
 Each type's bounds appear in its error message; the options' ``help`` states them too.
+
+Layer 1 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``); never a layer above.
 """
 
 from __future__ import annotations

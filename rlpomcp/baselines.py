@@ -13,6 +13,10 @@
 * ``greedy`` takes the legal move whose sensed locations score best by the objective under the
   current belief, with the GP mean in place of the true value (it never reads the truth); ties are
   broken uniformly from ``episode.rng``.
+
+Layer 10 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``); never a layer above.
 """
 
 from __future__ import annotations
@@ -21,8 +25,8 @@ from collections import deque
 
 import numpy as np
 
+from rlpomcp.base import MethodOptions
 from rlpomcp.ipp import Episode, MovePolicy
-from rlpomcp.methods import MethodOptions
 from rlpomcp.records import Decision
 from rlpomcp.world.lattice import Lattice
 

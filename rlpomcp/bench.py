@@ -25,6 +25,11 @@ belief's figures and, where that is not the exact path, a short exact run beside
 speed and its ``max_abs_reward_diff`` against the reference).
 
 Imports nothing heavy until the command runs.
+
+Layer 15 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``, ``planner``, ``baselines``,
+``rl``, ``evaluation``, ``experiments``, ``search``); never a layer above.
 """
 
 from __future__ import annotations
@@ -151,8 +156,8 @@ def run_planner_bench(
     import numpy as np
 
     from rlpomcp.ipp import EpisodeConfig, run_episode
-    from rlpomcp.planner.methods import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.params import FixedParameters, PlannerParams
+    from rlpomcp.planner.policies import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
     from rlpomcp.planner.reference import replay
 

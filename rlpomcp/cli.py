@@ -5,6 +5,8 @@ Each area registers its own subcommands through a ``register(subparsers)`` funct
 those modules import nothing heavy at import time. A user-facing error
 (:class:`~rlpomcp.errors.RlpomcpError`) is printed as one line and the process exits with its code
 (2 for usage errors).
+
+Layer 16 of :data:`rlpomcp.layers.LAYERS` (the command line): may import any module of the package.
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""Errors a user can act on. The CLI prints them as one line and exits with ``exit_code``."""
+"""Errors a user can act on. The CLI prints them as one line and exits with ``exit_code``.
+
+Layer 0 of :data:`rlpomcp.layers.LAYERS`: imports nothing of the package.
+"""
 
 from __future__ import annotations
 

@@ -1,66 +1,32 @@
 """The one IPP episode loop, used by simulation, evaluation, the RL environments and deployment.
 
 An :class:`Episode` holds the world, the belief, the pose and the budgets. A move policy looks at it
-and returns a :class:`~rlpomcp.records.Decision`; :meth:`Episode.execute` moves, senses, scores the
-samples with the objective (computed with the *true* value at each sample, DESIGN.md) and adds them
-to the belief. :func:`run_episode` is the plain loop; the RL environment calls ``execute`` one planning
-step at a time.
+and returns a :class:`~rlpomcp.base.Decision`; :meth:`Episode.execute` moves, senses, scores the
+samples with the objective (computed with the *true* value at each sample: the reward is what the robot
+really found) and adds them to the belief. :func:`run_episode` is the plain loop; the RL environment
+calls ``execute`` one planning step at a time.
+
+Layer 9 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``); never a layer above.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from rlpomcp.belief.gp import GPBelief, SEKernel
-from rlpomcp.belief.hyper import RefitSchedule
+from rlpomcp.base import Decision, EpisodeConfig
+from rlpomcp.base import MovePolicy as _MovePolicy
+from rlpomcp.belief.gp import GPBelief
+from rlpomcp.belief.hyper import RefitSchedule, default_kernel
 from rlpomcp.objectives import Objective
-from rlpomcp.records import Decision, EpisodeTrace, StepRecord
+from rlpomcp.records import EpisodeTrace, StepRecord
 from rlpomcp.world.base import World
 
-
-@dataclass(frozen=True)
-class EpisodeConfig:
-    """How one episode runs.
-
-    Attributes:
-        steps: move budget B (the paper's 50 IPP iterations).
-        seed_samples: random free poses sensed before the episode to seed the belief.
-        rollout_budget: total planner rollouts for the episode (the metadata counts it down).
-        objective: ``entropy``, ``ei`` or ``pi``.
-        zscore: ``textbook`` (``I / sigma``) or ``paper`` (``I / sigma^2``).
-    """
-
-    steps: int = 50
-    seed_samples: int = 5
-    rollout_budget: int = 5000
-    objective: str = "entropy"
-    zscore: str = "textbook"
-
-    def __post_init__(self) -> None:
-        from rlpomcp.errors import UsageError
-
-        if self.steps < 1:
-            raise UsageError(f"steps={self.steps}: an episode needs at least 1 step")
-        if self.seed_samples < 1:
-            raise UsageError(f"seed_samples={self.seed_samples}: the belief needs at least 1 seed sample")
-        if self.rollout_budget < 0:
-            raise UsageError(f"rollout_budget={self.rollout_budget} must be >= 0")
-        Objective(self.objective, self.zscore)
-
-
-def default_kernel(world: World) -> SEKernel:
-    """The belief's starting kernel: a world's own ``info['kernel']`` or one scaled to its lattice.
-
-    Lengthscales default to 4 lattice spacings per axis; the signal variance to that of a uniform
-    field on [0, 1] (1/12), since every world rescales its values to [0, 1].
-    """
-    if "kernel" in world.info:
-        return world.info["kernel"]
-    return SEKernel(signal_var=1.0 / 12.0, lengthscale=tuple(4.0 * world.lattice.spacing), noise_var=1e-4)
+__all__ = ["Episode", "EpisodeConfig", "MovePolicy", "default_kernel", "run_episode"]
 
 
 class Episode:
@@ -175,9 +141,9 @@ class Episode:
     def rmse(self) -> float | None:
         """Root-mean-square error of the belief mean against the truth over the free lattice poses.
 
-        None for a world without ground truth (a real deployment: ``world.info["ground_truth"] = False``).
+        None for a world without ground truth (a real deployment: ``world.has_truth`` is False).
         """
-        if self.world.info.get("ground_truth", True) is False:
+        if not self.world.has_truth:
             return None
         points, truth = self.world.evaluation_points()
         mean, _ = self.belief.predict(points)
@@ -185,7 +151,7 @@ class Episode:
 
     def world_max(self) -> float | None:
         """The largest true value over the free lattice poses (None without ground truth)."""
-        if self.world.info.get("ground_truth", True) is False:
+        if not self.world.has_truth:
             return None
         return float(np.max(self.world.evaluation_points()[1]))
 
@@ -229,18 +195,8 @@ class Episode:
         return info
 
 
-class MovePolicy(Protocol):
-    """Chooses the next move(s). Implemented by baselines, the planner methods and learned policies."""
-
-    name: str
-
-    def reset(self, episode: Episode) -> None:
-        """Called once before the first ``act`` of an episode; draw randomness from ``episode.rng``."""
-        ...
-
-    def act(self, episode: Episode) -> Decision:
-        """The next move(s) from the current pose; every move must be legal."""
-        ...
+#: A move policy of this episode (the protocol is in :mod:`rlpomcp.base`, below this layer).
+MovePolicy = _MovePolicy[Episode]
 
 
 def run_episode(world: World, policy: MovePolicy, config: EpisodeConfig, seed: int) -> EpisodeTrace:

@@ -1,78 +1,216 @@
-"""Registry of the methods a user can run: name -> factory of a :class:`~rlpomcp.ipp.MovePolicy`.
+"""The one registry of the methods a user can run: name -> :class:`MethodSpec`.
 
-Factories take a :class:`MethodOptions` and are imported lazily, so listing methods imports no torch.
-The paper's Table I methods map onto (env, encoder, module) triples in :mod:`rlpomcp.rl.methods`.
+Every reader (the CLI, experiments, evaluation, inference, deploy, search) looks methods up here: what
+the method is (``kind``), which environment, encoder and RLModule train it (the paper's Table I), and
+the ``module:attr`` path of the factory that builds its move policy. Factories are imported only when a
+policy is built, so listing methods imports no torch.
+
+Layer 4 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``); never a layer
+above.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
+import importlib
+from dataclasses import dataclass, field
+from typing import Any
 
-from rlpomcp.ipp import MovePolicy
-from rlpomcp.planner.params import PlannerParams
+from rlpomcp.base import MethodOptions, MovePolicy
 from rlpomcp.registry import Registry
+
+__all__ = [
+    "KINDS",
+    "METHODS",
+    "MethodOptions",
+    "MethodSpec",
+    "classical_methods",
+    "make_policy",
+    "module_class",
+    "trainable_methods",
+]
+
+#: What a method is: no planner, a POMCP with set parameters, or a trained model.
+KINDS = ("baseline", "planner", "learned")
 
 
 @dataclass(frozen=True)
-class MethodOptions:
-    """Options a method may use.
+class MethodSpec:
+    """One method.
 
     Attributes:
-        checkpoint: a trained checkpoint (learned methods need one).
-        params: fixed planner parameters overriding a planner method's defaults.
+        name: the name users type.
+        title: the paper's name for it.
+        kind: one of :data:`KINDS`.
+        factory: ``module:attr`` of its policy factory; a ``baseline`` or ``planner`` factory takes a
+            :class:`~rlpomcp.base.MethodOptions`, a ``learned`` one the method's name and the options
+            (one loader serves all six learned methods).
+        help: one line for ``--help`` listings.
+        env: ``ParameterSelection`` (the model sets the planner's parameters), ``EndToEnd`` (the model
+            picks the moves) or None (nothing to train).
+        encoder: observation encoder name (learned methods).
+        module: ``module:Class`` path of the RLModule (learned methods).
+        model_config: defaults of the module's ``model_config``.
     """
 
-    checkpoint: Path | None = None
-    params: PlannerParams | None = None
+    name: str
+    title: str
+    kind: str
+    factory: str
+    help: str = ""
+    env: str | None = None
+    encoder: str | None = None
+    module: str | None = None
+    model_config: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"method {self.name!r}: kind {self.kind!r} is not one of {KINDS}")
+        if (self.kind == "learned") != (self.env is not None):
+            raise ValueError(f"method {self.name!r}: exactly the learned methods have an environment")
+
+    @property
+    def trainable(self) -> bool:
+        """Whether the method has a model to train."""
+        return self.env is not None
+
+    @property
+    def uses_planner(self) -> bool:
+        """Whether POMCP plans the moves."""
+        return self.kind == "planner" or self.env == "ParameterSelection"
+
+    def build(self, options: MethodOptions | None = None) -> MovePolicy:
+        """The method's move policy (imports the factory's module now)."""
+        module, _, attr = self.factory.partition(":")
+        factory = getattr(importlib.import_module(module), attr)
+        options = options or MethodOptions()
+        return factory(self.name, options) if self.kind == "learned" else factory(options)
 
 
-def _learned(name: str) -> Callable[[MethodOptions], MovePolicy]:
-    """Factory of a learned method: loads its checkpoint (importing torch only when it is called)."""
+_GNN = "rlpomcp.rl.modules.gnn:GNNModule"
+_LSTM = "rlpomcp.rl.modules.lstm:LSTMModule"
+_MLP = "rlpomcp.rl.modules.mlp:MLPModule"
+_LEARNED = "rlpomcp.rl.inference:make_learned"
+_SEQ = {"max_seq_len": 50}
 
-    def factory(options: MethodOptions) -> MovePolicy:
-        from rlpomcp.rl.inference import make_learned
-
-        return make_learned(name, options)
-
-    factory.__name__ = f"make_{name.replace('-', '_')}"
-    return factory
-
-
-METHODS: Registry = Registry("method")
-METHODS.register("lawnmower", "rlpomcp.baselines:make_lawnmower", "boustrophedon survey, as field teams run")
-METHODS.register("random", "rlpomcp.baselines:make_random", "uniform random legal moves")
-METHODS.register("greedy", "rlpomcp.baselines:make_greedy", "best one-step move by the objective")
-METHODS.register(
-    "naive-pomcp",
-    "rlpomcp.planner.methods:make_naive_pomcp",
-    "POMCP with fixed conservative parameters + t-test",
-)
-METHODS.register(
-    "tuned-pomcp",
-    "rlpomcp.planner.methods:make_tuned_pomcp",
-    "POMCP with Beta(6,1) rollout allocation, t-test 0.05, best-arm early stop",
-)
-METHODS.register(
-    "searched-pomcp",
-    "rlpomcp.search.method:make_searched_pomcp",
-    "POMCP with fixed parameters found by a Ray Tune search on Ocean-CTD training windows",
-)
-for _name, _help in (
-    ("gnn-rl-pomcp", "GNN RL-POMCP: a trained GNN sets the planner's parameters (needs --checkpoint)"),
-    ("lstm-rl-pomcp", "LSTM RL-POMCP: a trained LSTM sets the planner's parameters (needs --checkpoint)"),
-    ("metadata-rl-pomcp", "Metadata RL-POMCP: parameters from the metadata only (needs --checkpoint)"),
-    (
-        "fixed-length-rl-pomcp",
-        "Fixed-Length RL-POMCP: parameters from the last 10 samples (needs --checkpoint)",
+METHODS: Registry[MethodSpec] = Registry("method")
+for _spec in (
+    MethodSpec(
+        "lawnmower",
+        "Lawnmower",
+        "baseline",
+        "rlpomcp.baselines:make_lawnmower",
+        "boustrophedon survey, as field teams run",
     ),
-    ("gnn-rl", "GNN RL: a trained GNN picks the moves, no planner (needs --checkpoint)"),
-    ("lstm-rl", "LSTM RL: a trained LSTM picks the moves, no planner (needs --checkpoint)"),
+    MethodSpec("random", "Random", "baseline", "rlpomcp.baselines:make_random", "uniform random legal moves"),
+    MethodSpec(
+        "greedy", "Greedy", "baseline", "rlpomcp.baselines:make_greedy", "best one-step move by the objective"
+    ),
+    MethodSpec(
+        "naive-pomcp",
+        "Naive POMCP",
+        "planner",
+        "rlpomcp.planner.policies:make_naive_pomcp",
+        "POMCP with fixed conservative parameters + t-test",
+    ),
+    MethodSpec(
+        "tuned-pomcp",
+        "Empirically Tuned POMCP",
+        "planner",
+        "rlpomcp.planner.policies:make_tuned_pomcp",
+        "POMCP with Beta(6,1) rollout allocation, t-test 0.05, best-arm early stop",
+    ),
+    MethodSpec(
+        "searched-pomcp",
+        "Searched POMCP",
+        "planner",
+        "rlpomcp.search.method:make_searched_pomcp",
+        "POMCP with fixed parameters found by a Ray Tune search on Ocean-CTD training windows",
+    ),
+    MethodSpec(
+        "gnn-rl",
+        "GNN RL",
+        "learned",
+        _LEARNED,
+        "GNN RL: a trained GNN picks the moves, no planner (needs --checkpoint)",
+        "EndToEnd",
+        "graph",
+        _GNN,
+    ),
+    MethodSpec(
+        "lstm-rl",
+        "LSTM RL",
+        "learned",
+        _LEARNED,
+        "LSTM RL: a trained LSTM picks the moves, no planner (needs --checkpoint)",
+        "EndToEnd",
+        "last-sample",
+        _LSTM,
+        _SEQ,
+    ),
+    MethodSpec(
+        "metadata-rl-pomcp",
+        "Metadata RL-POMCP",
+        "learned",
+        _LEARNED,
+        "Metadata RL-POMCP: parameters from the metadata only (needs --checkpoint)",
+        "ParameterSelection",
+        "metadata",
+        _MLP,
+    ),
+    MethodSpec(
+        "fixed-length-rl-pomcp",
+        "Fixed-Length RL-POMCP",
+        "learned",
+        _LEARNED,
+        "Fixed-Length RL-POMCP: parameters from the last 10 samples (needs --checkpoint)",
+        "ParameterSelection",
+        "fixed-length",
+        _MLP,
+    ),
+    MethodSpec(
+        "gnn-rl-pomcp",
+        "GNN RL-POMCP",
+        "learned",
+        _LEARNED,
+        "GNN RL-POMCP: a trained GNN sets the planner's parameters (needs --checkpoint)",
+        "ParameterSelection",
+        "graph",
+        _GNN,
+    ),
+    MethodSpec(
+        "lstm-rl-pomcp",
+        "LSTM RL-POMCP",
+        "learned",
+        _LEARNED,
+        "LSTM RL-POMCP: a trained LSTM sets the planner's parameters (needs --checkpoint)",
+        "ParameterSelection",
+        "last-sample",
+        _LSTM,
+        _SEQ,
+    ),
 ):
-    METHODS.register(_name, _learned(_name), _help)
+    METHODS.register(_spec.name, _spec, _spec.help)
 
 
 def make_policy(name: str, options: MethodOptions | None = None) -> MovePolicy:
     """Build the move policy registered as ``name``."""
-    return METHODS.get(name)(options or MethodOptions())
+    return METHODS.get(name).build(options)
+
+
+def trainable_methods() -> list[str]:
+    """Names of the six methods with a model to train."""
+    return [n for n in METHODS.names() if METHODS.get(n).trainable]
+
+
+def classical_methods() -> tuple[str, ...]:
+    """Names of the methods without a model (the baselines and the planner methods), in registry order."""
+    return tuple(n for n in METHODS.names() if not METHODS.get(n).trainable)
+
+
+def module_class(method: MethodSpec) -> type:
+    """Import the method's RLModule class."""
+    if method.module is None:
+        raise ValueError(f"method {method.name!r} has no learned model")
+    mod, _, attr = method.module.partition(":")
+    return getattr(importlib.import_module(mod), attr)

@@ -10,6 +10,9 @@ The paper writes ``Z = I / sigma^2``; it is available as ``zscore="paper"``. The
 (``zscore="textbook"``) is the default. During planning ``mu(x)`` is the GP mean; for the environment
 reward it is the true value at the sample (DESIGN.md), while ``sigma`` and ``max mu(X#)`` come from the
 belief before the sample is added.
+
+Layer 2 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``); never a layer above.
 """
 
 from __future__ import annotations

@@ -6,6 +6,10 @@ Uses matplotlib's object API with the Agg canvas, so it never touches pyplot or 
 depth, with the path projected onto it) and a depth section (the vertical slice at the path's median
 ``y``, with the path projected onto it). Masked poses are hatched grey; the start is a white circle,
 the end a white square, and arrows follow the path in order.
+
+Layer 9 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``); never a layer above.
 """
 
 from __future__ import annotations

@@ -1,4 +1,11 @@
-"""Records passed between layers: a policy's decision, one executed move, one whole episode."""
+"""Records passed between layers: one executed move, one whole episode, one evaluation row.
+
+:class:`~rlpomcp.base.Decision` lives in :mod:`rlpomcp.base` and is re-exported here.
+
+Layer 4 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``); never a layer
+above.
+"""
 
 from __future__ import annotations
 
@@ -7,23 +14,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rlpomcp.planner.params import PlannerParams
+from rlpomcp.base import Decision
 
-
-class Decision(NamedTuple):
-    """What a move policy returns for one planning step.
-
-    Attributes:
-        moves: move indices to execute in order (at least one; the t-test may commit several).
-        generator_calls: simulated moves the planner made (0 for policies that do not simulate).
-        rollouts: simulations from the root that the planner ran.
-        params: the planner parameters used, if a planner was called.
-    """
-
-    moves: tuple[int, ...]
-    generator_calls: int = 0
-    rollouts: int = 0
-    params: PlannerParams | None = None
+__all__ = ["Decision", "EpisodeTrace", "EvalEpisode", "StepRecord"]
 
 
 class StepRecord(NamedTuple):

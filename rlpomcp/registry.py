@@ -3,6 +3,9 @@
 A lookup of an unknown name raises :class:`~rlpomcp.errors.UsageError` listing the valid names, so the
 CLI can print it as one line. Entries may be given lazily as ``"module:attribute"`` strings so that
 registering a name never imports heavy dependencies (Ray, torch) until it is used.
+
+Layer 1 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``); never a layer above.
 """
 
 from __future__ import annotations

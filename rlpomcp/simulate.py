@@ -1,6 +1,12 @@
 """``rlpomcp scenarios``, ``rlpomcp windows`` and ``rlpomcp simulate``: list the scenario families and a
 split's windows, run one episode (on a seed's window, a named ``--dataset`` / ``--window``, or the user's
-raster with ``--world PATH --mask RULE``)."""
+raster with ``--world PATH --mask RULE``).
+
+Layer 15 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``, ``planner``, ``baselines``,
+``rl``, ``evaluation``, ``experiments``, ``search``); never a layer above.
+"""
 
 from __future__ import annotations
 
@@ -11,13 +17,13 @@ from pathlib import Path
 
 from rlpomcp import argtypes
 from rlpomcp.errors import UsageError
-from rlpomcp.evaluation.settings import episode_config_for, read_settings, resolve_method
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.rl.policies import checkpoint_for
+from rlpomcp.rl.settings import episode_config_for, read_settings, resolve_method
 from rlpomcp.scenarios import SCENARIOS, SPLITS, list_windows, make_world
 
 #: Bounds of ``simulate`` (stated in its ``--help``).
@@ -208,7 +214,7 @@ def parse_params(text: str | None, method: str) -> PlannerParams | None:
     """``name=value,...`` over the planner's defaults (the method's own defaults stay where unnamed)."""
     if text is None:
         return None
-    from rlpomcp.planner.methods import NAIVE_PARAMS, TUNED_PARAMS
+    from rlpomcp.planner.policies import NAIVE_PARAMS, TUNED_PARAMS
 
     if method not in ("naive-pomcp", "tuned-pomcp"):
         raise UsageError(f"--params applies to naive-pomcp and tuned-pomcp, not {method!r}")

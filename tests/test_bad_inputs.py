@@ -105,11 +105,11 @@ def _make_checkpoint(root: Path) -> None:
     """A real (untrained) RLModule checkpoint of metadata-rl-pomcp, saved the way RLlib saves one."""
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
+    from rlpomcp.methods import METHODS, module_class
     from rlpomcp.rl.envs import ENVS, EnvConfig
     from rlpomcp.rl.inference import MODULE_SUBDIR
-    from rlpomcp.rl.methods import LEARNING_METHODS, module_class
 
-    method = LEARNING_METHODS.get("metadata-rl-pomcp")
+    method = METHODS.get("metadata-rl-pomcp")
     env = ENVS[str(method.env)](EnvConfig.from_dict({"encoder": method.encoder, "world_pool": 1}).to_dict())
     spec = RLModuleSpec(
         module_class=module_class(method),

@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from scipy.spatial.distance import cdist
+
+from rlpomcp.base import SEKernel
 
 if TYPE_CHECKING:
     from rlpomcp.belief.hyper import RefitSchedule
@@ -64,41 +65,6 @@ def cholesky(K: np.ndarray, what: str = "covariance") -> tuple[np.ndarray, int]:
         f"{what} of {len(K)} samples is not positive definite even with jitter {JITTER_STEPS[-1]:g} x "
         "its mean variance (are the samples finite?)"
     )
-
-
-@dataclass(frozen=True)
-class SEKernel:
-    """Squared-exponential kernel ``s2 * exp(-0.5 * |(x - x') / l|^2)`` plus observation noise.
-
-    Attributes:
-        signal_var: ``s2``, the prior variance of the field.
-        lengthscale: ``l`` in metres, one per axis (or a scalar for all axes).
-        noise_var: observation noise variance added on the diagonal.
-    """
-
-    signal_var: float = 0.1
-    lengthscale: tuple[float, ...] | float = 100.0
-    noise_var: float = 1e-4
-
-    def scales(self, dim: int) -> np.ndarray:
-        """Lengthscales broadcast to ``dim`` axes. Shape ``(dim,)``."""
-        return np.broadcast_to(np.asarray(self.lengthscale, dtype=np.float64), (dim,)).copy()
-
-    def __call__(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Cross-covariance (noise-free). Shapes: ``(n, d), (m, d) -> (n, m)``.
-
-        Squared distances come from coordinate differences (``cdist``) after centring on ``a``'s first
-        point, never from ``|a|^2 + |b|^2 - 2ab``, which cancels catastrophically in real-world frames
-        (UTM eastings of 5e5 m lose all precision at metre spacings).
-        """
-        a = np.asarray(a, dtype=np.float64)
-        b = np.asarray(b, dtype=np.float64)
-        if len(a) == 0 or len(b) == 0:
-            return np.zeros((len(a), len(b)))
-        ls = self.scales(a.shape[1])
-        centre = a[0]
-        d2 = cdist((a - centre) / ls, (b - centre) / ls, "sqeuclidean")
-        return self.signal_var * np.exp(-0.5 * d2)
 
 
 @dataclass(eq=False)

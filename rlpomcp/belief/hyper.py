@@ -139,9 +139,19 @@ def oracle_kernel(
     return fit_kernel(X, y, kernel, float(np.mean(y)), sched)
 
 
+def default_kernel(world: World) -> SEKernel:
+    """The belief's starting kernel: the world's own :attr:`~rlpomcp.world.base.World.kernel` or one
+    scaled to its lattice.
+
+    Lengthscales default to 4 lattice spacings per axis; the signal variance to that of a uniform
+    field on [0, 1] (1/12), since every world rescales its values to [0, 1].
+    """
+    if world.kernel is not None:
+        return world.kernel
+    return SEKernel(signal_var=1.0 / 12.0, lengthscale=tuple(4.0 * world.lattice.spacing), noise_var=1e-4)
+
+
 def oracle_belief(world: World, prior_mean: float = 0.5) -> GPBelief:
     """The ``oracle`` belief factory (``Episode(..., belief_factory=oracle_belief)``): hyperparameters
     fit once on the ground truth, then fixed. For ablations only; every default fits on own samples."""
-    from rlpomcp.ipp import default_kernel
-
     return GPBelief(oracle_kernel(world, default_kernel(world)), world.ndim, prior_mean)

@@ -94,9 +94,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_deploy(args: argparse.Namespace) -> int:
     """Run the deployment; the protocol goes over stdin/stdout, the summary ends it."""
     from rlpomcp.deploy.robot import Deployment, JsonLinesLink, deploy
-    from rlpomcp.evaluation.settings import resolve_method
     from rlpomcp.methods import MethodOptions
     from rlpomcp.rl.policies import checkpoint_for
+    from rlpomcp.rl.settings import resolve_method
 
     args.checkpoint = checkpoint_for(args.method, args.checkpoint)
     if args.checkpoint is not None and not args.checkpoint.exists():

@@ -34,10 +34,10 @@ import numpy as np
 
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
 from rlpomcp.errors import DataError, UsageError
-from rlpomcp.evaluation.settings import episode_config_for
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import MethodOptions, make_policy
 from rlpomcp.records import EpisodeTrace
+from rlpomcp.rl.settings import episode_config_for
 from rlpomcp.world.base import World
 from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.sensors import AlongPath, Point
@@ -203,7 +203,7 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
     if len(start_point) != lattice.ndim or not lattice.contains(np.asarray([start_point], float))[0]:
         raise UsageError(f"start {tuple(start_point)} is not inside the area {spec.area}")
     sensor = Point() if spec.sensor == "point" else AlongPath()
-    info = {"scenario": "deployment", "ground_truth": False, "spacing": spec.spacing}
+    info = {"scenario": "deployment", "spacing": spec.spacing}
     return World(
         "deployment",
         RobotField(link, spec.value_range, *spec.bounds()),
@@ -211,6 +211,7 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
         sensor,
         lattice.nearest_free(np.asarray(start_point, float)),
         info,
+        has_truth=False,
     )
 
 

@@ -42,7 +42,7 @@ class EvaluationResult(NamedTuple):
 
 def experiment_checkpoints(exp_dir: Path) -> list[Path]:
     """The newest checkpoint (with run settings) of every trial directory of a Tune experiment."""
-    from rlpomcp.evaluation.settings import SETTINGS_FILE
+    from rlpomcp.rl.settings import SETTINGS_FILE
 
     exp_dir = Path(exp_dir)
     if not exp_dir.is_dir():
@@ -75,7 +75,7 @@ def evaluate(
     from rlpomcp.evaluation.figures import all_figures
     from rlpomcp.evaluation.report import log_evaluation_run, short_table, write_report
     from rlpomcp.evaluation.run import ROWS_FILE, SETTINGS_FILE, TABLE_FILE, run_evaluation
-    from rlpomcp.evaluation.settings import git_commit
+    from rlpomcp.rl.settings import git_commit
 
     start = time.monotonic()
     out_dir = Path(out_dir)

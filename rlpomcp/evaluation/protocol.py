@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import NamedTuple
 
 from rlpomcp.errors import UsageError
+from rlpomcp.methods import METHODS, classical_methods
 from rlpomcp.objectives import OBJECTIVES
 
 #: The classical methods every evaluation runs beside the trained ones.
-CLASSICAL_METHODS = ("lawnmower", "random", "greedy", "naive-pomcp", "tuned-pomcp", "searched-pomcp")
+CLASSICAL_METHODS = classical_methods()
 #: Baselines the paired differences are taken against.
 BASELINES = ("naive-pomcp", "tuned-pomcp", "searched-pomcp")
 
@@ -104,8 +105,6 @@ class EvalConfig:
                     f"evaluation.objectives: unknown objective {name!r}; "
                     f"known: {', '.join(OBJECTIVES.names())}"
                 )
-        from rlpomcp.methods import METHODS
-
         for name in self.methods:
             if name not in METHODS:
                 raise UsageError(
@@ -169,8 +168,8 @@ def method_entries(classical: tuple[str, ...], checkpoints: list[Path]) -> list[
     (:func:`rlpomcp.rl.policies.checkpoint_for`). Two checkpoints of one method are labelled
     ``method@<trial directory>`` so both stay in the table.
     """
-    from rlpomcp.evaluation.settings import read_settings
     from rlpomcp.rl.policies import checkpoint_for
+    from rlpomcp.rl.settings import read_settings
 
     entries, learned = [], [(read_settings(c).method, Path(c)) for c in checkpoints]
     for name in dict.fromkeys(classical):

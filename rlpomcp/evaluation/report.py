@@ -178,7 +178,7 @@ def log_evaluation_run(
     """
     from mlflow.tracking import MlflowClient
 
-    from rlpomcp.experiments.tracking import ensure_experiment
+    from rlpomcp.tracking import ensure_experiment
 
     client = MlflowClient(tracking_uri=tracking_uri)
     experiment_id = ensure_experiment(client, experiment, artifact_root)

@@ -62,8 +62,8 @@ def episode_base(entries: list[MethodEntry]) -> dict[str, Any]:
     All checkpoints must agree on the rollout budget, seed samples and z-score (UsageError naming the two
     that differ); without checkpoints the :class:`~rlpomcp.ipp.EpisodeConfig` defaults.
     """
-    from rlpomcp.evaluation.settings import FIXED_EPISODE_FIELDS, read_settings
     from rlpomcp.ipp import EpisodeConfig
+    from rlpomcp.rl.settings import FIXED_EPISODE_FIELDS, read_settings
 
     default = EpisodeConfig()
     base = {k: getattr(default, k) for k in FIXED_EPISODE_FIELDS}
@@ -83,7 +83,7 @@ def episode_base(entries: list[MethodEntry]) -> dict[str, Any]:
 
 def check_held_out(entries: list[MethodEntry], keys: list[EpisodeKey]) -> None:
     """UsageError (one line) if any evaluation world comes from a deployment a checkpoint was trained on."""
-    from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.rl.settings import read_settings
 
     worlds = list(dict.fromkeys((k.env, k.world) for k in keys))
     for entry in entries:

@@ -1,261 +1,31 @@
-"""The run settings that travel with a checkpoint, so that every later use rebuilds the trained episodes.
+"""Former home of the run settings, now :mod:`rlpomcp.rl.settings` (a checkpoint's settings belong with the
+checkpoint, in the ``rl`` layer that inference reads them from); kept importable for branches written
+against it."""
 
-A policy's inputs include the remaining rollouts and steps, and its actions only mean something with the
-planner it was trained with; evaluating or deploying it with other episode or planner settings silently
-measures something else. Training therefore writes :data:`SETTINGS_FILE` into every checkpoint directory
-(:class:`RunSettings`), and ``simulate``, ``evaluate``, ``deploy`` and inference rebuild the episode
-(:meth:`RunSettings.episode_config`) and the planner (:meth:`RunSettings.planner_config`) from it.
-"""
+from rlpomcp.rl.settings import (
+    FIXED_EPISODE_FIELDS,
+    SETTINGS_FILE,
+    SETTINGS_FORMAT,
+    RunSettings,
+    episode_config_for,
+    file_sha256,
+    find_settings_file,
+    git_commit,
+    read_settings,
+    resolve_method,
+    write_settings,
+)
 
-from __future__ import annotations
-
-import hashlib
-import json
-import os
-import subprocess
-import tempfile
-from dataclasses import asdict, dataclass, field, fields, replace
-from datetime import UTC, datetime
-from pathlib import Path
-from typing import Any
-
-from rlpomcp import __version__
-from rlpomcp.errors import UsageError
-
-#: The file written into each checkpoint directory.
-SETTINGS_FILE = "rlpomcp_settings.json"
-#: Format of the file; a newer file than the package understands is refused.
-SETTINGS_FORMAT = 1
-#: Episode fields a checkpoint fixes (the move budget may differ: a field team picks its measurements).
-FIXED_EPISODE_FIELDS = ("rollout_budget", "seed_samples", "zscore")
-
-
-def git_commit() -> str:
-    """The commit of the package's checkout (``unknown`` when installed without one)."""
-    root = Path(__file__).resolve().parent.parent.parent
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=True,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return out.stdout.strip() or "unknown"
-
-
-def file_sha256(path: Path) -> str:
-    """Hex sha256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-@dataclass(frozen=True)
-class RunSettings:
-    """Everything that defines the episodes and the planner a policy was trained with.
-
-    Attributes:
-        method: the Table I method trained (``gnn-rl-pomcp``).
-        env: the environment's full ``EnvConfig`` as a dict (scenario, split, objectives, encoder, caps ...).
-        episode: the episode settings (``steps``, ``seed_samples``, ``rollout_budget``, ``zscore``).
-        planner: the planner's full ``POMCPConfig`` as a dict (the env's overrides applied).
-        reward_stats: the reward-normalisation file used (``path``, ``sha256``, ``version``).
-        split: the corpus split trained on (scenario, split name, training windows used, and ``record``:
-            the corpus's split record, :func:`rlpomcp.data.corpus.split_record`).
-        experiment: experiment name and training seed.
-        version: rlpomcp version that trained it.
-        commit: git commit that trained it.
-        created: UTC time the settings were written.
-        format: file format version.
-    """
-
-    method: str
-    env: dict[str, Any]
-    episode: dict[str, Any]
-    planner: dict[str, Any]
-    reward_stats: dict[str, Any] = field(default_factory=dict)
-    split: dict[str, Any] = field(default_factory=dict)
-    experiment: dict[str, Any] = field(default_factory=dict)
-    version: str = __version__
-    commit: str = "unknown"
-    created: str = ""
-    format: int = SETTINGS_FORMAT
-
-    @classmethod
-    def from_env_config(cls, env_config: dict[str, Any], experiment: str = "", seed: int = 0) -> RunSettings:
-        """The settings of a trial whose RLlib ``env_config`` is ``env_config``."""
-        from rlpomcp.data.corpus import split_record
-        from rlpomcp.planner.pomcp import POMCPConfig
-        from rlpomcp.rl.envs import EnvConfig
-        from rlpomcp.rl.reward import DEFAULT_STATS_PATH, RewardStats
-
-        env = EnvConfig.from_dict(dict(env_config))
-        stats_path = Path(env.reward_stats) if env.reward_stats else DEFAULT_STATS_PATH
-        stats = RewardStats.load(env.reward_stats or None)
-        return cls(
-            method=env.method,
-            env=env.to_dict(),
-            episode={
-                "steps": env.steps,
-                "seed_samples": env.seed_samples,
-                "rollout_budget": env.rollout_budget,
-                "zscore": env.zscore,
-            },
-            planner=asdict(POMCPConfig(**env.planner)),
-            reward_stats={
-                "path": "shipped" if stats_path == DEFAULT_STATS_PATH else str(stats_path),
-                "sha256": file_sha256(stats_path),
-                "version": stats.version,
-            },
-            split={
-                "scenario": env.scenario,
-                "split": env.split,
-                "world_pool": env.world_pool,
-                "record": split_record(),
-            },
-            experiment={"name": experiment, "seed": int(seed)},
-            commit=git_commit(),
-            created=datetime.now(UTC).isoformat(timespec="seconds"),
-        )
-
-    @classmethod
-    def from_dict(cls, raw: dict[str, Any], source: str = "settings") -> RunSettings:
-        """Build from the file's dict; a missing key, an unknown key or a newer format is a UsageError."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(raw) - known)
-        missing = sorted({"method", "env", "episode", "planner"} - set(raw))
-        if unknown or missing:
-            raise UsageError(
-                f"{source}: not an rlpomcp settings file (unknown keys {unknown}, missing {missing})"
-            )
-        if int(raw.get("format", 1)) > SETTINGS_FORMAT:
-            raise UsageError(
-                f"{source}: settings format {raw['format']} is newer than this rlpomcp understands "
-                f"({SETTINGS_FORMAT}); upgrade rlpomcp"
-            )
-        return cls(**raw)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict."""
-        return asdict(self)
-
-    def episode_config(self, objective: str, steps: int | None = None):
-        """The :class:`~rlpomcp.ipp.EpisodeConfig` the policy was trained with, for ``objective``.
-
-        ``steps`` overrides the move budget (deploy's ``--measurements``); the rest is as trained.
-        """
-        from rlpomcp.ipp import EpisodeConfig
-
-        e = self.episode
-        return EpisodeConfig(
-            steps=int(steps if steps is not None else e["steps"]),
-            seed_samples=int(e["seed_samples"]),
-            rollout_budget=int(e["rollout_budget"]),
-            objective=objective,
-            zscore=str(e["zscore"]),
-        )
-
-    def planner_config(self):
-        """The :class:`~rlpomcp.planner.pomcp.POMCPConfig` the policy was trained with."""
-        from rlpomcp.planner.pomcp import POMCPConfig
-
-        known = {f.name for f in fields(POMCPConfig)}
-        return POMCPConfig(**{k: v for k, v in self.planner.items() if k in known})
-
-    def check_world(self, world: Any) -> None:
-        """UsageError (one line) if ``world`` comes from a deployment the policy was trained on."""
-        from rlpomcp.data.split import check_not_trained_on
-
-        if "record" in self.split:
-            check_not_trained_on(world, self.split["record"])
-
-    def check_episode(self, episode_config: Any, what: str = "the evaluation") -> None:
-        """UsageError (one line) if ``episode_config`` differs from the training episodes in a fixed field."""
-        for key in FIXED_EPISODE_FIELDS:
-            want, got = self.episode[key], getattr(episode_config, key)
-            if want != got:
-                raise UsageError(
-                    f"the checkpoint of {self.method} was trained with {key}={want}, but {what} uses "
-                    f"{key}={got}; drop the override or pass {key.replace('_', '-')} {want}"
-                )
-
-
-def write_settings(directory: Path | str, settings: RunSettings) -> Path:
-    """Write ``settings`` into ``directory`` atomically (a reader never sees half a file)."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    target = directory / SETTINGS_FILE
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".settings-", suffix=".json")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(settings.to_dict(), fh, indent=2, sort_keys=True)
-        fh.write("\n")
-    os.replace(tmp, target)
-    return target
-
-
-def find_settings_file(checkpoint: Path | str) -> Path | None:
-    """The settings file of ``checkpoint``: in it, or in one of its parents up to the algorithm checkpoint
-    (a module directory lies four levels below it)."""
-    path = Path(checkpoint).resolve()
-    for candidate in [path, *list(path.parents)[:5]]:
-        if (candidate / SETTINGS_FILE).is_file():
-            return candidate / SETTINGS_FILE
-    return None
-
-
-def read_settings(checkpoint: Path | str) -> RunSettings:
-    """The run settings of ``checkpoint`` (UsageError if it has none or they are unreadable)."""
-    found = find_settings_file(checkpoint)
-    if found is None:
-        raise UsageError(
-            f"checkpoint {checkpoint} has no {SETTINGS_FILE} (trained before run settings were recorded?); "
-            "retrain it with this version of rlpomcp"
-        )
-    try:
-        raw = json.loads(found.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise UsageError(f"{found}: unreadable run settings ({err})") from err
-    if not isinstance(raw, dict):
-        raise UsageError(f"{found}: not an rlpomcp settings file")
-    return RunSettings.from_dict(raw, str(found))
-
-
-def resolve_method(method: str | None, checkpoint: Path | str | None) -> str:
-    """The method to run: the one ``checkpoint`` was trained as (``method`` may be left out, and must agree
-    when given), else ``method`` (UsageError when neither is given)."""
-    if checkpoint is None:
-        if not method:
-            raise UsageError("give --method (or a --checkpoint, whose method is read from it)")
-        return method
-    trained = read_settings(checkpoint).method
-    if method and method != trained:
-        raise UsageError(
-            f"checkpoint {checkpoint} was trained as {trained!r}, not {method!r}; "
-            f"drop --method or pass {trained}"
-        )
-    return trained
-
-
-def episode_config_for(
-    checkpoint: Path | str | None,
-    objective: str,
-    steps: int | None = None,
-    overrides: dict[str, Any] | None = None,
-):
-    """The episode settings to run: the checkpoint's (the move budget may be set), else the defaults with
-    ``overrides``; an override that contradicts the checkpoint is a one-line UsageError.
-
-    ``overrides`` holds the fields a user set explicitly (``rollout_budget``, ``seed_samples``, ``zscore``).
-    """
-    from rlpomcp.ipp import EpisodeConfig
-
-    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    if checkpoint is None:
-        return EpisodeConfig(
-            objective=objective, **({"steps": steps} if steps is not None else {}), **overrides
-        )
-    settings = read_settings(checkpoint)
-    config = settings.episode_config(objective, steps)
-    settings.check_episode(replace(config, **overrides), "this run")
-    return config
+__all__ = [
+    "FIXED_EPISODE_FIELDS",
+    "SETTINGS_FILE",
+    "SETTINGS_FORMAT",
+    "RunSettings",
+    "episode_config_for",
+    "file_sha256",
+    "find_settings_file",
+    "git_commit",
+    "read_settings",
+    "resolve_method",
+    "write_settings",
+]

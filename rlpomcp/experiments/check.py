@@ -86,11 +86,11 @@ def check_ppo(exp: ExperimentConfig) -> None:
 def check_env_and_module(exp: ExperimentConfig) -> None:
     """Build each method's environment (reset once) and its RLModule from the experiment's overrides."""
     from rlpomcp.experiments.train import env_config_for, module_spec_for
+    from rlpomcp.methods import METHODS
     from rlpomcp.rl.envs import ENVS
-    from rlpomcp.rl.methods import LEARNING_METHODS
 
     for name in exp.methods:
-        method = LEARNING_METHODS.get(name)
+        method = METHODS.get(name)
         try:
             env = ENVS[str(method.env)](env_config_for(exp, method))
             env.reset(seed=0)

@@ -145,11 +145,11 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
     """Measure training throughput and project the paper's run."""
     from rlpomcp.experiments.bench import bench_train
     from rlpomcp.experiments.config import load_experiment
-    from rlpomcp.rl.methods import LEARNING_METHODS
+    from rlpomcp.methods import METHODS
 
     load_experiment(args.config)
-    if args.method not in LEARNING_METHODS or not LEARNING_METHODS.get(args.method).trainable:
-        trainable = [m for m in LEARNING_METHODS.names() if LEARNING_METHODS.get(m).trainable]
+    if args.method not in METHODS or not METHODS.get(args.method).trainable:
+        trainable = [m for m in METHODS.names() if METHODS.get(m).trainable]
         raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
     figures = bench_train(args.config, args.method, args.iterations)
     if args.json:

@@ -14,7 +14,7 @@ import yaml
 
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EvalConfig
-from rlpomcp.rl.methods import LEARNING_METHODS
+from rlpomcp.methods import METHODS as LEARNING_METHODS
 
 #: Where ``rlpomcp experiment NAME`` looks for ``NAME.yaml``.
 CONFIG_DIR = Path(__file__).resolve().parent.parent.parent / "tune_configs"

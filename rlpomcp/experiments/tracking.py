@@ -10,13 +10,14 @@ episode return and length, the learner's losses, env steps, restarts and time.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 from ray.air.integrations.mlflow import MLflowLoggerCallback
 
-#: MLflow 3's UI opens an experiment on the GenAI traces page unless its kind says otherwise.
-EXPERIMENT_KIND_TAG = ("mlflow.experimentKind", "custom_model_development")
+from rlpomcp.tracking import EXPERIMENT_KIND_TAG, ensure_experiment
+
+__all__ = ["CURVE_KEYS", "EXPERIMENT_KIND_TAG", "ExperimentMLflowCallback", "ensure_experiment", "flatten"]
+
 #: Flattened result keys logged as metrics besides ``train/…`` and ``planner/…``.
 CURVE_KEYS = (
     "env_runners/episode_return_mean",
@@ -59,19 +60,6 @@ def curve_metrics(result: Mapping[str, Any]) -> dict[str, float]:
         and isinstance(v, (int, float))
         and not isinstance(v, bool)
     }
-
-
-def ensure_experiment(client: Any, name: str, artifact_root: Path | None = None) -> str:
-    """The id of MLflow experiment ``name``, created (artifacts under ``artifact_root`` when given) and tagged
-    to open on the runs table."""
-    found = client.get_experiment_by_name(name)
-    if found is None:
-        location = artifact_root.resolve().as_uri() if artifact_root is not None else None
-        experiment_id = client.create_experiment(name, artifact_location=location)
-    else:
-        experiment_id = found.experiment_id
-    client.set_experiment_tag(experiment_id, *EXPERIMENT_KIND_TAG)
-    return experiment_id
 
 
 class ExperimentMLflowCallback(MLflowLoggerCallback):

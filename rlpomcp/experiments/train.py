@@ -27,7 +27,9 @@ from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 
 from rlpomcp.errors import RlpomcpError
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
-from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod, module_class
+from rlpomcp.methods import METHODS as LEARNING_METHODS
+from rlpomcp.methods import MethodSpec as LearningMethod
+from rlpomcp.methods import module_class
 
 logger = logging.getLogger(__name__)
 

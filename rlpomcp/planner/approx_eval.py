@@ -59,8 +59,8 @@ RESEED = 10_000
 def run_pair(scenario: str, objective: str, seed: int, steps: int = 50, noise: bool = False) -> PairedEpisode:
     """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick)."""
     from rlpomcp.ipp import EpisodeConfig, run_episode
-    from rlpomcp.planner.methods import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.params import FixedParameters
+    from rlpomcp.planner.policies import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
     from rlpomcp.scenarios import make_world
 

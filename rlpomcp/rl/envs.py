@@ -5,8 +5,9 @@
   committed moves are executed.
 * :class:`EndToEndEnv` (``"EndToEnd"``): the action is the move itself, ``Discrete(6)`` (the 3-D moves;
   in 2-D worlds moves 4 and 5 are always masked); the observation adds ``action_mask`` (1 for a legal
-  move). An illegal action (a caller that ignores the mask) is replaced by a uniformly random legal move
-  and reported in ``info["illegal_action"]``.
+  move). An illegal action (a caller that ignores the mask) is replaced by the first legal move (the rule
+  inference and deploy apply too, :func:`rlpomcp.base.legal_or_first`) and reported in
+  ``info["illegal_action"]``.
 
 Per episode the objective is drawn from ``objectives`` and the window from ``world_pool`` training
 windows of ``scenario`` (built once per env and cached). The episode ends when the move budget is spent.
@@ -20,6 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rlpomcp.base import legal_or_first
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import Episode, EpisodeConfig
 from rlpomcp.objectives import OBJECTIVES
@@ -202,13 +204,9 @@ class EndToEndEnv(_IPPEnv):
         return super()._obs() | {"action_mask": self.action_mask()}
 
     def step(self, action: int):
-        """Execute the chosen move (a random legal one if it is illegal)."""
+        """Execute the chosen move (the first legal one if it is illegal: the rule of ``legal_or_first``)."""
         assert self.episode is not None, "call reset() first"
-        legal = self.episode.legal_moves()
-        move = int(action)
-        illegal = move not in set(legal.tolist())
-        if illegal:
-            move = int(self.np_random.choice(legal))
+        move, illegal = legal_or_first(int(action), self.episode.legal_moves())
         before = self.episode.step_index
         self.episode.execute([move])
         return self._finish_step(before, 0, {"illegal_action": illegal})

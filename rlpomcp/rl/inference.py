@@ -15,15 +15,16 @@ from typing import Any
 import numpy as np
 import torch
 
+from rlpomcp.base import MethodOptions
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import Episode
-from rlpomcp.methods import MethodOptions
+from rlpomcp.methods import METHODS as LEARNING_METHODS
+from rlpomcp.methods import MethodSpec as LearningMethod
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.records import Decision
 from rlpomcp.rl.actions import action_to_params
 from rlpomcp.rl.encoders import GRAPH_MAX_POINTS, make_encoder
 from rlpomcp.rl.envs import MAX_MOVES
-from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod
 
 #: Where an algorithm checkpoint keeps the trained policy's RLModule.
 MODULE_SUBDIR = Path("learner_group") / "learner" / "rl_module" / "default_policy"
@@ -166,7 +167,7 @@ def _checkpoint(options: MethodOptions, name: str) -> Path:
 def make_learned(name: str, options: MethodOptions):
     """The move policy of learned method ``name`` from ``options.checkpoint``, with the planner settings the
     checkpoint was trained with (its run settings; a checkpoint of another method is a UsageError)."""
-    from rlpomcp.evaluation.settings import read_settings, resolve_method
+    from rlpomcp.rl.settings import read_settings, resolve_method
 
     checkpoint = _checkpoint(options, name)
     resolve_method(name, checkpoint)
@@ -175,7 +176,7 @@ def make_learned(name: str, options: MethodOptions):
     module = load_module(checkpoint)
     if method.env == "EndToEnd":
         return LearnedMovePolicy(module, method)
-    from rlpomcp.planner.methods import PlannerPolicy
+    from rlpomcp.planner.policies import PlannerPolicy
     from rlpomcp.planner.pomcp import POMCPPlanner
 
     planner = POMCPPlanner(settings.planner_config())

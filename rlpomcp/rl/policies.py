@@ -88,7 +88,7 @@ def checkpoint_for(method: str | None, checkpoint: Path | str | None) -> Path | 
         return Path(checkpoint)
     if method is None:
         return None
-    from rlpomcp.rl.methods import LEARNING_METHODS
+    from rlpomcp.methods import METHODS as LEARNING_METHODS
 
     if method not in LEARNING_METHODS or not LEARNING_METHODS.get(method).trainable:
         return None
@@ -139,7 +139,7 @@ def verify_manifest(folder: Path) -> list[str]:
 
 
 def _info(checkpoint: Path, source: str, record: dict[str, Any] | None = None) -> PolicyInfo:
-    from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.rl.settings import read_settings
 
     settings = read_settings(checkpoint)
     fingerprint = str(settings.split.get("record", {}).get("fingerprint", ""))[:12]
@@ -184,7 +184,7 @@ def _last_result(trial_dir: Path) -> dict[str, Any]:
 
 def list_policies(runs: Path | None = None) -> list[PolicyInfo]:
     """The shipped policies, then the newest checkpoint of every trial under ``runs`` (``./runs``)."""
-    from rlpomcp.evaluation.settings import SETTINGS_FILE
+    from rlpomcp.rl.settings import SETTINGS_FILE
 
     found = []
     for method in shipped_methods():

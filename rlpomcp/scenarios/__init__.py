@@ -6,6 +6,10 @@ imported only when a world is built.
 
 Builders have the signature ``build(variant: str | None, seed: int, split: str) -> World`` where
 ``split`` is ``"train"`` or ``"test"`` (held-out) and ``variant=None`` lets the family draw one per seed.
+
+Layer 8 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``); never a layer above.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ real rasters stand in for them (see :mod:`rlpomcp.world.raster` for the field, l
     (no bathymetry) and so without signal: the candidate windows keep clear of it (west edge at
     column 100 or further east). Poses every 5 pixels (30 x 30 poses), 5 x 5 pixel footprint.
 
-The belief's kernel (``info["kernel"]``) has a lengthscale of 1 pose spacing (``srtm``, whose valleys
+The belief's kernel (``World.kernel``) has a lengthscale of 1 pose spacing (``srtm``, whose valleys
 are a few pixels wide) or 4 (``topobathy``) and a noise variance equal to the field's variance within
 one footprint (the pixel-scale roughness the lattice cannot resolve; at least 1e-4). With the
 default 4 spacings and 1e-4 the GP over 25 rough pixels per pose overfits on ``srtm`` (map RMSE above 1).
@@ -180,12 +180,11 @@ def _finish(
         "scenario": "bay-camera",
         "split": split,
         "units": "relative water depth (0 shore, 1 deepest)",
-        "kernel": kernel,
         "kernel_lengthscale_m": float(kernel.scales(2)[0]),
         "kernel_noise_var": kernel.noise_var,
         **info,
     }
-    return raster_world(name, field, water, stride, start, PIXEL_SIZE_M, info)
+    return raster_world(name, field, water, stride, start, PIXEL_SIZE_M, info, kernel)
 
 
 def build_bay_camera(variant: str | None, seed: int, split: str) -> World:

@@ -138,8 +138,8 @@ def build_user_raster_world(path: str | Path, mask: str, seed: int, stride: int 
     info = {
         "scenario": "bay-camera", "variant": "user-raster", "split": "user", "source": str(path),
         "mask_rule": mask, "value_range": (lo, hi), "units": "raster value rescaled to [0, 1]",
-        "kernel": kernel, "kernel_lengthscale_m": float(kernel.scales(2)[0]),
+        "kernel_lengthscale_m": float(kernel.scales(2)[0]),
         "kernel_noise_var": kernel.noise_var, "window_id": f"raster/{Path(path).name}",
     }  # fmt: skip
     name = f"bay-camera/user/{Path(path).stem}/s{seed}"
-    return raster_world(name, field_xy, water_xy, stride, start, PIXEL_SIZE_M, info)
+    return raster_world(name, field_xy, water_xy, stride, start, PIXEL_SIZE_M, info, kernel)

@@ -7,4 +7,9 @@
 * :mod:`rlpomcp.search.paramfile` -- the versioned parameters file it writes and ``searched-pomcp`` reads;
 * :mod:`rlpomcp.search.method` -- the ``searched-pomcp`` method;
 * :mod:`rlpomcp.search.cli` -- ``rlpomcp search-params``.
+
+Layer 14 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``, ``planner``, ``baselines``,
+``rl``, ``evaluation``, ``experiments``); never a layer above.
 """

@@ -10,8 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from rlpomcp.planner.methods import PlannerPolicy
 from rlpomcp.planner.params import PlannerParams
+from rlpomcp.planner.policies import PlannerPolicy
 from rlpomcp.planner.pomcp import POMCPPlanner
 from rlpomcp.search.paramfile import DEFAULT_SCENARIO, SHIPPED_DIR, load_for_objective
 

@@ -11,6 +11,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from rlpomcp.base import SEKernel
 from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.sensors import Sensor
 
@@ -33,7 +34,12 @@ class World:
         lattice: poses, moves and mask.
         sensor: which locations a move senses.
         start: flat index of the start pose (free).
-        info: provenance and facts worth recording (scenario, variable, units, source file, split...).
+        info: provenance and facts worth recording (scenario, variable, units, source file, split...);
+            scalar entries are copied into each episode's trace.
+        kernel: the belief's starting kernel when the world knows a better one than the default scaled to
+            its lattice (:func:`rlpomcp.belief.default_kernel`); None for the default.
+        has_truth: whether ``field`` is a ground truth (False for a real deployment, whose field is the
+            robot's sensor: no map error or world maximum can be computed).
     """
 
     name: str
@@ -42,6 +48,8 @@ class World:
     sensor: Sensor
     start: int
     info: dict[str, Any] = field(default_factory=dict)
+    kernel: SEKernel | None = None
+    has_truth: bool = True
     _eval_points: np.ndarray | None = field(default=None, repr=False)
     _eval_truth: np.ndarray | None = field(default=None, repr=False)
 

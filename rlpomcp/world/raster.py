@@ -25,6 +25,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.interpolate import RegularGridInterpolator
 
+from rlpomcp.base import SEKernel
 from rlpomcp.world.base import World
 from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.sensors import CameraFootprint
@@ -99,6 +100,7 @@ def raster_world(
     start_point: np.ndarray,
     pixel_size: float = 1.0,
     info: dict[str, Any] | None = None,
+    kernel: SEKernel | None = None,
 ) -> World:
     """A camera world over a raster: field from ``grid``, poses every ``stride`` pixels over ``water``.
 
@@ -130,4 +132,5 @@ def raster_world(
         sensor=sensor,
         start=lattice.nearest_free(np.asarray(start_point, dtype=np.float64)),
         info=meta,
+        kernel=kernel,
     )

@@ -27,8 +27,8 @@ def test_experiment_leaves_a_checkpoint_and_a_table(smoke_run):
 
 
 def test_checkpoint_carries_the_run_settings_and_evaluation_uses_them(smoke_run):
-    from rlpomcp.evaluation.settings import read_settings
     from rlpomcp.methods import MethodOptions, make_policy
+    from rlpomcp.rl.settings import read_settings
 
     report, _ = smoke_run
     ckpt = report.trials[0].checkpoint
@@ -47,7 +47,7 @@ def test_checkpoint_carries_the_run_settings_and_evaluation_uses_them(smoke_run)
 
 def test_a_checkpoint_refuses_worlds_from_its_training_deployments(smoke_run):
     from rlpomcp.errors import UsageError
-    from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.rl.settings import read_settings
     from rlpomcp.scenarios import make_world
 
     report, _ = smoke_run

@@ -23,7 +23,7 @@ def make_world(shape: tuple[int, int, int] = (20, 20, 10), spacing: float = 25.0
     lattice = Lattice(np.zeros(3), np.full(3, spacing), np.ones(shape, dtype=bool))
     start = lattice.nearest_free(np.array([250.0, 250.0, 100.0]))
     kernel = SEKernel(signal_var=1.0 / 12.0, lengthscale=(100.0, 100.0, 100.0), noise_var=1e-4)
-    return World("test/analytic", analytic_field, lattice, AlongPath(n_points), start, {"kernel": kernel})
+    return World("test/analytic", analytic_field, lattice, AlongPath(n_points), start, kernel=kernel)
 
 
 def make_episode(
@@ -39,7 +39,7 @@ def make_episode(
     config = EpisodeConfig(
         steps=steps, seed_samples=min(n_samples, 5), rollout_budget=budget, objective=objective, zscore=zscore
     )
-    belief = GPBelief(world.info["kernel"], world.ndim, 0.5)
+    belief = GPBelief(world.kernel, world.ndim, 0.5)
     ep = Episode(world, config, seed, belief=belief)
     rng = np.random.default_rng(seed + 1000)
     pose = ep.pose

@@ -23,12 +23,12 @@ def _field(p: np.ndarray) -> np.ndarray:
 
 def camera_world(pixels: int = 5) -> World:
     lattice = Lattice(np.zeros(2), np.full(2, float(pixels)), np.ones((8, 8), dtype=bool))
-    return World("test/camera", _field, lattice, CameraFootprint(pixels, 1.0), 27, {"kernel": KERNEL})
+    return World("test/camera", _field, lattice, CameraFootprint(pixels, 1.0), 27, kernel=KERNEL)
 
 
 def point_world() -> World:
     lattice = Lattice(np.zeros(2), np.full(2, 5.0), np.ones((8, 8), dtype=bool))
-    return World("test/points", _field, lattice, Point(), 27, {"kernel": KERNEL})
+    return World("test/points", _field, lattice, Point(), 27, kernel=KERNEL)
 
 
 def test_group_keeps_first_appearance_order() -> None:

@@ -20,7 +20,7 @@ KERNEL = SEKernel(signal_var=0.1, lengthscale=10.0, noise_var=1e-4)
 def line_world(n: int = 3) -> World:
     """``n`` poses 10 m apart along x (2-D, one row): only left (0) and right (1) are ever legal."""
     lattice = Lattice(np.zeros(2), np.full(2, 10.0), np.ones((n, 1), dtype=bool))
-    return World("test/line", lambda p: 0.1 * p[:, 0] / 10.0, lattice, Point(), n // 2, {"kernel": KERNEL})
+    return World("test/line", lambda p: 0.1 * p[:, 0] / 10.0, lattice, Point(), n // 2, kernel=KERNEL)
 
 
 def line_episode(world: World, steps: int = 10, budget: int = 1000, sample_at: float = 0.0) -> Episode:
@@ -119,7 +119,7 @@ def test_only_legal_moves_are_simulated() -> None:
     from rlpomcp.world import AlongPath
 
     kernel = SEKernel(1 / 12, 100.0, 1e-4)
-    world = World("test/masked", analytic_field, lattice, AlongPath(3), 0, {"kernel": kernel})
+    world = World("test/masked", analytic_field, lattice, AlongPath(3), 0, kernel=kernel)
     ep = make_episode(world, n_samples=20)
     planner = POMCPPlanner()
     d = planner.plan(ep, PlannerParams(rollouts=50, gamma=0.9, ttest_p=0.2, max_depth=8))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from rlpomcp.base import legal_or_first
 from rlpomcp.rl.encoders import ENCODERS, GRAPH_MAX_POINTS, GraphEncoder, thin_indices
 from rlpomcp.rl.envs import EndToEndEnv, ParameterSelectionEnv
 from rlpomcp.rl.reward import ObjectiveStats, RewardStats, shaped_reward
@@ -42,8 +43,16 @@ def test_2d_world_masks_the_vertical_moves(reward_stats):
 def test_illegal_action_is_replaced_and_reported(reward_stats):
     env = EndToEndEnv(_cfg(reward_stats, scenario="light-field", encoder="metadata"))
     env.reset(seed=0)
+    start, first_legal = env.episode.pose, int(env.episode.legal_moves()[0])
     _, _, _, _, info = env.step(5)
     assert info["illegal_action"] and env.episode.step_index == 1
+    assert env.episode.pose == env.episode.world.lattice.step(start, first_legal)
+
+
+def test_the_illegal_move_rule_keeps_legal_moves_and_replaces_others_by_the_first_legal():
+    legal = np.array([2, 0, 3])
+    assert legal_or_first(3, legal) == (3, False)
+    assert legal_or_first(5, legal) == (2, True)
 
 
 def test_parameter_selection_episode_ends_at_the_move_budget(reward_stats):

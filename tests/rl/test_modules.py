@@ -86,10 +86,10 @@ def _lstm() -> LSTMModule:
 
 
 def test_lstm_carries_state_and_resets():
+    from rlpomcp.methods import METHODS
     from rlpomcp.rl.inference import ModuleActor
-    from rlpomcp.rl.methods import LEARNING_METHODS
 
-    actor = ModuleActor(_lstm(), LEARNING_METHODS.get("lstm-rl-pomcp"))
+    actor = ModuleActor(_lstm(), METHODS.get("lstm-rl-pomcp"))
     obs = {"meta": np.ones(7, np.float32), "last": np.full(4, 0.5, np.float32)}
     first = actor.act(obs)
     h1 = actor.state["h"].clone()

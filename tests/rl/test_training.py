@@ -7,7 +7,7 @@ import pytest
 
 from rlpomcp.experiments.config import parse_experiment
 from rlpomcp.experiments.train import ppo_config
-from rlpomcp.rl.methods import LEARNING_METHODS, trainable_methods
+from rlpomcp.methods import METHODS, classical_methods, trainable_methods
 
 
 def _tiny(stats, method: str):
@@ -31,12 +31,16 @@ def _tiny(stats, method: str):
     return ppo_config(exp, method, seed=0)
 
 
-def test_table_one_has_eight_methods_six_trainable():
-    assert len(LEARNING_METHODS.names()) == 8
+def test_one_registry_holds_table_one_with_six_trainable_methods_and_the_baselines():
+    table_one = {"naive-pomcp", "tuned-pomcp", *trainable_methods()}
+    assert len(table_one) == 8 and table_one <= set(METHODS.names())
+    assert classical_methods() == (
+        "lawnmower", "random", "greedy", "naive-pomcp", "tuned-pomcp", "searched-pomcp"
+    )  # fmt: skip
     assert sorted(trainable_methods()) == sorted(
         ["gnn-rl", "lstm-rl", "metadata-rl-pomcp", "fixed-length-rl-pomcp", "gnn-rl-pomcp", "lstm-rl-pomcp"]
     )
-    assert {LEARNING_METHODS.get(m).env for m in trainable_methods()} == {"ParameterSelection", "EndToEnd"}
+    assert {METHODS.get(m).env for m in trainable_methods()} == {"ParameterSelection", "EndToEnd"}
 
 
 @pytest.mark.parametrize("method", ["naive-pomcp", "tuned-pomcp"])
@@ -76,7 +80,7 @@ def test_checkpoint_restores_identical_actions(ray_session, reward_stats, tmp_pa
         live = algo.get_module()
     finally:
         algo.stop()
-    spec = LEARNING_METHODS.get(method)
+    spec = METHODS.get(method)
     restored = ModuleActor(load_module(path), spec)
     trained = ModuleActor(live, spec)
     episode = Episode(make_world("ocean-ctd", 1, "test"), EpisodeConfig(steps=10), seed=1)

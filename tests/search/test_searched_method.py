@@ -7,8 +7,8 @@ import pytest
 from rlpomcp.errors import DataError
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import METHODS
-from rlpomcp.planner.methods import PlannerPolicy
 from rlpomcp.planner.params import PlannerParams
+from rlpomcp.planner.policies import PlannerPolicy
 from rlpomcp.planner.pomcp import POMCPPlanner
 from rlpomcp.scenarios import make_world
 from rlpomcp.search.method import SearchedParameters

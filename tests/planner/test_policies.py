@@ -8,8 +8,8 @@ from planner_worlds import make_episode
 
 from rlpomcp.ipp import Episode, EpisodeConfig, run_episode
 from rlpomcp.methods import MethodOptions, make_policy
-from rlpomcp.planner.methods import NAIVE_PARAMS, BetaRolloutSchedule, PlannerPolicy
 from rlpomcp.planner.params import PlannerParams
+from rlpomcp.planner.policies import NAIVE_PARAMS, BetaRolloutSchedule, PlannerPolicy
 from rlpomcp.planner.pomcp import POMCPPlanner
 from rlpomcp.world import World
 
