@@ -44,6 +44,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from rlpomcp import argtypes
+from rlpomcp.base import EPISODE_DEFAULTS
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +102,10 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     q.add_argument("--rollouts", type=int, default=300, help="rollouts per plan (default 300)")
     q.add_argument("--depth", type=int, default=15, help="planning depth (default 15)")
     q.add_argument(
-        "--episode-steps", type=int, default=50, help="steps of the naive-pomcp episode (default 50; 0: none)"
+        "--episode-steps",
+        type=int,
+        default=EPISODE_DEFAULTS.steps,
+        help=f"steps of the naive-pomcp episode (default {EPISODE_DEFAULTS.steps}; 0: none)",
     )
     q.add_argument("--json", action="store_true", help="print JSON")
     q.set_defaults(func=cmd_bench_planner)
@@ -120,7 +124,7 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
     from rlpomcp.belief.gp import GPBelief
     from rlpomcp.ipp import Episode, EpisodeConfig, default_kernel
 
-    config = EpisodeConfig(steps=50, seed_samples=1, rollout_budget=budget)
+    config = EpisodeConfig(steps=EPISODE_DEFAULTS.steps, seed_samples=1, rollout_budget=budget)
     belief = GPBelief(default_kernel(world), world.ndim, 0.5)
     episode = Episode(world, config, seed, belief=belief)
     rng = np.random.default_rng(seed + 1)
@@ -136,7 +140,7 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
 #: The scenarios of ``--scenario all``.
 ALL_SCENARIOS = ("ocean-ctd", "lake-chlorophyll", "bay-camera:srtm", "bay-camera:topobathy", "light-field")
 #: Moves whose belief size ``--scenario all`` plans against.
-ALL_MOVES = 50
+ALL_MOVES = EPISODE_DEFAULTS.steps
 #: The paper's bar for the planner's speed, generator calls per second on one core.
 TARGET_CALLS_PER_S = 50_000
 
@@ -149,7 +153,7 @@ def run_planner_bench(
     reference_sims: int = 20,
     rollouts: int = 300,
     depth: int = 15,
-    episode_steps: int = 50,
+    episode_steps: int = EPISODE_DEFAULTS.steps,
     belief: str = "auto",
 ) -> PlannerBench:
     """Run the benchmark (module docstring) and return its figures (smaller settings for tests)."""
@@ -240,10 +244,9 @@ def _run(args: argparse.Namespace) -> PlannerBench:
 
 def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS) -> dict[str, Any]:
     """``--scenario all``: one row per scenario (module docstring)."""
-    from rlpomcp.ipp import EpisodeConfig
     from rlpomcp.planner.rows import EdgeTable
 
-    seed_samples = EpisodeConfig().seed_samples
+    seed_samples = EPISODE_DEFAULTS.seed_samples
     table: dict[str, Any] = {}
     for scenario in scenarios:
         k = EdgeTable.build(_world(scenario, args.seed)).k

@@ -8,8 +8,8 @@ With ``I = mu(x) - max mu(X#)`` (``X#`` the locations sampled so far) and ``Z = 
 
 The paper writes ``Z = I / sigma^2``; it is available as ``zscore="paper"``. The textbook ``I / sigma``
 (``zscore="textbook"``) is the default. During planning ``mu(x)`` is the GP mean; for the environment
-reward it is the true value at the sample (DESIGN.md), while ``sigma`` and ``max mu(X#)`` come from the
-belief before the sample is added.
+reward it is the true value at the sample (the reward is what the robot really found), while ``sigma``
+and ``max mu(X#)`` come from the belief before the sample is added.
 
 Layer 2 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
 ``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``); never a layer above.
@@ -65,6 +65,8 @@ OBJECTIVES: Registry = Registry("objective")
 OBJECTIVES.register("entropy", entropy, "differential entropy of the belief at the sample")
 OBJECTIVES.register("ei", expected_improvement, "expected improvement over the best mean sampled so far")
 OBJECTIVES.register("pi", probability_of_improvement, "probability of improvement over the best mean so far")
+#: The objective names, in registry order (the order of :meth:`Objective.one_hot` and the kernels' codes).
+OBJECTIVE_NAMES: tuple[str, ...] = tuple(OBJECTIVES.names())
 
 
 @dataclass(frozen=True)
@@ -85,6 +87,16 @@ class Objective:
     def total(self, mean: np.ndarray, var: np.ndarray, best: float) -> float:
         """The move's reward: the sum over its sensed locations."""
         return float(np.sum(self.values(mean, var, best)))
+
+    @property
+    def code(self) -> int:
+        """The objective's position in :data:`OBJECTIVE_NAMES`: the code the compiled planner switches on."""
+        return OBJECTIVE_NAMES.index(self.name)
+
+    @property
+    def zscore_code(self) -> int:
+        """The convention's position in :data:`ZSCORES` (0 ``I / sigma``, 1 ``I / sigma^2``)."""
+        return ZSCORES.index(self.zscore)
 
     @property
     def uses_best(self) -> bool:

@@ -1,4 +1,5 @@
-"""String registries for the names users type (scenarios, methods, objectives, encoders).
+"""String registries for the names users type (scenarios, methods, objectives, encoders), and the one
+dict -> dataclass loader (:func:`load_dataclass`: the keys of a settings dict are names users type too).
 
 A lookup of an unknown name raises :class:`~rlpomcp.errors.UsageError` listing the valid names, so the
 CLI can print it as one line. Entries may be given lazily as ``"module:attribute"`` strings so that
@@ -10,8 +11,9 @@ Layer 1 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the lay
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator, Mapping
 from typing import Any, Generic, TypeVar
 
 from rlpomcp.errors import UsageError
@@ -66,3 +68,36 @@ def choose(kind: str, value: Any, allowed: list[str] | tuple[str, ...]) -> Any:
     if value not in allowed:
         raise UsageError(f"unknown {kind} {value!r}; choose one of: {', '.join(allowed)}")
     return value
+
+
+def check_keys(cls: type, raw: Mapping[str, Any], where: str) -> None:
+    """UsageError naming ``where.key`` and the known keys if ``raw`` has a key dataclass ``cls`` lacks."""
+    known = [f.name for f in dataclasses.fields(cls) if f.init]
+    unknown = [k for k in raw if k not in known]
+    if unknown:
+        keys = ", ".join(f"{where}.{k}" for k in unknown)
+        raise UsageError(f"unknown key {keys}; known keys of {where}: {', '.join(known)}")
+
+
+def load_dataclass(
+    cls: type[T], raw: Mapping[str, Any] | None, where: str, ignore: Collection[str] = ()
+) -> T:
+    """Dataclass ``cls`` from the mapping ``raw`` (None: every default), rejecting unknown keys.
+
+    Every settings dict of the package (environment, run settings, planner, model config, manifest entry)
+    is read through here, so an unknown key is always the same one-line UsageError naming ``where.key``
+    and the known keys, never silently dropped. Keys in ``ignore`` that ``cls`` does not declare are
+    skipped (what another library adds, e.g. RLlib's own ``model_config`` keys); a missing required key or
+    a value the dataclass refuses is a UsageError too.
+    """
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, Mapping):
+        raise UsageError(f"{where}: expected a mapping, got {type(raw).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    values = {str(k): v for k, v in raw.items() if k in names or k not in ignore}
+    check_keys(cls, values, where)
+    try:
+        return cls(**values)
+    except TypeError as err:
+        raise UsageError(f"{where}: {err}") from err

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from rlpomcp import argtypes
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy
@@ -75,7 +76,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=argtypes.bounded_int(0, MAX_ROLLOUT_BUDGET),
         default=None,
         help=f"planner rollouts for the whole episode, 0 to {MAX_ROLLOUT_BUDGET:,} "
-        "(default 5000, or the checkpoint's)",
+        f"(default {EPISODE_DEFAULTS.rollout_budget}, or the checkpoint's)",
     )
     p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint (learned methods)")
     p.add_argument(

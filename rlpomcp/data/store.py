@@ -22,7 +22,7 @@ import os
 import re
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import pandas as pd
 
 from rlpomcp.data.quality import QualityConfig, assess, filter_rows, read_reject_list
+from rlpomcp.registry import load_dataclass
 
 if TYPE_CHECKING:
     from rlpomcp.data.readers import Trajectory
@@ -117,9 +118,8 @@ class ManifestEntry:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ManifestEntry:
-        """Build from a manifest dict, ignoring keys this version does not know."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in d.items() if k in names})
+        """Build from a manifest dict; a key this version does not know is a UsageError, not dropped."""
+        return load_dataclass(cls, d, f"manifest entry {d.get('dataset_id', '?')}")
 
 
 class VerifyProblem(NamedTuple):

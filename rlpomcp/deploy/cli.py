@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from rlpomcp import argtypes
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
 from rlpomcp.errors import RlpomcpError, UsageError
 
@@ -70,8 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--measurements",
         type=argtypes.bounded_int(1, MAX_MEASUREMENTS),
-        default=50,
-        help=f"the move budget, 1 to {MAX_MEASUREMENTS:,} (default 50)",
+        default=EPISODE_DEFAULTS.steps,
+        help=f"the move budget, 1 to {MAX_MEASUREMENTS:,} (default {EPISODE_DEFAULTS.steps})",
     )
     p.add_argument("--objective", default="entropy", help="entropy, ei or pi")
     p.add_argument(

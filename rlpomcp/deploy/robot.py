@@ -32,6 +32,7 @@ from typing import IO, Any, Protocol
 
 import numpy as np
 
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
 from rlpomcp.errors import DataError, UsageError
 from rlpomcp.ipp import run_episode
@@ -107,7 +108,7 @@ class Deployment:
 
     area: tuple[float, float, float, float]
     spacing: float
-    measurements: int = 50
+    measurements: int = EPISODE_DEFAULTS.steps
     objective: str = "entropy"
     start: tuple[float, ...] | None = None
     sensor: str = "point"

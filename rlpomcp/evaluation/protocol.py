@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 from rlpomcp.errors import UsageError
 from rlpomcp.methods import METHODS, classical_methods
-from rlpomcp.objectives import OBJECTIVES
+from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
 
 #: The classical methods every evaluation runs beside the trained ones.
 CLASSICAL_METHODS = classical_methods()
@@ -76,7 +76,7 @@ class EvalConfig:
 
     size: str = "quick"
     environments: tuple[str, ...] = ()
-    objectives: tuple[str, ...] = ("entropy", "ei", "pi")
+    objectives: tuple[str, ...] = OBJECTIVE_NAMES
     methods: tuple[str, ...] = CLASSICAL_METHODS
     steps: int = 0
     worlds: int = 0

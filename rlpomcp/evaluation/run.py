@@ -23,6 +23,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EpisodeKey, EvalConfig, MethodEntry, episode_keys
 from rlpomcp.records import Decision, EvalEpisode
@@ -62,11 +63,9 @@ def episode_base(entries: list[MethodEntry]) -> dict[str, Any]:
     All checkpoints must agree on the rollout budget, seed samples and z-score (UsageError naming the two
     that differ); without checkpoints the :class:`~rlpomcp.ipp.EpisodeConfig` defaults.
     """
-    from rlpomcp.ipp import EpisodeConfig
     from rlpomcp.rl.settings import FIXED_EPISODE_FIELDS, read_settings
 
-    default = EpisodeConfig()
-    base = {k: getattr(default, k) for k in FIXED_EPISODE_FIELDS}
+    base = {k: getattr(EPISODE_DEFAULTS, k) for k in FIXED_EPISODE_FIELDS}
     seen: tuple[str, dict[str, Any]] | None = None
     for entry in entries:
         if entry.checkpoint is None:

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from rlpomcp import argtypes
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 
 
@@ -57,10 +58,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--steps",
         type=argtypes.bounded_int(1, 10_000),
-        default=50,
-        help="moves per episode, 1 to 10,000 (default 50)",
+        default=EPISODE_DEFAULTS.steps,
+        help=f"moves per episode, 1 to 10,000 (default {EPISODE_DEFAULTS.steps})",
     )
-    p.add_argument("--out", type=Path, default=None, help="file to write (default: the shipped one)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reward_stats.json"),
+        help="file to write (default ./reward_stats.json; in a checkout, pass "
+        "rlpomcp/assets/reward_stats.json to replace the shipped one)",
+    )
     p.set_defaults(func=cmd_reward_stats)
 
 
@@ -163,10 +170,10 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
 
 def cmd_reward_stats(args: argparse.Namespace) -> int:
     """Measure and write the reward statistics file."""
-    from rlpomcp.rl.reward import DEFAULT_STATS_PATH, measure_reward_stats
+    from rlpomcp.rl.reward import measure_reward_stats
 
     stats = measure_reward_stats(args.scenario, windows=args.windows, steps=args.steps)
-    out = args.out or DEFAULT_STATS_PATH
-    Path(out).write_text(stats.to_json())
+    out = Path(args.out)
+    out.write_text(stats.to_json())
     print(f"wrote {out}")
     return 0

@@ -6,7 +6,7 @@ Every error names the offending key (``scale.num_env_runners=-1 must be >= 0``).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +15,16 @@ import yaml
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EvalConfig
 from rlpomcp.methods import METHODS as LEARNING_METHODS
+from rlpomcp.registry import check_keys
 
-#: Where ``rlpomcp experiment NAME`` looks for ``NAME.yaml``.
-CONFIG_DIR = Path(__file__).resolve().parent.parent.parent / "tune_configs"
+#: The experiment files shipped in the package (``rlpomcp/tune_configs``, the checkout's ``tune_configs/``).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "tune_configs"
+
+
+def config_dirs() -> tuple[Path, ...]:
+    """Where ``rlpomcp experiment NAME`` looks for ``NAME.yaml``, in order: ``./tune_configs`` (the user's
+    own files, in the current directory), then the package's."""
+    return tuple(dict.fromkeys([Path.cwd() / "tune_configs", CONFIG_DIR]))
 
 
 @dataclass(frozen=True)
@@ -148,10 +155,7 @@ def _typed(cls: type, raw: Any, where: str) -> Any:
         raw = {}
     if not isinstance(raw, dict):
         raise UsageError(f"{where}: expected a mapping, got {type(raw).__name__}")
-    known = {f.name: f for f in fields(cls)}
-    for key in raw:
-        if key not in known:
-            raise UsageError(f"unknown key {where}.{key}; known keys of {where}: {', '.join(known)}")
+    check_keys(cls, raw, where)
     values: dict[str, Any] = {}
     for key, value in raw.items():
         default = getattr(cls(), key)
@@ -195,10 +199,7 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
     """Validate a loaded YAML document into an :class:`ExperimentConfig` (UsageError naming the key)."""
     if not isinstance(raw, dict):
         raise UsageError(f"{name}: the file must be a mapping of sections")
-    known = {f.name for f in fields(ExperimentConfig)}
-    for key in raw:
-        if key not in known:
-            raise UsageError(f"unknown key {key!r} in {name}; known keys: {', '.join(sorted(known))}")
+    check_keys(ExperimentConfig, raw, name)
     raw = dict(raw)
     raw.setdefault("name", name)
     sections = {k: _typed(cls, raw.pop(k, None), k) for k, cls in _SECTIONS.items()}
@@ -250,12 +251,13 @@ def _check_consistency(exp: ExperimentConfig) -> None:
 
 
 def load_experiment(name_or_path: str | Path) -> ExperimentConfig:
-    """Read ``tune_configs/<name>.yaml`` (or a path to a YAML file) and validate it."""
+    """Read ``tune_configs/<name>.yaml`` (:func:`config_dirs`; or a path to a YAML file) and validate it."""
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
-        path = CONFIG_DIR / f"{name_or_path}.yaml"
+        found = [d / f"{name_or_path}.yaml" for d in config_dirs() if (d / f"{name_or_path}.yaml").is_file()]
+        path = found[0] if found else CONFIG_DIR / f"{name_or_path}.yaml"
     if not path.exists():
-        names = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+        names = sorted({p.stem for d in config_dirs() for p in d.glob("*.yaml")})
         raise UsageError(
             f"no experiment {str(name_or_path)!r} ({path}); known experiments: {', '.join(names)}"
         )

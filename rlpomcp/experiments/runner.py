@@ -1,7 +1,8 @@
 """``rlpomcp experiment NAME``: train the Tune grid, evaluate against the baseline, log it all to MLflow.
 
 How to run: ``make experiment NAME=quickstart`` (or ``rlpomcp experiment quickstart``; ``--resume``
-continues an interrupted run). Results to expect for ``quickstart`` on a 2-core machine: 10 PPO updates of
+continues an interrupted run). Results to expect for ``quickstart`` on a 2-core machine (about 2 minutes
+when the cores are idle, README "What to expect"): 10 PPO updates of
 200 env steps (one line each on stderr), then the evaluation protocol's short table (every classical method
 and the trained policy on entropy, EI and PI over held-out Ocean-CTD windows, means with 95 % CIs and the
 normalised change against naive-pomcp). So few updates do not make a good policy: the table shows the

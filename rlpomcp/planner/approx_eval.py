@@ -30,8 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from rlpomcp.base import EPISODE_DEFAULTS
+from rlpomcp.objectives import OBJECTIVE_NAMES
+
 DEFAULT_SCENARIOS = ("bay-camera:srtm", "bay-camera:topobathy")
-OBJECTIVES = ("entropy", "ei", "pi")
+OBJECTIVES = OBJECTIVE_NAMES
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,9 @@ class PairedEpisode:
 RESEED = 10_000
 
 
-def run_pair(scenario: str, objective: str, seed: int, steps: int = 50, noise: bool = False) -> PairedEpisode:
+def run_pair(
+    scenario: str, objective: str, seed: int, steps: int = EPISODE_DEFAULTS.steps, noise: bool = False
+) -> PairedEpisode:
     """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick)."""
     from rlpomcp.ipp import EpisodeConfig, run_episode
     from rlpomcp.planner.params import FixedParameters
@@ -144,7 +149,12 @@ def register_approx(bench: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
     p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
     p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
-    p.add_argument("--steps", type=int, default=50, help="moves per episode (default 50)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=EPISODE_DEFAULTS.steps,
+        help=f"moves per episode (default {EPISODE_DEFAULTS.steps})",
+    )
     p.add_argument("--noise", action="store_true", help="also run the reseeded exact yardstick")
     p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
     p.add_argument("--json", action="store_true", help="print JSON")

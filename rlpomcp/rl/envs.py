@@ -15,16 +15,17 @@ windows of ``scenario`` (built once per env and cached). The episode ends when t
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from rlpomcp.base import legal_or_first
+from rlpomcp.base import EPISODE_DEFAULTS, EpisodeConfig, legal_or_first
 from rlpomcp.errors import UsageError
-from rlpomcp.ipp import Episode, EpisodeConfig
-from rlpomcp.objectives import OBJECTIVES
+from rlpomcp.ipp import Episode
+from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
+from rlpomcp.registry import load_dataclass
 from rlpomcp.rl.actions import action_to_params
 from rlpomcp.rl.encoders import ENCODERS, GRAPH_MAX_POINTS, make_encoder
 from rlpomcp.rl.reward import RewardStats, shaped_reward
@@ -55,14 +56,14 @@ class EnvConfig:
 
     scenario: str = "ocean-ctd"
     split: str = "train"
-    objectives: tuple[str, ...] = ("entropy", "ei", "pi")
+    objectives: tuple[str, ...] = OBJECTIVE_NAMES
     encoder: str = "graph"
     max_points: int = GRAPH_MAX_POINTS
-    steps: int = 50
-    rollout_budget: int = 5000
-    seed_samples: int = 5
+    steps: int = EPISODE_DEFAULTS.steps
+    rollout_budget: int = EPISODE_DEFAULTS.rollout_budget
+    seed_samples: int = EPISODE_DEFAULTS.seed_samples
     world_pool: int = 64
-    zscore: str = "textbook"
+    zscore: str = EPISODE_DEFAULTS.zscore
     reward_stats: str = ""
     planner: dict[str, Any] = field(default_factory=dict)
     method: str = ""
@@ -81,14 +82,11 @@ class EnvConfig:
     @classmethod
     def from_dict(cls, raw: dict[str, Any] | None) -> EnvConfig:
         """Build from a plain dict (an RLlib ``EnvContext`` too); unknown keys raise a UsageError."""
-        raw = dict(raw or {})
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(raw) - known)
-        if unknown:
-            raise UsageError(
-                f"unknown env key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(known))}"
-            )
-        return cls(**raw)
+        return load_dataclass(cls, dict(raw or {}), "env")
+
+    def episode_config(self, objective: str) -> EpisodeConfig:
+        """The settings of this environment's episodes of ``objective``."""
+        return EpisodeConfig(self.steps, self.seed_samples, self.rollout_budget, objective, self.zscore)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for RLlib's ``env_config`` and MLflow."""
@@ -125,14 +123,11 @@ class _IPPEnv(gym.Env):
         objective = str(
             options.get("objective", self.cfg.objectives[self.np_random.integers(len(self.cfg.objectives))])
         )
-        episode_config = EpisodeConfig(
-            steps=self.cfg.steps,
-            seed_samples=self.cfg.seed_samples,
-            rollout_budget=self.cfg.rollout_budget,
-            objective=objective,
-            zscore=self.cfg.zscore,
+        return Episode(
+            self._world(window),
+            self.cfg.episode_config(objective),
+            seed=int(self.np_random.integers(2**31 - 1)),
         )
-        return Episode(self._world(window), episode_config, seed=int(self.np_random.integers(2**31 - 1)))
 
     def _obs(self) -> dict[str, np.ndarray]:
         assert self.episode is not None

@@ -20,7 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
+from rlpomcp.objectives import OBJECTIVE_NAMES
 
 #: The versioned statistics shipped with the package.
 DEFAULT_STATS_PATH = Path(__file__).resolve().parent.parent / "assets" / "reward_stats.json"
@@ -85,8 +87,8 @@ def shaped_reward(
 def measure_reward_stats(
     scenario: str = "ocean-ctd",
     windows: int = 20,
-    steps: int = 50,
-    objectives: tuple[str, ...] = ("entropy", "ei", "pi"),
+    steps: int = EPISODE_DEFAULTS.steps,
+    objectives: tuple[str, ...] = OBJECTIVE_NAMES,
     seed: int = 0,
 ) -> RewardStats:
     """Measure ``mu_obj, sigma_obj`` from random legal moves on ``windows`` training windows."""

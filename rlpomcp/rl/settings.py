@@ -14,13 +14,15 @@ import json
 import os
 import subprocess
 import tempfile
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from rlpomcp import __version__
+from rlpomcp.base import EpisodeConfig
 from rlpomcp.errors import UsageError
+from rlpomcp.registry import load_dataclass
 
 #: The file written into each checkpoint directory.
 SETTINGS_FILE = "rlpomcp_settings.json"
@@ -33,6 +35,8 @@ FIXED_EPISODE_FIELDS = ("rollout_budget", "seed_samples", "zscore")
 def git_commit() -> str:
     """The commit of the package's checkout (``unknown`` when installed without one)."""
     root = Path(__file__).resolve().parent.parent.parent
+    if not (root / "pyproject.toml").is_file():  # installed: site-packages may sit inside another repo
+        return "unknown"
     try:
         out = subprocess.run(
             ["git", "-C", str(root), "rev-parse", "HEAD"],
@@ -97,12 +101,9 @@ class RunSettings:
             method=env.method,
             env=env.to_dict(),
             episode={
-                "steps": env.steps,
-                "seed_samples": env.seed_samples,
-                "rollout_budget": env.rollout_budget,
-                "zscore": env.zscore,
+                k: v for k, v in asdict(env.episode_config(env.objectives[0])).items() if k != "objective"
             },
-            planner=asdict(POMCPConfig(**env.planner)),
+            planner=asdict(load_dataclass(POMCPConfig, env.planner, "env planner")),
             reward_stats={
                 "path": "shipped" if stats_path == DEFAULT_STATS_PATH else str(stats_path),
                 "sha256": file_sha256(stats_path),
@@ -122,46 +123,33 @@ class RunSettings:
     @classmethod
     def from_dict(cls, raw: dict[str, Any], source: str = "settings") -> RunSettings:
         """Build from the file's dict; a missing key, an unknown key or a newer format is a UsageError."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(raw) - known)
         missing = sorted({"method", "env", "episode", "planner"} - set(raw))
-        if unknown or missing:
-            raise UsageError(
-                f"{source}: not an rlpomcp settings file (unknown keys {unknown}, missing {missing})"
-            )
+        if missing:
+            raise UsageError(f"{source}: not an rlpomcp settings file (missing {missing})")
         if int(raw.get("format", 1)) > SETTINGS_FORMAT:
             raise UsageError(
                 f"{source}: settings format {raw['format']} is newer than this rlpomcp understands "
                 f"({SETTINGS_FORMAT}); upgrade rlpomcp"
             )
-        return cls(**raw)
+        return load_dataclass(cls, raw, source)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         return asdict(self)
 
-    def episode_config(self, objective: str, steps: int | None = None):
-        """The :class:`~rlpomcp.ipp.EpisodeConfig` the policy was trained with, for ``objective``.
+    def episode_config(self, objective: str, steps: int | None = None) -> EpisodeConfig:
+        """The :class:`~rlpomcp.base.EpisodeConfig` the policy was trained with, for ``objective``.
 
         ``steps`` overrides the move budget (deploy's ``--measurements``); the rest is as trained.
         """
-        from rlpomcp.ipp import EpisodeConfig
-
-        e = self.episode
-        return EpisodeConfig(
-            steps=int(steps if steps is not None else e["steps"]),
-            seed_samples=int(e["seed_samples"]),
-            rollout_budget=int(e["rollout_budget"]),
-            objective=objective,
-            zscore=str(e["zscore"]),
-        )
+        trained = {**self.episode, "objective": objective} | ({} if steps is None else {"steps": int(steps)})
+        return load_dataclass(EpisodeConfig, trained, "settings episode")
 
     def planner_config(self):
         """The :class:`~rlpomcp.planner.pomcp.POMCPConfig` the policy was trained with."""
         from rlpomcp.planner.pomcp import POMCPConfig
 
-        known = {f.name for f in fields(POMCPConfig)}
-        return POMCPConfig(**{k: v for k, v in self.planner.items() if k in known})
+        return load_dataclass(POMCPConfig, self.planner, "settings planner")
 
     def check_world(self, world: Any) -> None:
         """UsageError (one line) if ``world`` comes from a deployment the policy was trained on."""
@@ -242,14 +230,12 @@ def episode_config_for(
     objective: str,
     steps: int | None = None,
     overrides: dict[str, Any] | None = None,
-):
+) -> EpisodeConfig:
     """The episode settings to run: the checkpoint's (the move budget may be set), else the defaults with
     ``overrides``; an override that contradicts the checkpoint is a one-line UsageError.
 
     ``overrides`` holds the fields a user set explicitly (``rollout_budget``, ``seed_samples``, ``zscore``).
     """
-    from rlpomcp.ipp import EpisodeConfig
-
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     if checkpoint is None:
         return EpisodeConfig(

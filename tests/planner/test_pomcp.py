@@ -124,11 +124,15 @@ def test_only_legal_moves_are_simulated() -> None:
     planner = POMCPPlanner()
     d = planner.plan(ep, PlannerParams(rollouts=50, gamma=0.9, ttest_p=0.2, max_depth=8))
     tr = planner.last
+    assert tr.simulations == 50 and int(np.max(tr.lengths[: tr.simulations])) >= 2
     for s in range(tr.simulations):
         pose = tr.root
         for t in range(tr.lengths[s]):
             pose = lattice.step(pose, int(tr.actions[s, t]))  # raises on an illegal move
-    assert all(lattice.legal_moves(ep.pose).tolist().count(m) <= 1 for m in d.moves[:1])
+    pose = ep.pose  # the committed plan is a legal path from the pose it was planned at
+    for move in d.moves:
+        assert move in lattice.legal_moves(pose).tolist()
+        pose = lattice.step(pose, int(move))
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,7 @@ from ray.rllib.core.rl_module.torch import TorchRLModule
 from ray.rllib.utils.annotations import override
 
 from rlpomcp.errors import UsageError
+from rlpomcp.registry import load_dataclass
 
 #: Added to the logits of masked (illegal) moves: their probability is below 1e-13 yet never exactly 0,
 #: so that PPO's KL term stays finite.
@@ -32,16 +33,8 @@ def config_from_model_config(cls: type[C], model_config: dict[str, Any] | None) 
     """
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
-    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
     rllib_keys = {f.name for f in fields(DefaultModelConfig)} | {"max_seq_len"}
-    raw = {k: v for k, v in dict(model_config or {}).items() if k in known or k not in rllib_keys}
-    unknown = sorted(set(raw) - known)
-    if unknown:
-        raise UsageError(
-            f"unknown model_config key(s) {', '.join(unknown)} for {cls.__name__}; "
-            f"known: {', '.join(sorted(known))}"
-        )
-    return cls(**raw)
+    return load_dataclass(cls, dict(model_config or {}), f"model_config of {cls.__name__}", ignore=rllib_keys)
 
 
 def policy_output_dim(action_space: gym.Space) -> int:
