@@ -9,8 +9,16 @@ import pytest
 from scipy.stats import norm
 
 from rlpomcp.errors import UsageError
-from rlpomcp.objectives import Objective, entropy, expected_improvement, probability_of_improvement
-from rlpomcp.planner._kernels import objective_value
+from rlpomcp.objectives import (
+    OBJECTIVE_NAMES,
+    OBJECTIVES,
+    ZSCORES,
+    Objective,
+    entropy,
+    expected_improvement,
+    probability_of_improvement,
+)
+from rlpomcp.planner._kernels import EI_CODE, ENTROPY_CODE, PAPER_ZCODE, PI_CODE, objective_value
 
 #: Hand-picked (mean, var, best): above, below and at the incumbent, tiny and large variances.
 POINTS = [(0.7, 0.04, 0.5), (0.3, 0.04, 0.5), (0.5, 0.25, 0.5), (0.9, 1e-6, 0.2), (0.1, 2.0, 0.6)]
@@ -54,7 +62,30 @@ def test_move_reward_is_the_sum_over_locations_and_the_choice_is_recorded() -> N
 @pytest.mark.parametrize(("mean", "var", "best"), [*POINTS, (0.4, 0.0, 0.5)])
 @pytest.mark.parametrize("zscore", ["textbook", "paper"])
 def test_compiled_objective_equals_the_numpy_one(mean: float, var: float, best: float, zscore: str) -> None:
-    zcode = 0 if zscore == "textbook" else 1
-    for code, name in enumerate(["entropy", "ei", "pi"]):
-        want = Objective(name, zscore).total(np.array([mean]), np.array([var]), best)
-        assert objective_value(code, zcode, mean, var, best) == pytest.approx(want, abs=1e-12, rel=1e-12)
+    for name in OBJECTIVE_NAMES:
+        obj = Objective(name, zscore)
+        want = obj.total(np.array([mean]), np.array([var]), best)
+        got = objective_value(obj.code, obj.zscore_code, mean, var, best)
+        assert got == pytest.approx(want, abs=1e-12, rel=1e-12)
+
+
+@pytest.mark.parametrize("zscore", ZSCORES)
+@pytest.mark.parametrize("name", OBJECTIVE_NAMES)
+def test_compiled_objective_equals_objectives_py_on_random_inputs(name: str, zscore: str) -> None:
+    rng = np.random.default_rng([OBJECTIVE_NAMES.index(name), ZSCORES.index(zscore)])
+    obj = Objective(name, zscore)
+    mean, best = rng.uniform(-2.0, 3.0, 500), rng.uniform(-2.0, 3.0, 500)
+    var = np.where(rng.random(500) < 0.05, 0.0, 10.0 ** rng.uniform(-14.0, 1.5, 500))
+    want = obj.values(mean, var, 0.0) if name == "entropy" else None
+    for i in range(500):
+        expected = obj.total(mean[i : i + 1], var[i : i + 1], float(best[i]))
+        got = objective_value(obj.code, obj.zscore_code, float(mean[i]), float(var[i]), float(best[i]))
+        assert got == pytest.approx(expected, rel=1e-9, abs=1e-12), (mean[i], var[i], best[i])
+        if want is not None:
+            assert got == pytest.approx(float(want[i]), rel=1e-12)
+
+
+def test_the_compiled_codes_are_the_registry_positions() -> None:
+    assert [Objective(n).code for n in OBJECTIVE_NAMES] == [ENTROPY_CODE, EI_CODE, PI_CODE]
+    assert OBJECTIVE_NAMES == tuple(OBJECTIVES.names()) == ("entropy", "ei", "pi")
+    assert Objective("ei", "paper").zscore_code == PAPER_ZCODE and Objective("ei").zscore_code == 0

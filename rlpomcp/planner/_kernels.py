@@ -1,8 +1,9 @@
 """Compiled inner loop of the POMCP planner (numba): cached kernel rows, fantasy updates, the tree search.
 
 Why compiled: one plan is up to 300 simulations x 15 generator calls, each a GP update; in Python the
-interpreter alone costs more than the arithmetic (DESIGN.md, "How fast the peers plan"). numba keeps
-the whole simulation loop in machine code.
+interpreter alone costs more than the arithmetic (``rlpomcp bench planner`` measures the compiled path
+against the pure-Python reference, :mod:`rlpomcp.planner.reference`). numba keeps the whole simulation
+loop in machine code.
 
 The GP work per generator call is a small update against cached rows, never a factorisation:
 
@@ -14,16 +15,138 @@ The GP work per generator call is a small update against cached rows, never a fa
   ``k_D(F, F) + noise I``; a move's ``k`` new points need ``W = L_F^-1 k_D(F, U)`` (``O(k m n)``), their
   variance ``k_D(U, U) - W^T W``, and ``L_F`` is extended by ``k`` rows. Undo is resetting ``m`` to 0.
 
-Arrays: ``V`` ``(slots, n_cap)`` rows, ``V_len`` ``(slots,)`` valid entries, ``slot_of`` ``(U,)`` the slot of
-each location (-1 if none), ``pmu``/``pvar``/``pstamp`` ``(slots,)`` the per-plan mean and variance.
+The seam with Python is a handful of NamedTuples (:class:`SearchSettings`, :class:`GPArrays`,
+:class:`RowArrays`, :class:`EdgeArrays`, :class:`PixelArrays`, :class:`TreeArrays`, :class:`PathArrays`):
+numba compiles them to plain tuples, so reading a field by name costs nothing, and no caller has to know
+which position holds which array.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+
+class SearchSettings(NamedTuple):
+    """The scalars of one search.
+
+    Attributes:
+        root: the pose searched from.
+        depth: generator calls per simulation at most.
+        sims: simulations at most.
+        gamma: discount.
+        explore: UCB1 constant, relative to the spread of the returns seen.
+        objective: objective code (``Objective.code``).
+        zcode: z-score code (``Objective.zscore_code``).
+        sampling: simulated observations drawn from the predictive (else its mean).
+        best0: the incumbent ``max mu(X#)`` at the root.
+        early_stop: stop once the best root arm cannot be overtaken.
+    """
+
+    root: int
+    depth: int
+    sims: int
+    gamma: float
+    explore: float
+    objective: int
+    zcode: int
+    sampling: bool
+    best0: float
+    early_stop: bool
+
+
+class GPArrays(NamedTuple):
+    """The belief. Shapes: ``X (n, d)``, ``L (n, n)``, ``beta (n,)``, ``theta (3,)`` = (s2, noise, prior
+    mean), ``inv_ls (d,)``."""
+
+    X: np.ndarray
+    L: np.ndarray
+    beta: np.ndarray
+    theta: np.ndarray
+    inv_ls: np.ndarray
+
+
+class RowArrays(NamedTuple):
+    """The :class:`~rlpomcp.planner.rows.RowCache` arrays. Shapes: ``slot_of (U,)`` the slot of each
+    location (-1 if none), ``V (slots, n_cap)`` rows, ``V_len (slots,)`` valid entries,
+    ``pmu``/``pvar``/``pstamp (slots,)`` the per-plan mean and variance, ``ctr (2,)`` = (next slot, plan
+    stamp)."""
+
+    slot_of: np.ndarray
+    V: np.ndarray
+    V_len: np.ndarray
+    pmu: np.ndarray
+    pvar: np.ndarray
+    pstamp: np.ndarray
+    ctr: np.ndarray
+
+
+class EdgeArrays(NamedTuple):
+    """The edge table. Shapes: ``edge_loc (E, k)`` locations sensed by each edge, ``loc_xyz (U, d)``,
+    ``loc_w (U,)`` reward weights, ``loc_noise (U,)`` observation noise variances."""
+
+    edge_loc: np.ndarray
+    loc_xyz: np.ndarray
+    loc_w: np.ndarray
+    loc_noise: np.ndarray
+
+
+class PixelArrays(NamedTuple):
+    """The binned path's scored points. Shapes: ``edge_px (E, kp)`` (``kp = 0`` on the exact path),
+    ``px_cell (E, kp)`` the position in the edge's cell list of each point's cell."""
+
+    edge_px: np.ndarray
+    px_cell: np.ndarray
+
+
+class TreeArrays(NamedTuple):
+    """The search tree, filled in. Shapes: ``child (cap, A)``, ``npose``/``nvis``/``nW``/``expanded
+    (cap,)``, ``ret_node``/``ret_val (sims * depth,)`` every stored return and its node."""
+
+    child: np.ndarray
+    npose: np.ndarray
+    nvis: np.ndarray
+    nW: np.ndarray  # noqa: N815 - the math name, as in the kernels
+    expanded: np.ndarray
+    ret_node: np.ndarray
+    ret_val: np.ndarray
+
+
+class PathArrays(NamedTuple):
+    """Each simulation's path, filled in. Shapes: ``actions``/``rewards (sims, depth)``, ``lengths
+    (sims,)``."""
+
+    actions: np.ndarray
+    rewards: np.ndarray
+    lengths: np.ndarray
+
+
+class Scratch(NamedTuple):
+    """A simulation's fantasy state (made inside :func:`search`). Shapes: ``f_slot``/``f_loc (m_max,)``,
+    ``LF (m_max, m_max)``, ``betaF (m_max,)``, ``C (k, m_max)``, ``S (k, k)``, ``yv``/``varv (k,)``."""
+
+    f_slot: np.ndarray
+    f_loc: np.ndarray
+    LF: np.ndarray
+    betaF: np.ndarray  # noqa: N815 - the math name, as in the kernels
+    C: np.ndarray
+    S: np.ndarray
+    yv: np.ndarray
+    varv: np.ndarray
+
+
+class PixelScratch(NamedTuple):
+    """The binned path's per-point state. Shapes: ``px_slot (kp,)``, ``Cp (kp, m_max)``,
+    ``px_mu``/``px_var (kp,)``."""
+
+    px_slot: np.ndarray
+    Cp: np.ndarray
+    px_mu: np.ndarray
+    px_var: np.ndarray
+
 
 _LOG_2PIE = math.log(2.0 * math.pi * math.e)
 _INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
@@ -64,20 +187,27 @@ def _kern(x: np.ndarray, z: np.ndarray, inv_ls: np.ndarray, s2: float) -> float:
     return s2 * math.exp(-0.5 * d2)
 
 
+#: Objective codes: positions in :data:`rlpomcp.objectives.OBJECTIVE_NAMES` (``Objective.code``; tested).
+ENTROPY_CODE, EI_CODE, PI_CODE = 0, 1, 2
+#: ``zcode`` of the paper's ``I / sigma^2`` (``Objective.zscore_code``; 0 is the textbook ``I / sigma``).
+PAPER_ZCODE = 1
+
+
 @njit(cache=True)
 def objective_value(code: int, zcode: int, y: float, var: float, best: float) -> float:
-    """One location's reward. ``code``: 0 entropy, 1 EI, 2 PI; ``zcode``: 0 ``I/sigma``, 1 ``I/sigma^2``.
+    """One location's reward for objective ``code``, z-score ``zcode`` (``Objective.code``, ``.zscore_code``).
 
-    Matches :mod:`rlpomcp.objectives` (tested); Phi is written with ``erfc``.
+    The compiled twin of :mod:`rlpomcp.objectives` (tested equal on random inputs); Phi is written with
+    ``erfc``.
     """
     v = max(var, VAR_FLOOR)
-    if code == 0:
+    if code == ENTROPY_CODE:
         return 0.5 * (_LOG_2PIE + math.log(v))
     imp = y - best
     sd = math.sqrt(v)
-    z = imp / v if zcode == 1 else imp / sd
+    z = imp / v if zcode == PAPER_ZCODE else imp / sd
     phi_cdf = 0.5 * math.erfc(-z / _SQRT2)
-    if code == 2:
+    if code == PI_CODE:
         return phi_cdf
     return imp * phi_cdf + sd * _INV_SQRT_2PI * math.exp(-0.5 * z * z)
 
@@ -85,8 +215,9 @@ def objective_value(code: int, zcode: int, y: float, var: float, best: float) ->
 @njit(cache=True)
 def ensure_row(u, gp, loc_xyz, cache):
     """Slot of location ``u`` with its row extended to the belief's ``n`` and its mean/variance current."""
-    X, L, beta, theta, inv_ls = gp
-    slot_of, V, V_len, pmu, pvar, pstamp, ctr = cache
+    X, L, beta, theta, inv_ls = gp.X, gp.L, gp.beta, gp.theta, gp.inv_ls
+    slot_of, V, V_len, ctr = cache.slot_of, cache.V, cache.V_len, cache.ctr
+    pmu, pvar, pstamp = cache.pmu, cache.pvar, cache.pstamp
     n = X.shape[0]
     s = slot_of[u]
     if s < 0:
@@ -110,20 +241,22 @@ def ensure_row(u, gp, loc_xyz, cache):
 
 
 @njit(cache=True)
-def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch):
+def generate(e, m, best, xi, settings, edges, gp, cache, scratch):
     """One generator call: reward of the move ``e`` given the fantasies ``F[:m]``; appends its points to F.
 
-    ``edges = (edge_loc, loc_xyz, loc_w, loc_noise)``: each location's reward weight and observation
-    noise variance (1 and the kernel's noise on the exact path; cell counts and cell noises on the
-    binned one, see :mod:`rlpomcp.belief.summary`), ``gp = (X, L, beta, theta, inv_ls)`` with
-    ``theta = (s2, noise, prior mean)``, ``cache`` the :class:`~rlpomcp.planner.rows.RowCache` arrays,
-    ``scratch`` the simulation's fantasy state. Returns ``(reward, new best)``; ``yv`` holds the
+    ``edges`` (:class:`EdgeArrays`) holds each location's reward weight and observation noise variance
+    (1 and the kernel's noise on the exact path; cell counts and cell noises on the binned one, see
+    :mod:`rlpomcp.belief.summary`); ``gp`` the belief (:class:`GPArrays`), ``cache`` the row cache
+    (:class:`RowArrays`), ``scratch`` the simulation's fantasy state (:class:`Scratch`); ``settings``
+    gives the objective and the sampling. Returns ``(reward, new best)``; ``scratch.yv`` holds the
     simulated observations.
     """
-    edge_loc, loc_xyz, loc_w, loc_noise = edges
-    X, L, beta, theta, inv_ls = gp
-    V, pmu, pvar = cache[1], cache[3], cache[4]
-    f_slot, f_loc, LF, betaF, C, S, yv, varv = scratch
+    edge_loc, loc_xyz, loc_w, loc_noise = edges.edge_loc, edges.loc_xyz, edges.loc_w, edges.loc_noise
+    X, inv_ls, theta = gp.X, gp.inv_ls, gp.theta
+    V, pmu, pvar = cache.V, cache.pmu, cache.pvar
+    f_slot, f_loc, LF, betaF = scratch.f_slot, scratch.f_loc, scratch.LF, scratch.betaF
+    C, S, yv, varv = scratch.C, scratch.S, scratch.yv, scratch.varv
+    sampling, objective, zcode = settings.sampling, settings.objective, settings.zcode
     k = edge_loc.shape[1]
     n = X.shape[0]
     s2 = theta[0]
@@ -190,7 +323,7 @@ def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scrat
     reward = 0.0
     for j in range(k):
         reward += loc_w[f_loc[m + j]] * objective_value(objective, zcode, yv[j], varv[j], best)
-    if objective != 0:
+    if objective != ENTROPY_CODE:
         for j in range(k):
             if loc_w[f_loc[m + j]] > 0.0:
                 best = max(best, yv[j])
@@ -198,23 +331,31 @@ def generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scrat
 
 
 @njit(cache=True)
-def generate_binned(e, m, best, xi, sampling, objective, zcode, edges, pixels, gp, cache, scratch, pscratch):
+def generate_binned(e, m, best, xi, settings, edges, pixels, gp, cache, scratch, pscratch):
     """A generator call of the binned belief: rewards at the edge's scored points, fantasies per cell.
 
-    ``pixels = (edge_px, px_cell)``: the scored points of each edge (sub-cell centroids, indices into
+    ``pixels`` (:class:`PixelArrays`): the scored points of each edge (sub-cell centroids, indices into
     ``loc_xyz``, rewards weighted by ``loc_w``) and the position in the edge's cell list of the cell each
-    belongs to. Each point is scored with its mean
+    belongs to; ``pscratch`` their state (:class:`PixelScratch`). Each point is scored with its mean
     and variance under the binned belief and the earlier cell fantasies (a rank-``m`` term, where the
     exact path's is rank ``m`` in points); then :func:`generate` conditions on the move's cells. With
     sampled observations a point's observation is its predictive mean plus its cell's drawn residual.
     Returns ``(reward, new best)``.
     """
-    edge_px, px_cell = pixels
-    loc_xyz = edges[1]
-    X, L, beta, theta, inv_ls = gp
-    V, pmu, pvar = cache[1], cache[3], cache[4]
-    f_slot, f_loc, LF, betaF, C, S, yv, varv = scratch
-    px_slot, Cp, px_mu, px_var = pscratch
+    edge_px, px_cell = pixels.edge_px, pixels.px_cell
+    edge_loc, loc_xyz, loc_w = edges.edge_loc, edges.loc_xyz, edges.loc_w
+    X, theta, inv_ls = gp.X, gp.theta, gp.inv_ls
+    V, pmu, pvar = cache.V, cache.pmu, cache.pvar
+    f_slot, f_loc, LF, betaF, C, yv = (
+        scratch.f_slot,
+        scratch.f_loc,
+        scratch.LF,
+        scratch.betaF,
+        scratch.C,
+        scratch.yv,
+    )
+    px_slot, Cp, px_mu, px_var = pscratch.px_slot, pscratch.Cp, pscratch.px_mu, pscratch.px_var
+    sampling, objective, zcode = settings.sampling, settings.objective, settings.zcode
     kp = edge_px.shape[1]
     n = X.shape[0]
     s2 = theta[0]
@@ -230,12 +371,12 @@ def generate_binned(e, m, best, xi, sampling, objective, zcode, edges, pixels, g
             cj[i] = (cj[i] - _dot(LF[i], cj, i)) / LF[i, i]
         px_var[j] = pvar[px_slot[j]] - _dot(cj, cj, m)
         px_mu[j] = pmu[px_slot[j]] + (_dot(cj, betaF, m) if sampling else 0.0)
-    q = edges[0].shape[1]
+    q = edge_loc.shape[1]
     pred = np.empty(q)
     if sampling:
         for c in range(q):
-            pred[c] = pmu[ensure_row(edges[0][e, c], gp, loc_xyz, cache)]
-    _, _ = generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch)
+            pred[c] = pmu[ensure_row(edge_loc[e, c], gp, loc_xyz, cache)]
+    _, _ = generate(e, m, best, xi, settings, edges, gp, cache, scratch)
     if sampling:
         # generate left W_c = L_F^-1 k_D(F, c) in C[c, :m]: the cell's predictive mean before its own draw.
         for c in range(q):
@@ -244,57 +385,39 @@ def generate_binned(e, m, best, xi, sampling, objective, zcode, edges, pixels, g
     for j in range(kp):
         y = px_mu[j] + (pred[px_cell[e, j]] if sampling else 0.0)
         px_mu[j] = y
-        reward += edges[2][edge_px[e, j]] * objective_value(objective, zcode, y, px_var[j], best)
-    if objective != 0:
+        reward += loc_w[edge_px[e, j]] * objective_value(objective, zcode, y, px_var[j], best)
+    if objective != ENTROPY_CODE:
         for j in range(kp):
-            if edges[2][edge_px[e, j]] > 0.0:
+            if loc_w[edge_px[e, j]] > 0.0:
                 best = max(best, px_mu[j])
     return reward, best
 
 
 @njit(cache=True)
-def _call(e, m, best, xi, sampling, objective, zcode, edges, pixels, gp, cache, scratch, pscratch):
+def _call(e, m, best, xi, settings, edges, pixels, gp, cache, scratch, pscratch):
     """:func:`generate_binned` when the edges carry their sensed points (binned), else :func:`generate`."""
-    if pixels[0].shape[1] > 0:
-        return generate_binned(
-            e, m, best, xi, sampling, objective, zcode, edges, pixels, gp, cache, scratch, pscratch
-        )
-    return generate(e, m, best, xi, sampling, objective, zcode, edges, gp, cache, scratch)
+    if pixels.edge_px.shape[1] > 0:
+        return generate_binned(e, m, best, xi, settings, edges, pixels, gp, cache, scratch, pscratch)
+    return generate(e, m, best, xi, settings, edges, gp, cache, scratch)
 
 
 @njit(cache=True)
-def search(
-    root,
-    depth,
-    sims,
-    gamma,
-    explore,
-    objective,
-    zcode,
-    sampling,
-    best0,
-    early_stop,
-    transitions,
-    edges,
-    pixels,
-    gp,
-    cache,
-    u_roll,
-    xi,
-    tree,
-    paths,
-):
-    """Run up to ``sims`` POMCP simulations of ``depth`` generator calls from ``root``.
+def search(settings, transitions, edges, pixels, gp, cache, u_roll, xi, tree, paths):
+    """Run up to ``settings.sims`` POMCP simulations of ``settings.depth`` generator calls from
+    ``settings.root`` (:class:`SearchSettings`).
 
-    ``pixels`` is :func:`generate_binned`'s (edges with zero columns on the exact path).
-
-    ``tree = (child, npose, nvis, nW, expanded, ret_node, ret_val)`` and ``paths = (actions, rewards,
-    lengths)`` are filled in. Returns ``(simulations run, generator calls, tree nodes, stored returns)``.
+    ``pixels`` is :func:`generate_binned`'s (zero columns on the exact path). ``tree`` (:class:`TreeArrays`)
+    and ``paths`` (:class:`PathArrays`) are filled in. Shapes: ``transitions (P, A)``, ``u_roll (sims,
+    depth)``, ``xi (sims, depth, k)``. Returns ``(simulations run, generator calls, tree nodes, stored
+    returns)``.
     """
-    child, npose, nvis, nW, expanded, ret_node, ret_val = tree
-    path_act, path_rew, path_len = paths
+    root, depth, sims, gamma = settings.root, settings.depth, settings.sims, settings.gamma
+    explore, best0, early_stop = settings.explore, settings.best0, settings.early_stop
+    child, npose, nvis, nW, expanded = tree.child, tree.npose, tree.nvis, tree.nW, tree.expanded
+    ret_node, ret_val = tree.ret_node, tree.ret_val
+    path_act, path_rew, path_len = paths.actions, paths.rewards, paths.lengths
     A = transitions.shape[1]
-    k = edges[0].shape[1]
+    k = edges.edge_loc.shape[1]
     mmax = depth * k
     f_slot = np.empty(mmax, np.int64)
     f_loc = np.empty(mmax, np.int64)
@@ -304,9 +427,9 @@ def search(
     S = np.empty((k, k))
     yv = np.empty(k)
     varv = np.empty(k)
-    scratch = (f_slot, f_loc, LF, betaF, C, S, yv, varv)
-    kp = pixels[0].shape[1]
-    pscratch = (np.empty(kp, np.int64), np.empty((kp, mmax)), np.empty(kp), np.empty(kp))
+    scratch = Scratch(f_slot, f_loc, LF, betaF, C, S, yv, varv)
+    kp = pixels.edge_px.shape[1]
+    pscratch = PixelScratch(np.empty(kp, np.int64), np.empty((kp, mmax)), np.empty(kp), np.empty(kp))
     legal = np.empty(A, np.int64)
     nodes_on_path = np.empty(depth, np.int64)
     n_nodes = 1
@@ -350,9 +473,8 @@ def search(
             if ba < 0:
                 break
             r, best = _call(
-                pose * A + ba, m, best, xi[sim, t], sampling, objective, zcode, edges, pixels, gp, cache,
-                scratch, pscratch,
-            )  # fmt: skip
+                pose * A + ba, m, best, xi[sim, t], settings, edges, pixels, gp, cache, scratch, pscratch
+            )
             m += k
             ch = child[node, ba]
             if ch < 0:
@@ -382,9 +504,8 @@ def search(
                 break
             a = legal[min(int(u_roll[sim, t] * nl), nl - 1)]
             r, best = _call(
-                pose * A + a, m, best, xi[sim, t], sampling, objective, zcode, edges, pixels, gp, cache,
-                scratch, pscratch,
-            )  # fmt: skip
+                pose * A + a, m, best, xi[sim, t], settings, edges, pixels, gp, cache, scratch, pscratch
+            )
             m += k
             path_act[sim, t] = a
             path_rew[sim, t] = r

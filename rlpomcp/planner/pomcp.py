@@ -61,8 +61,6 @@ AUTO_BINNED_POINTS = 8
 #: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
 #: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
 SCORE_SPLIT = 3
-_OBJECTIVE_CODES = {"entropy": 0, "ei": 1, "pi": 2}
-_ZSCORE_CODES = {"textbook": 0, "paper": 1}
 
 
 @dataclass(frozen=True)
@@ -162,7 +160,8 @@ class POMCPPlanner:
         if self.planning_belief(episode.world) == "exact":
             U = len(table.loc_xyz)
             none = np.zeros((1, 0), np.int64)
-            return belief, table, self._cache, (np.ones(U), np.full(U, kern.noise_var)), (none, none), "exact"
+            pixels = _kernels.PixelArrays(none, none)
+            return belief, table, self._cache, (np.ones(U), np.full(U, kern.noise_var)), pixels, "exact"
         lattice = episode.world.lattice
         origin = np.asarray(lattice.origin, np.float64)
         cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
@@ -174,7 +173,7 @@ class POMCPPlanner:
         if self._noise is None or self._noise[0] != kern:
             self._noise = (kern, summary.noise(kern))
         binned = BinnedBelief.from_belief(belief, origin, cell / SCORE_SPLIT)
-        pixels = (summary.edge_px, summary.px_cell)
+        pixels = _kernels.PixelArrays(summary.edge_px, summary.px_cell)
         return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, "binned"
 
     @property
@@ -210,7 +209,7 @@ class POMCPPlanner:
     def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
         belief, table, cache, (loc_w, loc_noise), pixels, mode = self._planning(episode)
         k = table.k
-        cache.prepare(belief, sims * depth * (k + pixels[0].shape[1]))
+        cache.prepare(belief, sims * depth * (k + pixels.edge_px.shape[1]))
         objective = episode.objective
         sampling = self.config.observations == "sample"
         u_roll = episode.rng.random((sims, depth))
@@ -232,22 +231,40 @@ class POMCPPlanner:
         path_act = np.full((sims, depth), -1, np.int64)
         path_rew = np.zeros((sims, depth))
         path_len = np.zeros(sims, np.int64)
-        gp = (
+        gp = _kernels.GPArrays(
             np.ascontiguousarray(belief.X),
             np.ascontiguousarray(belief.L),
             np.ascontiguousarray(belief.beta),
             theta,
             inv_ls,
         )
-        arrays = (cache.slot_of, cache.V, cache.V_len, cache.pmu, cache.pvar, cache.pstamp, cache.ctr)
-        codes = (_OBJECTIVE_CODES[objective.name], _ZSCORE_CODES[objective.zscore])
+        rows = _kernels.RowArrays(
+            cache.slot_of, cache.V, cache.V_len, cache.pmu, cache.pvar, cache.pstamp, cache.ctr
+        )
+        settings = _kernels.SearchSettings(
+            root=int(episode.pose),
+            depth=int(depth),
+            sims=int(sims),
+            gamma=float(params.gamma),
+            explore=float(self.config.exploration),
+            objective=objective.code,
+            zcode=objective.zscore_code,
+            sampling=bool(sampling),
+            best0=float(best),
+            early_stop=bool(self.config.early_stop),
+        )
         done, calls, n_nodes, n_ret = _kernels.search(
-            int(episode.pose), depth, sims, float(params.gamma), float(self.config.exploration), *codes,
-            sampling, float(best), self.config.early_stop, table.transitions,
-            (table.edge_loc, table.loc_xyz, loc_w, loc_noise), pixels,
-            gp, arrays, u_roll, xi, (child, npose, nvis, nW, expanded, ret_node, ret_val),
-            (path_act, path_rew, path_len),
-        )  # fmt: skip
+            settings,
+            table.transitions,
+            _kernels.EdgeArrays(table.edge_loc, table.loc_xyz, loc_w, loc_noise),
+            pixels,
+            gp,
+            rows,
+            u_roll,
+            xi,
+            _kernels.TreeArrays(child, npose, nvis, nW, expanded, ret_node, ret_val),
+            _kernels.PathArrays(path_act, path_rew, path_len),
+        )
         tree = SearchTree(child[:n_nodes], nvis[:n_nodes], nW[:n_nodes], ret_node[:n_ret], ret_val[:n_ret])
         return PlanTrace(
             int(episode.pose),
