@@ -21,6 +21,7 @@ def _files(root: Path) -> set[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_an_installed_wheel_finds_its_configs_and_writes_outside_site_packages(tmp_path):
     source = tmp_path / "source"  # built from a copy, so the build leaves nothing in the checkout
     skip = shutil.ignore_patterns("__pycache__", "*.egg-info")
@@ -88,6 +89,6 @@ def test_an_installed_wheel_finds_its_configs_and_writes_outside_site_packages(t
     assert found[0] == "quickstart" and Path(found[1]).is_relative_to(site)
     run(str(rlpomcp), "rl", "reward-stats", "--scenario", "light-field", "--windows", "1", "--steps", "2")
     assert (work / "reward_stats.json").is_file()
-    run(str(rlpomcp), "experiment", "quickstart", "--check")
-    assert (tmp_path / "xdg" / "rlpomcp" / "corpus").is_dir()  # the corpus store: the user data directory
+    assert "window_id" in run(str(rlpomcp), "windows", "--scenario", "ocean-ctd")  # builds the corpus store
+    assert (tmp_path / "xdg" / "rlpomcp" / "corpus" / "manifest.json").is_file()  # in the user data dir
     assert _files(site) == before  # nothing was written into the installed package
