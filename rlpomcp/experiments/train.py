@@ -68,7 +68,7 @@ class SettingsPPO(PPO):
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
         """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
-        from rlpomcp.evaluation.settings import RunSettings, write_settings
+        from rlpomcp.rl.settings import RunSettings, write_settings
 
         super().save_checkpoint(checkpoint_dir)
         storage = getattr(self, "_storage", None)
