@@ -37,7 +37,7 @@ BAD_INPUTS: list[str] = [
     "simulate --scenario ocean-ctd --method naive-pomcp --params max_depth=1e9",
     "simulate --scenario ocean-ctd --method naive-pomcp --params foo=1",
     "simulate --scenario ocean-ctd --method random --params rollouts=50",
-    "simulate --scenario ocean-ctd --method gnn-rl-pomcp",
+    "simulate --scenario ocean-ctd --method lstm-rl-pomcp",  # learned, no shipped policy: needs --checkpoint
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}/nonexistent",
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}",
     "simulate --scenario ocean-ctd --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
@@ -68,7 +68,7 @@ BAD_INPUTS: list[str] = [
     "deploy --area 0,0,5,5 --spacing 1 --depth 0,5,1e12",
     "deploy --area 0,0,5,5 --spacing 1 --value-range 1,0",
     "deploy --area 0,0,5,5 --spacing 1 --value-range 0,inf",
-    "deploy --area 0,0,5,5 --spacing 1 --method gnn-rl-pomcp",
+    "deploy --area 0,0,5,5 --spacing 1 --method lstm-rl-pomcp",  # learned, no shipped policy
     "deploy --area 0,0,5,5 --spacing 1 --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
     # experiment configs (--check builds the real objects without Ray)
     "experiment no-such-experiment --check",
