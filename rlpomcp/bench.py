@@ -25,6 +25,11 @@ belief's figures and, where that is not the exact path, a short exact run beside
 speed and its ``max_abs_reward_diff`` against the reference).
 
 Imports nothing heavy until the command runs.
+
+Layer 15 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
+``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
+``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``, ``planner``, ``baselines``,
+``rl``, ``evaluation``, ``experiments``, ``search``); never a layer above.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from rlpomcp import argtypes
+from rlpomcp.base import EPISODE_DEFAULTS
 
 log = logging.getLogger(__name__)
 
@@ -96,7 +102,10 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     q.add_argument("--rollouts", type=int, default=300, help="rollouts per plan (default 300)")
     q.add_argument("--depth", type=int, default=15, help="planning depth (default 15)")
     q.add_argument(
-        "--episode-steps", type=int, default=50, help="steps of the naive-pomcp episode (default 50; 0: none)"
+        "--episode-steps",
+        type=int,
+        default=EPISODE_DEFAULTS.steps,
+        help=f"steps of the naive-pomcp episode (default {EPISODE_DEFAULTS.steps}; 0: none)",
     )
     q.add_argument("--json", action="store_true", help="print JSON")
     q.set_defaults(func=cmd_bench_planner)
@@ -115,7 +124,7 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
     from rlpomcp.belief.gp import GPBelief
     from rlpomcp.ipp import Episode, EpisodeConfig, default_kernel
 
-    config = EpisodeConfig(steps=50, seed_samples=1, rollout_budget=budget)
+    config = EpisodeConfig(steps=EPISODE_DEFAULTS.steps, seed_samples=1, rollout_budget=budget)
     belief = GPBelief(default_kernel(world), world.ndim, 0.5)
     episode = Episode(world, config, seed, belief=belief)
     rng = np.random.default_rng(seed + 1)
@@ -131,7 +140,7 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
 #: The scenarios of ``--scenario all``.
 ALL_SCENARIOS = ("ocean-ctd", "lake-chlorophyll", "bay-camera:srtm", "bay-camera:topobathy", "light-field")
 #: Moves whose belief size ``--scenario all`` plans against.
-ALL_MOVES = 50
+ALL_MOVES = EPISODE_DEFAULTS.steps
 #: The paper's bar for the planner's speed, generator calls per second on one core.
 TARGET_CALLS_PER_S = 50_000
 
@@ -144,15 +153,15 @@ def run_planner_bench(
     reference_sims: int = 20,
     rollouts: int = 300,
     depth: int = 15,
-    episode_steps: int = 50,
+    episode_steps: int = EPISODE_DEFAULTS.steps,
     belief: str = "auto",
 ) -> PlannerBench:
     """Run the benchmark (module docstring) and return its figures (smaller settings for tests)."""
     import numpy as np
 
     from rlpomcp.ipp import EpisodeConfig, run_episode
-    from rlpomcp.planner.methods import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.params import FixedParameters, PlannerParams
+    from rlpomcp.planner.policies import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
     from rlpomcp.planner.reference import replay
 
@@ -235,10 +244,9 @@ def _run(args: argparse.Namespace) -> PlannerBench:
 
 def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS) -> dict[str, Any]:
     """``--scenario all``: one row per scenario (module docstring)."""
-    from rlpomcp.ipp import EpisodeConfig
     from rlpomcp.planner.rows import EdgeTable
 
-    seed_samples = EpisodeConfig().seed_samples
+    seed_samples = EPISODE_DEFAULTS.seed_samples
     table: dict[str, Any] = {}
     for scenario in scenarios:
         k = EdgeTable.build(_world(scenario, args.seed)).k

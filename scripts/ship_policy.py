@@ -24,10 +24,10 @@ from rlpomcp.evaluation import stats
 from rlpomcp.evaluation.pipeline import experiment_checkpoints
 from rlpomcp.evaluation.protocol import BASELINES
 from rlpomcp.evaluation.run import ROWS_FILE, read_rows
-from rlpomcp.evaluation.settings import SETTINGS_FILE, read_settings
 from rlpomcp.experiments.config import load_experiment
 from rlpomcp.rl.inference import resolve_module_dir
 from rlpomcp.rl.policies import MODULE_DIRNAME, RECORD, SHIPPED_DIR, write_manifest
+from rlpomcp.rl.settings import SETTINGS_FILE, read_settings
 
 #: Points of the learning curve kept in the record (fractions of the run).
 CURVE_POINTS = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0)

@@ -37,7 +37,7 @@ BAD_INPUTS: list[str] = [
     "simulate --scenario ocean-ctd --method naive-pomcp --params max_depth=1e9",
     "simulate --scenario ocean-ctd --method naive-pomcp --params foo=1",
     "simulate --scenario ocean-ctd --method random --params rollouts=50",
-    "simulate --scenario ocean-ctd --method gnn-rl-pomcp",
+    "simulate --scenario ocean-ctd --method lstm-rl-pomcp",  # learned, no shipped policy: needs --checkpoint
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}/nonexistent",
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}",
     "simulate --scenario ocean-ctd --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
@@ -68,7 +68,7 @@ BAD_INPUTS: list[str] = [
     "deploy --area 0,0,5,5 --spacing 1 --depth 0,5,1e12",
     "deploy --area 0,0,5,5 --spacing 1 --value-range 1,0",
     "deploy --area 0,0,5,5 --spacing 1 --value-range 0,inf",
-    "deploy --area 0,0,5,5 --spacing 1 --method gnn-rl-pomcp",
+    "deploy --area 0,0,5,5 --spacing 1 --method lstm-rl-pomcp",  # learned, no shipped policy
     "deploy --area 0,0,5,5 --spacing 1 --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
     # experiment configs (--check builds the real objects without Ray)
     "experiment no-such-experiment --check",
@@ -105,11 +105,11 @@ def _make_checkpoint(root: Path) -> None:
     """A real (untrained) RLModule checkpoint of metadata-rl-pomcp, saved the way RLlib saves one."""
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
+    from rlpomcp.methods import METHODS, module_class
     from rlpomcp.rl.envs import ENVS, EnvConfig
     from rlpomcp.rl.inference import MODULE_SUBDIR
-    from rlpomcp.rl.methods import LEARNING_METHODS, module_class
 
-    method = LEARNING_METHODS.get("metadata-rl-pomcp")
+    method = METHODS.get("metadata-rl-pomcp")
     env = ENVS[str(method.env)](EnvConfig.from_dict({"encoder": method.encoder, "world_pool": 1}).to_dict())
     spec = RLModuleSpec(
         module_class=module_class(method),

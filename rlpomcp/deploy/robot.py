@@ -32,12 +32,13 @@ from typing import IO, Any, Protocol
 
 import numpy as np
 
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
 from rlpomcp.errors import DataError, UsageError
-from rlpomcp.evaluation.settings import episode_config_for
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import MethodOptions, make_policy
 from rlpomcp.records import EpisodeTrace
+from rlpomcp.rl.settings import episode_config_for
 from rlpomcp.world.base import World
 from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.sensors import AlongPath, Point
@@ -107,7 +108,7 @@ class Deployment:
 
     area: tuple[float, float, float, float]
     spacing: float
-    measurements: int = 50
+    measurements: int = EPISODE_DEFAULTS.steps
     objective: str = "entropy"
     start: tuple[float, ...] | None = None
     sensor: str = "point"
@@ -203,7 +204,7 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
     if len(start_point) != lattice.ndim or not lattice.contains(np.asarray([start_point], float))[0]:
         raise UsageError(f"start {tuple(start_point)} is not inside the area {spec.area}")
     sensor = Point() if spec.sensor == "point" else AlongPath()
-    info = {"scenario": "deployment", "ground_truth": False, "spacing": spec.spacing}
+    info = {"scenario": "deployment", "spacing": spec.spacing}
     return World(
         "deployment",
         RobotField(link, spec.value_range, *spec.bounds()),
@@ -211,6 +212,7 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
         sensor,
         lattice.nearest_free(np.asarray(start_point, float)),
         info,
+        has_truth=False,
     )
 
 

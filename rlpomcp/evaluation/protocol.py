@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import NamedTuple
 
 from rlpomcp.errors import UsageError
-from rlpomcp.objectives import OBJECTIVES
+from rlpomcp.methods import classical_methods
+from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
 
 #: The classical methods every evaluation runs beside the trained ones.
-CLASSICAL_METHODS = ("lawnmower", "random", "greedy", "naive-pomcp", "tuned-pomcp", "searched-pomcp")
+CLASSICAL_METHODS = classical_methods()
 #: Baselines the paired differences are taken against.
 BASELINES = ("naive-pomcp", "tuned-pomcp", "searched-pomcp")
 
@@ -76,7 +77,7 @@ class EvalConfig:
 
     size: str = "quick"
     environments: tuple[str, ...] = ()
-    objectives: tuple[str, ...] = ("entropy", "ei", "pi")
+    objectives: tuple[str, ...] = OBJECTIVE_NAMES
     methods: tuple[str, ...] = CLASSICAL_METHODS
     steps: int = 0
     worlds: int = 0
@@ -172,8 +173,8 @@ def method_entries(classical: tuple[str, ...], checkpoints: list[Path]) -> list[
     ``method@<trial directory>`` so both stay in the table; a ``searched-pomcp@path/to/FILE.json`` is
     labelled ``searched-pomcp@FILE.json``.
     """
-    from rlpomcp.evaluation.settings import read_settings
     from rlpomcp.rl.policies import checkpoint_for
+    from rlpomcp.rl.settings import read_settings
 
     entries: list[MethodEntry] = []
     learned = [(read_settings(c).method, Path(c)) for c in checkpoints]

@@ -27,7 +27,9 @@ from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 
 from rlpomcp.errors import RlpomcpError
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
-from rlpomcp.rl.methods import LEARNING_METHODS, LearningMethod, module_class
+from rlpomcp.methods import METHODS as LEARNING_METHODS
+from rlpomcp.methods import MethodSpec as LearningMethod
+from rlpomcp.methods import module_class
 
 logger = logging.getLogger(__name__)
 
@@ -61,12 +63,12 @@ class ThreadedPPOTorchLearner(PPOTorchLearner):
 
 
 class SettingsPPO(PPO):
-    """PPO whose every checkpoint carries the run settings (:mod:`rlpomcp.evaluation.settings`), so that
+    """PPO whose every checkpoint carries the run settings (:mod:`rlpomcp.rl.settings`), so that
     evaluation, inference and deployment rebuild the episodes and the planner it was trained with."""
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
         """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
-        from rlpomcp.evaluation.settings import RunSettings, write_settings
+        from rlpomcp.rl.settings import RunSettings, write_settings
 
         super().save_checkpoint(checkpoint_dir)
         storage = getattr(self, "_storage", None)

@@ -3,7 +3,7 @@
 A shipped policy is a folder ``rlpomcp/assets/policies/<method>/``:
 
 * ``default_policy/``: the RLModule checkpoint (what :func:`rlpomcp.rl.inference.load_module` reads) with
-  the run settings it was trained with (``rlpomcp_settings.json``, :mod:`rlpomcp.evaluation.settings`);
+  the run settings it was trained with (``rlpomcp_settings.json``, :mod:`rlpomcp.rl.settings`);
 * ``record.json``: how it was trained (experiment config, commit, updates, env steps, wall time, the
   learning curve's summary) and how it evaluated (the report's headline rows);
 * ``SHA256SUMS``: the sha256 of every other file in the folder (``sha256sum -c`` reads it too), checked by
@@ -88,7 +88,7 @@ def checkpoint_for(method: str | None, checkpoint: Path | str | None) -> Path | 
         return Path(checkpoint)
     if method is None:
         return None
-    from rlpomcp.rl.methods import LEARNING_METHODS
+    from rlpomcp.methods import METHODS as LEARNING_METHODS
 
     if method not in LEARNING_METHODS or not LEARNING_METHODS.get(method).trainable:
         return None
@@ -139,7 +139,7 @@ def verify_manifest(folder: Path) -> list[str]:
 
 
 def _info(checkpoint: Path, source: str, record: dict[str, Any] | None = None) -> PolicyInfo:
-    from rlpomcp.evaluation.settings import read_settings
+    from rlpomcp.rl.settings import read_settings
 
     settings = read_settings(checkpoint)
     fingerprint = str(settings.split.get("record", {}).get("fingerprint", ""))[:12]
@@ -184,7 +184,7 @@ def _last_result(trial_dir: Path) -> dict[str, Any]:
 
 def list_policies(runs: Path | None = None) -> list[PolicyInfo]:
     """The shipped policies, then the newest checkpoint of every trial under ``runs`` (``./runs``)."""
-    from rlpomcp.evaluation.settings import SETTINGS_FILE
+    from rlpomcp.rl.settings import SETTINGS_FILE
 
     found = []
     for method in shipped_methods():

@@ -21,15 +21,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rlpomcp.errors import DataError
-from rlpomcp.planner.methods import PlannerPolicy
 from rlpomcp.planner.params import PlannerParams
+from rlpomcp.planner.policies import PlannerPolicy
 from rlpomcp.planner.pomcp import POMCPPlanner
 from rlpomcp.search.episodes import POOLED
 from rlpomcp.search.paramfile import DEFAULT_SCENARIO, SHIPPED_DIR, file_name, load_for_objective, read_params
 
 if TYPE_CHECKING:
+    from rlpomcp.base import MethodOptions
     from rlpomcp.ipp import Episode
-    from rlpomcp.methods import MethodOptions
 
 
 def is_file_source(source: str) -> bool:
@@ -112,3 +112,8 @@ def make_searched_pomcp(options: MethodOptions) -> PlannerPolicy:
     chooser = SearchedParameters.from_source(options.params_source, options.params)
     name = "searched-pomcp" if options.params_source is None else f"searched-pomcp@{options.params_source}"
     return PlannerPolicy(POMCPPlanner(), chooser, name)
+
+
+def check_params_source(source: str) -> None:
+    """Check a ``searched-pomcp@SOURCE`` source now (what :func:`rlpomcp.methods.check_method` calls)."""
+    SearchedParameters.from_source(source)

@@ -20,7 +20,7 @@ KERNEL = SEKernel(signal_var=0.1, lengthscale=10.0, noise_var=1e-4)
 def line_world(n: int = 3) -> World:
     """``n`` poses 10 m apart along x (2-D, one row): only left (0) and right (1) are ever legal."""
     lattice = Lattice(np.zeros(2), np.full(2, 10.0), np.ones((n, 1), dtype=bool))
-    return World("test/line", lambda p: 0.1 * p[:, 0] / 10.0, lattice, Point(), n // 2, {"kernel": KERNEL})
+    return World("test/line", lambda p: 0.1 * p[:, 0] / 10.0, lattice, Point(), n // 2, kernel=KERNEL)
 
 
 def line_episode(world: World, steps: int = 10, budget: int = 1000, sample_at: float = 0.0) -> Episode:
@@ -119,16 +119,20 @@ def test_only_legal_moves_are_simulated() -> None:
     from rlpomcp.world import AlongPath
 
     kernel = SEKernel(1 / 12, 100.0, 1e-4)
-    world = World("test/masked", analytic_field, lattice, AlongPath(3), 0, {"kernel": kernel})
+    world = World("test/masked", analytic_field, lattice, AlongPath(3), 0, kernel=kernel)
     ep = make_episode(world, n_samples=20)
     planner = POMCPPlanner()
     d = planner.plan(ep, PlannerParams(rollouts=50, gamma=0.9, ttest_p=0.2, max_depth=8))
     tr = planner.last
+    assert tr.simulations == 50 and int(np.max(tr.lengths[: tr.simulations])) >= 2
     for s in range(tr.simulations):
         pose = tr.root
         for t in range(tr.lengths[s]):
             pose = lattice.step(pose, int(tr.actions[s, t]))  # raises on an illegal move
-    assert all(lattice.legal_moves(ep.pose).tolist().count(m) <= 1 for m in d.moves[:1])
+    pose = ep.pose  # the committed plan is a legal path from the pose it was planned at
+    for move in d.moves:
+        assert move in lattice.legal_moves(pose).tolist()
+        pose = lattice.step(pose, int(move))
 
 
 @pytest.mark.parametrize(

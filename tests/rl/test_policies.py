@@ -11,7 +11,6 @@ import sys
 import pytest
 
 from rlpomcp.errors import UsageError
-from rlpomcp.evaluation.settings import SETTINGS_FILE, read_settings
 from rlpomcp.rl import policies
 from rlpomcp.rl.policies import (
     MODULE_DIRNAME,
@@ -23,6 +22,7 @@ from rlpomcp.rl.policies import (
     verify_manifest,
     write_manifest,
 )
+from rlpomcp.rl.settings import SETTINGS_FILE, read_settings
 
 SHIPPED = "gnn-rl-pomcp"
 

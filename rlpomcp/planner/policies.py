@@ -1,7 +1,7 @@
 """Planner-backed move policies and the classical baselines ``naive-pomcp`` and ``tuned-pomcp``.
 
 :class:`PlannerPolicy` is the seam the learned agent plugs into: at each planning step it asks a
-:class:`~rlpomcp.planner.params.ParameterPolicy` for the four parameters and runs the planner with them.
+:class:`~rlpomcp.base.ParameterPolicy` for the four parameters and runs the planner with them.
 
 * ``naive-pomcp``: fixed conservative parameters (:data:`NAIVE_PARAMS`) with the t-test.
 * ``tuned-pomcp``: the predecessor paper's best configuration (Denniston et al., ICRA 2021): the
@@ -16,13 +16,12 @@ from typing import TYPE_CHECKING
 
 from scipy.special import betainc
 
-from rlpomcp.planner.params import PARAM_RANGES, FixedParameters, ParameterPolicy, PlannerParams
+from rlpomcp.base import PARAM_RANGES, Decision, MethodOptions, ParameterPolicy, PlannerParams
+from rlpomcp.planner.params import FixedParameters
 from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
-from rlpomcp.records import Decision
 
 if TYPE_CHECKING:
     from rlpomcp.ipp import Episode
-    from rlpomcp.methods import MethodOptions
 
 #: ``naive-pomcp``: 100 rollouts (the default 5,000-rollout budget over 50 moves), a middle discount,
 #: a medium horizon, and a strict t-test (p < 0.01) so that only clearly separated moves are committed.
