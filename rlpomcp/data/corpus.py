@@ -33,6 +33,7 @@ from typing import Any
 import pandas as pd
 
 from rlpomcp.data.clean import CleaningReport, clean_table
+from rlpomcp.data.quality import rules_fingerprint
 from rlpomcp.data.readers import Trajectory, read_trajectory
 from rlpomcp.data.review import kept_ids
 from rlpomcp.data.split import build_record, check_not_trained_on, decide
@@ -91,14 +92,18 @@ def read_embedded(dataset_id: str) -> Trajectory:
 
 
 def ensure_default_corpus(store: CorpusStore) -> list[str]:
-    """Build the shipped datasets the store lacks (or holds damaged) into it; returns the ids added."""
+    """Build the shipped datasets the store lacks, holds damaged, or holds as landed by other landing rules
+    (an older rlpomcp) into it; returns the ids (re)built."""
     manifest = store.load_manifest()
     if "pinned" not in manifest.split:
         store.update_manifest(lambda m: m.split.setdefault("pinned", dict(PINNED)))
+    rules = rules_fingerprint()
     missing = [
         ds
         for ds in embedded_ids()
-        if ds not in manifest.datasets or store.entry_problem(manifest.datasets[ds], rehash=False)
+        if ds not in manifest.datasets
+        or store.entry_problem(manifest.datasets[ds], rehash=False)
+        or (manifest.datasets[ds].server == EMBEDDED_SERVER and manifest.datasets[ds].landed_with != rules)
     ]
     for ds in missing:
         traj = read_embedded(ds)

@@ -21,6 +21,7 @@ which :func:`assess` honours.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -144,6 +145,15 @@ def track_metrics(table: pd.DataFrame) -> dict[str, float]:
         "max_time_gap_h": float(np.max(np.diff(secs)) / 3600.0),
         "max_distance_gap_km": float(np.max(steps)),
     }
+
+
+def rules_fingerprint() -> str:
+    """Fingerprint of the rules that decide what lands in a store (this module's source, sha256, 16 hex).
+
+    Any edit of the module changes it, which lands the shipped datasets of an existing store again
+    (seconds); a missed rebuild would silently plan on what older rules kept.
+    """
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
 
 
 def assess(

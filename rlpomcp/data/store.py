@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import pandas as pd
 
-from rlpomcp.data.quality import QualityConfig, assess, filter_rows, read_reject_list
+from rlpomcp.data.quality import QualityConfig, assess, filter_rows, read_reject_list, rules_fingerprint
 from rlpomcp.registry import load_dataclass
 
 if TYPE_CHECKING:
@@ -115,6 +115,11 @@ class ManifestEntry:
     """Why it is on that side (the pin or the hash fraction)."""
     rows_dropped: dict[str, int] = field(default_factory=dict)
     """Rows the quality row rules dropped when it landed, per rule."""
+    landed_with: str = ""
+    """Fingerprint of the landing rules it went through (:func:`rlpomcp.data.quality.rules_fingerprint`;
+    empty: landed before fingerprints were recorded). A shipped dataset landed by other rules is landed again
+    (:func:`rlpomcp.data.corpus.ensure_default_corpus`), so an updated package never plans on a store
+    built by older code."""
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ManifestEntry:
@@ -265,6 +270,7 @@ class CorpusStore:
         cleaning: dict[str, Any] | None = None,
         attrs: dict[str, str] | None = None,
         rows_dropped: dict[str, int] | None = None,
+        landed_with: str = "",
     ) -> ManifestEntry:
         """Write one dataset (temp file, fsync, rename) and record it in the manifest.
 
@@ -302,6 +308,7 @@ class CorpusStore:
             cleaning=dict(cleaning or {}),
             attrs=dict(attrs or {}),
             rows_dropped=dict(rows_dropped or {}),
+            landed_with=landed_with,
         )
 
         def add(manifest: Manifest) -> None:
@@ -401,4 +408,5 @@ def land_trajectory(
         cleaning=asdict(traj.cleaning),
         attrs=dict(traj.attrs),
         rows_dropped=dropped,
+        landed_with=rules_fingerprint(),
     )

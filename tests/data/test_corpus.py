@@ -20,3 +20,24 @@ def test_corpus_is_read_lazily_holding_at_most_the_cache_size():
     assert len(view) == 13 and len(corpus._loaded) == 0
     for _ in view:
         assert len(corpus._loaded) <= CACHE_SIZE
+
+
+def test_shipped_datasets_landed_by_older_rules_are_landed_again(tmp_path):
+    from rlpomcp.data.corpus import ensure_default_corpus
+    from rlpomcp.data.quality import rules_fingerprint
+    from rlpomcp.data.store import CorpusStore
+
+    store = CorpusStore(tmp_path / "store")
+    assert sorted(ensure_default_corpus(store)) == list(embedded_ids())
+    entries = store.load_manifest().datasets
+    assert {e.landed_with for e in entries.values()} == {rules_fingerprint()}
+    assert ensure_default_corpus(store) == []
+    stale = embedded_ids()[0]
+
+    def age(manifest) -> None:
+        entry = manifest.datasets[stale]
+        manifest.datasets[stale] = type(entry)(**{**entry.__dict__, "landed_with": ""})
+
+    store.update_manifest(age)
+    assert ensure_default_corpus(store) == [stale]
+    assert store.load_manifest().datasets[stale].landed_with == rules_fingerprint()
