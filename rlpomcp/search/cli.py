@@ -14,6 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.objectives import OBJECTIVES
 
@@ -36,8 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algo", default="optuna", help="optuna (TPE, default), hyperopt or grid")
     p.add_argument("--windows", type=int, default=4, help="training windows (world seeds 0..K-1, default 4)")
     p.add_argument("--seeds", type=int, default=2, help="episode seeds per window (0..M-1, default 2)")
-    p.add_argument("--steps", type=int, default=50, help="move budget of an episode (default 50)")
-    p.add_argument("--rollout-budget", type=int, default=5000, help="planner rollouts per episode")
+    steps, budget = EPISODE_DEFAULTS.steps, EPISODE_DEFAULTS.rollout_budget
+    p.add_argument("--steps", type=int, default=steps, help=f"move budget of an episode (default {steps})")
+    p.add_argument(
+        "--rollout-budget", type=int, default=budget, help=f"planner rollouts per episode ({budget:,})"
+    )
     p.add_argument("--split", default="train", help="split the episodes come from (default train)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search algorithm")
     p.add_argument("--out", type=Path, default=Path("searched_params"), help="directory of the params file")

@@ -30,6 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import MethodOptions, make_policy
@@ -71,8 +72,8 @@ class EpisodeSet:
     windows: tuple[int, ...]
     seeds: tuple[int, ...]
     split: str = "train"
-    steps: int = 50
-    rollout_budget: int = 5000
+    steps: int = EPISODE_DEFAULTS.steps
+    rollout_budget: int = EPISODE_DEFAULTS.rollout_budget
 
     def __post_init__(self) -> None:
         parse_spec(self.scenario)
