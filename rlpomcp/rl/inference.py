@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from rlpomcp.base import MethodOptions
+from rlpomcp.base import MethodOptions, legal_or_first
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import Episode
 from rlpomcp.methods import METHODS as LEARNING_METHODS
@@ -149,9 +149,9 @@ class LearnedMovePolicy:
         mask = np.zeros(MAX_MOVES, dtype=np.float32)
         legal = episode.legal_moves()
         mask[legal] = 1.0
-        move = int(self.actor.act(self.actor.encoder.encode(episode) | {"action_mask": mask}))
-        if move not in set(legal.tolist()):
-            move = int(legal[0])
+        move, _ = legal_or_first(
+            int(self.actor.act(self.actor.encoder.encode(episode) | {"action_mask": mask})), legal
+        )
         return Decision((move,))
 
 
