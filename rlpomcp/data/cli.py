@@ -288,6 +288,9 @@ def cmd_stats(args: argparse.Namespace) -> int:
     store = _open(args)
     rows = _rows(store)
     kept = [r for r in rows if r["kept"]]
+    from rlpomcp.data.corpus import record_split
+
+    record = record_split(store)  # derived from the entries' sides, the split's one copy
     stats = {
         "store": str(store.root),
         "datasets": len(rows),
@@ -300,8 +303,8 @@ def cmd_stats(args: argparse.Namespace) -> int:
         "first": min((r["time_start"] for r in rows), default=""),
         "last": max((r["time_end"] for r in rows), default=""),
         "split": dict(Counter(r["split"] for r in kept)),
-        "split_rule": store.load_manifest().split.get("rule"),
-        "split_fingerprint": store.load_manifest().split.get("fingerprint"),
+        "split_rule": record.get("rule"),
+        "split_fingerprint": record.get("fingerprint"),
     }
     if args.json:
         print(json.dumps(stats, indent=1))

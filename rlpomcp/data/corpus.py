@@ -108,7 +108,7 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
     for ds in missing:
         traj = read_embedded(ds)
         land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
-    if missing or "scenarios" not in manifest.split:
+    if missing or any(e.held_out is None for e in manifest.datasets.values()):
         record_split(store)
     return missing
 
@@ -271,20 +271,26 @@ def _pin(manifest: Manifest, dataset_id: str, held_out: bool) -> None:
 
 
 def record_split(store: CorpusStore) -> dict[str, Any]:
-    """Give every dataset without one its side (never changing a decided side); record the split lists."""
-    kept = set(kept_ids(store))
+    """Give every dataset without one its side (never changing a decided side); return the split record.
+
+    The entries' ``held_out`` sides are the split's one copy (what the scenarios read); the manifest keeps
+    only the pins beside them, and the record (per scenario and variable train / held-out lists and their
+    fingerprint) is derived from the entries each time, never stored.
+    """
 
     def change(manifest: Manifest) -> None:
         pinned = manifest.split.setdefault("pinned", {})
         for ds, e in manifest.datasets.items():
             if e.held_out is None:
                 e.held_out, e.held_out_why = decide(ds, pinned)
-        carriers = {
-            ds: (bool(e.held_out), tuple(e.variables)) for ds, e in manifest.datasets.items() if ds in kept
-        }
-        manifest.split = {"pinned": pinned, **build_record(carriers)}
+        manifest.split = {"pinned": pinned}
 
-    return store.update_manifest(change).split
+    manifest = store.update_manifest(change)
+    kept = set(kept_ids(store))
+    carriers = {
+        ds: (bool(e.held_out), tuple(e.variables)) for ds, e in manifest.datasets.items() if ds in kept
+    }
+    return {"pinned": manifest.split["pinned"], **build_record(carriers)}
 
 
 def split_record(store: CorpusStore | None = None) -> dict[str, Any]:

@@ -11,7 +11,7 @@ import pytest
 from erddap_server import serve_fake_erddap
 
 from rlpomcp.cli import main
-from rlpomcp.data.corpus import corpus_trajectories, embedded_ids
+from rlpomcp.data.corpus import corpus_trajectories, embedded_ids, record_split
 from rlpomcp.data.store import CorpusStore
 
 SG542 = Path(__file__).resolve().parent / "real" / "sg542"
@@ -155,7 +155,7 @@ def test_review_draws_a_sheet_and_the_filter_honours_the_reject_list(
     assert "whoi_406-20160902T1700  # checked by eye" in (store / "reject.txt").read_text()
     monkeypatch.setenv("RLPOMCP_STORE", str(store))
     assert "whoi_406-20160902T1700" not in {t.id for t in corpus_trajectories()}
-    split = CorpusStore(store).load_manifest().split["scenarios"]["ocean-ctd"]["temperature"]
+    split = record_split(CorpusStore(store))["scenarios"]["ocean-ctd"]["temperature"]
     assert "whoi_406-20160902T1700" not in split["train"] + split["test"]
     assert main([*argv, "--accept", "whoi_406-20160902T1700"]) == 0
     assert sorted(t.id for t in corpus_trajectories()) == EMBEDDED_IDS
@@ -173,7 +173,7 @@ def test_the_recorded_split_is_the_one_the_scenarios_use(
 
     monkeypatch.setenv("RLPOMCP_STORE", str(store))
     scenario = common.GliderScenario("probe", ("temperature",), 25.0, WindowConfig())
-    recorded = CorpusStore(store).load_manifest().split["scenarios"]
+    recorded = record_split(CorpusStore(store))["scenarios"]
     for variable in ("temperature", "salinity", "conductivity"):
         plan = common.plan_split(scenario, variable)
         assert sorted(p.trajectory_id for p in plan.test) == recorded["ocean-ctd"][variable]["test"]
@@ -224,7 +224,7 @@ def test_fetch_reports_each_failed_dataset_and_a_rerun_completes(
     manifest = CorpusStore(root).load_manifest()
     assert set(manifest.datasets) == {"glider_0", "glider_1"}
     assert manifest.datasets["glider_1"].server == url
-    temp = manifest.split["scenarios"]["ocean-ctd"]["temperature"]
+    temp = record_split(CorpusStore(root))["scenarios"]["ocean-ctd"]["temperature"]
     assert {"glider_0", "glider_1"} <= set(temp["train"] + temp["test"])
 
 

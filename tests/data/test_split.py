@@ -63,7 +63,8 @@ def test_adding_datasets_in_any_order_leaves_every_membership_unchanged(tmp_path
         if i == cut:  # replacing a dataset keeps its side too
             land_trajectory(store, _traj(order[0]), server="test")
             assert store.load_manifest().datasets[order[0]].held_out == sides[order[0]]
-    split = store.load_manifest().split["scenarios"]["ocean-ctd"]["temperature"]
+    split = record_split(store)["scenarios"]["ocean-ctd"]["temperature"]
+    assert set(store.load_manifest().split) == {"pinned"}, "the manifest keeps no second copy of the split"
     assert set(split["test"]) == {ds for ds in IDS if decide(ds)[0]}
     assert not set(split["train"]) & set(split["test"])
     assert np.isfinite(hash_fraction(order[0]))
