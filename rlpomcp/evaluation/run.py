@@ -135,10 +135,21 @@ def run_one(entry: MethodEntry, key: EpisodeKey, steps: int, base: dict[str, Any
     )
 
 
+def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
+    """Exit this worker once its parent is gone (a killed evaluation would otherwise leave idle workers
+    blocked on the pool's queue forever)."""
+    while os.getppid() == parent:
+        time.sleep(every_s)
+    os._exit(0)
+
+
 def _init_worker() -> None:
-    """One thread per worker: the pool already uses every core."""
+    """One thread per worker (the pool already uses every core); the worker exits with its parent."""
+    import threading
+
     from threadpoolctl import threadpool_limits
 
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
     threadpool_limits(1)
     try:
         import torch

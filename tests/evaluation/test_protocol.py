@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from rlpomcp.errors import UsageError
@@ -78,8 +79,11 @@ def test_a_killed_evaluation_resumed_gives_the_rows_of_an_uninterrupted_one(tmp_
         if rows.exists() and len(rows.read_text().splitlines()) >= 4:
             break
         time.sleep(0.05)
+    workers = psutil.Process(proc.pid).children(recursive=True)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
+    gone, alive = psutil.wait_procs(workers, timeout=15)
+    assert workers and not alive, f"episode workers outlived the killed evaluation: {alive}"
     done_before = len(read_rows(killed / ROWS_FILE))
     assert 4 <= done_before < 18, "the kill should land mid-evaluation"
     resumed = subprocess.run(_cli(killed), capture_output=True, text=True, timeout=600, env=env)
