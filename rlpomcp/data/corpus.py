@@ -98,13 +98,13 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
     if "pinned" not in manifest.split:
         store.update_manifest(lambda m: m.split.setdefault("pinned", dict(PINNED)))
     rules = rules_fingerprint()
-    missing = [
-        ds
-        for ds in embedded_ids()
-        if ds not in manifest.datasets
-        or store.entry_problem(manifest.datasets[ds], rehash=False)
-        or (manifest.datasets[ds].server == EMBEDDED_SERVER and manifest.datasets[ds].landed_with != rules)
-    ]
+
+    def needs_landing(entry: ManifestEntry | None) -> bool:
+        if entry is None or store.entry_problem(entry, rehash=False):
+            return True
+        return entry.server == EMBEDDED_SERVER and entry.landed_with != rules
+
+    missing = [ds for ds in embedded_ids() if needs_landing(manifest.datasets.get(ds))]
     for ds in missing:
         traj = read_embedded(ds)
         land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)

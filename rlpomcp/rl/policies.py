@@ -16,7 +16,6 @@ policy; :func:`checkpoint_for` is that rule, in one place.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import logging
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from rlpomcp.errors import UsageError
+from rlpomcp.rl.settings import SETTINGS_FILE, file_sha256, read_settings
 
 logger = logging.getLogger(__name__)
 
@@ -102,15 +102,10 @@ def checkpoint_for(method: str | None, checkpoint: Path | str | None) -> Path | 
     return shipped
 
 
-def file_digest(path: Path) -> str:
-    """Hex sha256 of a file."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def write_manifest(folder: Path) -> Path:
     """Write ``folder/SHA256SUMS`` over every other file in ``folder`` (relative paths, sorted)."""
     files = sorted(p for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST)
-    lines = [f"{file_digest(p)}  {p.relative_to(folder).as_posix()}" for p in files]
+    lines = [f"{file_sha256(p)}  {p.relative_to(folder).as_posix()}" for p in files]
     out = folder / MANIFEST
     out.write_text("\n".join(lines) + "\n")
     return out
@@ -131,7 +126,7 @@ def verify_manifest(folder: Path) -> list[str]:
         path = folder / name
         if not path.exists():
             problems.append(f"{name}: missing")
-        elif file_digest(path) != digest:
+        elif file_sha256(path) != digest:
             problems.append(f"{name}: sha256 differs")
     present = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
     problems += [f"{name}: not in {MANIFEST}" for name in sorted(present - set(listed) - {MANIFEST})]
@@ -139,8 +134,8 @@ def verify_manifest(folder: Path) -> list[str]:
 
 
 def _info(checkpoint: Path, source: str, record: dict[str, Any] | None = None) -> PolicyInfo:
-    from rlpomcp.rl.settings import read_settings
-
+    """``record``'s ``training`` holds ``updates`` and ``env_steps`` (a shipped record, or
+    :func:`_last_result` of a trial)."""
     settings = read_settings(checkpoint)
     fingerprint = str(settings.split.get("record", {}).get("fingerprint", ""))[:12]
     scenario = f"{settings.split.get('scenario', settings.env.get('scenario', '?'))}"
@@ -148,8 +143,7 @@ def _info(checkpoint: Path, source: str, record: dict[str, Any] | None = None) -
         f" (split {fingerprint})" if fingerprint else ""
     )
     exp = settings.experiment
-    record = record or {}
-    training = record.get("training", {})
+    training = (record or {}).get("training", {})
     return PolicyInfo(
         method=settings.method,
         source=source,
@@ -158,13 +152,14 @@ def _info(checkpoint: Path, source: str, record: dict[str, Any] | None = None) -
         experiment=f"{exp.get('name', '')} seed {exp.get('seed', 0)}",
         commit=settings.commit[:10],
         created=settings.created,
-        updates=training.get("updates", record.get("training_iteration")),
-        env_steps=training.get("env_steps", record.get("num_env_steps_sampled_lifetime")),
+        updates=training.get("updates"),
+        env_steps=training.get("env_steps"),
     )
 
 
 def _last_result(trial_dir: Path) -> dict[str, Any]:
-    """The last line of a trial's ``result.json`` (iteration and env steps), {} when unreadable."""
+    """``{"training": {"updates", "env_steps"}}`` from the last line of a trial's ``result.json``
+    (the shape of a shipped record's), {} when there is none."""
     result = trial_dir / "result.json"
     if not result.exists():
         return {}
@@ -176,16 +171,16 @@ def _last_result(trial_dir: Path) -> dict[str, Any]:
             continue
         steps = row.get("env_runners", {}).get("num_env_steps_sampled_lifetime")
         last = {
-            "training_iteration": row.get("training_iteration"),
-            "num_env_steps_sampled_lifetime": None if steps is None else int(steps),
+            "training": {
+                "updates": row.get("training_iteration"),
+                "env_steps": None if steps is None else int(steps),
+            }
         }
     return last
 
 
 def list_policies(runs: Path | None = None) -> list[PolicyInfo]:
     """The shipped policies, then the newest checkpoint of every trial under ``runs`` (``./runs``)."""
-    from rlpomcp.rl.settings import SETTINGS_FILE
-
     found = []
     for method in shipped_methods():
         folder = SHIPPED_DIR / method
@@ -195,10 +190,7 @@ def list_policies(runs: Path | None = None) -> list[PolicyInfo]:
     trials: dict[Path, Path] = {}
     if runs.is_dir():
         for settings in sorted(runs.glob(f"**/checkpoint_*/{SETTINGS_FILE}")):
-            checkpoint = settings.parent
-            trial = checkpoint.parent
-            if trial not in trials or checkpoint.name > trials[trial].name:
-                trials[trial] = checkpoint
+            trials[settings.parent.parent] = settings.parent  # sorted: the newest checkpoint comes last
     for trial, checkpoint in sorted(trials.items()):
         try:
             found.append(_info(checkpoint, "runs", _last_result(trial)))
