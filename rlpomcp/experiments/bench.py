@@ -18,7 +18,15 @@ runners. Figures:
   ``roofline_fraction`` their ratio (``learner_gflops / matmul_gflops_<threads>threads_wall``), and
   ``projected_paper_learn_h_at_roofline`` the paper's learning at the full matmul rate (the floor of
   this architecture on this machine). The standalone SGD step's figures (``step_*``) are beside them;
-  ``*_1thread_cpu`` are one thread's CPU time, robust on a shared machine.
+  ``*_1thread_cpu`` are one thread's CPU time, robust on a shared machine. ``skinny_gflops_*`` is the
+  rate of the GNN's own kind of product with its operands out of cache (the roof this architecture can
+  reach), ``skinny_fraction_*`` the SGD step's rate against it;
+* ``model_config``: the overrides measured (``--graph-precision``).
+
+Sampling and learning time are each update's own: RLlib's timers are moving averages seeded by the
+warm-up update (whose sampling includes numba's compilation), so they are dropped before every measured
+update. (Before this was done the bench reported ~4x the real sampling time: 3.8 h instead of ~0.7 h for
+the paper's sampling here.)
 """
 
 from __future__ import annotations
@@ -30,6 +38,8 @@ from typing import Any
 
 #: Planning steps of the paper's training run: 32 workers x 50 steps x 250 updates.
 PAPER_STEPS = 400_000
+#: The RLlib timers the bench reads (PPO's sampling and learner update of one training iteration).
+_TIMERS = ("env_runner_sampling_timer", "learner_update_timer")
 
 
 def _timer(result: dict[str, Any], *names: str) -> float | None:
@@ -42,9 +52,13 @@ def _timer(result: dict[str, Any], *names: str) -> float | None:
 
 
 def bench_train(
-    config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3
+    config: str = "quickstart",
+    method: str = "gnn-rl-pomcp",
+    iterations: int = 3,
+    model: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Measure and project; starts and stops its own Ray session."""
+    """Measure and project; ``model`` overrides the method's ``model_config`` (e.g. the GNN's
+    ``graph_precision``). Starts and stops its own Ray session."""
     import ray
     import torch
 
@@ -58,7 +72,11 @@ def bench_train(
     fragment = exp.scale.rollout_fragment_length
     if exp.scale.train_batch_size % (2 * fragment):
         fragment = max(exp.scale.train_batch_size // 2, 1)
-    exp = replace(exp, scale=replace(exp.scale, num_env_runners=2, rollout_fragment_length=fragment))
+    models = dict(exp.model)
+    models[method] = dict(models.get(method, {})) | dict(model or {})
+    exp = replace(
+        exp, model=models, scale=replace(exp.scale, num_env_runners=2, rollout_fragment_length=fragment)
+    )
     started = init_ray()
     try:
         register_envs()
@@ -70,10 +88,15 @@ def bench_train(
         sample_s = learn_s = 0.0
         results = []
         for _ in range(max(iterations, 1)):
+            # RLlib's timers are exponential moving averages (coefficient 0.01) seeded by the warm-up
+            # update, whose sampling includes numba's compilation: dropped before every measured update,
+            # each result's timers are that update's own seconds.
+            for name in _TIMERS:
+                algo.metrics.delete("timers", name, key_error=False)
             result = algo.train()
             results.append(result)
-            sample_s += _timer(result, "env_runner_sampling_timer") or 0.0
-            learn_s += _timer(result, "learner_update_timer") or 0.0
+            sample_s += _timer(result, _TIMERS[0]) or 0.0
+            learn_s += _timer(result, _TIMERS[1]) or 0.0
         wall = time.monotonic() - t0
         steps = float(results[-1].get("num_env_steps_sampled_lifetime", 0)) - float(steps0 or 0)
         # A full (not inference-only) copy of the trained architecture, for the roofline's SGD step.
@@ -106,6 +129,7 @@ def bench_train(
     return {
         "config": config,
         "method": method,
+        "model_config": models[method],
         "env_runners": 2,
         "cpu_count": os.cpu_count(),
         "measured_updates": max(iterations, 1),

@@ -4,7 +4,11 @@ Why: ``bench train`` says how long the learner takes; this says how far that is 
 do. Two measurements on the learner's threads:
 
 * :func:`matmul_gflops` -- ``torch.mm`` of two ``size x size`` float32 matrices, the best dense rate
-  torch reaches here (MKL/oneDNN sgemm);
+  torch reaches here (MKL/oneDNN sgemm); and :func:`skinny_gflops`, the product the GNN's layers are made
+  of (``(nodes, K F) x (K F, M)``, 16,384 x 192 x 64) with its operands not in cache, as they are in the
+  learner, where every layer's input was written by the layer before: on this machine it runs at about
+  half the square rate (the product is bound by memory traffic, not arithmetic), which is the honest
+  roof for this architecture;
 * :func:`module_step` -- one SGD step (forward, a loss on the policy and value outputs, backward,
   Adam) of the RLModule on a synthetic minibatch shaped like training's (graph observations hold
   ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves), with its
@@ -54,6 +58,42 @@ def matmul_gflops(threads: int, size: int = 1024, repeats: int = 10) -> dict[str
     return {
         "matmul_gflops_1thread_cpu": round(one, 1),
         f"matmul_gflops_{threads}threads_wall": round(many, 1),
+    }
+
+
+def skinny_gflops(
+    threads: int, shape: tuple[int, int, int] = (16384, 192, 64), repeats: int = 10
+) -> dict[str, float]:
+    """GFLOP/s of ``(m, k) x (k, n)`` float32 with a 64 MiB write between runs (operands out of cache)."""
+    import torch
+
+    m, k, n = shape
+    a, b = torch.randn(m, k), torch.randn(k, n)
+    flush = torch.empty(16 * 2**20)
+    flops = 2.0 * m * k * n
+
+    def timed(clock: Any) -> float:
+        a @ b
+        out = []
+        for _ in range(repeats):
+            flush.fill_(1.0)
+            a.add_(0.0)  # a was written just now, as a layer's input is
+            t0 = clock()
+            a @ b
+            out.append(clock() - t0)
+        return float(np.median(out))
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = flops / timed(time.thread_time) / 1e9
+        torch.set_num_threads(threads)
+        many = flops / timed(time.perf_counter) / 1e9
+    finally:
+        torch.set_num_threads(before)
+    return {
+        "skinny_gflops_1thread_cpu": round(one, 1),
+        f"skinny_gflops_{threads}threads_wall": round(many, 1),
     }
 
 
@@ -128,11 +168,18 @@ def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) ->
 
 def roofline(module: Any, threads: int, size: int = 128) -> dict[str, float]:
     """:func:`matmul_gflops` and :func:`module_step`, and the module's fraction of the matmul rate."""
-    out: dict[str, float] = {**matmul_gflops(threads), **module_step(module, threads, size)}
+    out: dict[str, float] = {
+        **matmul_gflops(threads),
+        **skinny_gflops(threads),
+        **module_step(module, threads, size),
+    }
     out["roofline_fraction_1thread_cpu"] = round(
         out["step_gflops_1thread_cpu"] / out["matmul_gflops_1thread_cpu"], 4
     )
     out[f"roofline_fraction_{threads}threads_wall"] = round(
         out[f"step_gflops_{threads}threads_wall"] / out[f"matmul_gflops_{threads}threads_wall"], 4
+    )
+    out[f"skinny_fraction_{threads}threads_wall"] = round(
+        out[f"step_gflops_{threads}threads_wall"] / out[f"skinny_gflops_{threads}threads_wall"], 4
     )
     return out

@@ -15,6 +15,7 @@ def test_bench_train_on_the_smoke_settings(ray_session):
     assert figures["projected_paper_h_32_workers"] <= figures["projected_paper_h_here"]
     assert figures["matmul_gflops_1thread_cpu"] > 0 and figures["mflop_per_sample_epoch"] > 0
     assert 0 < figures["roofline_fraction_1thread_cpu"] < 1.5
+    assert figures["skinny_gflops_1thread_cpu"] > 0 and figures["model_config"] == {}
 
 
 def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
@@ -34,3 +35,17 @@ def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
     assert out["roofline_fraction_1thread_cpu"] == pytest.approx(
         out["step_gflops_1thread_cpu"] / out["matmul_gflops_1thread_cpu"], rel=1e-2
     )
+
+
+def test_a_dropped_rllib_timer_reports_the_next_update_alone():
+    """What ``bench train`` relies on: RLlib's timers are moving averages (a 30 s warm-up would weigh on
+    every later figure); deleting one before an update makes the next reading that update's own time."""
+    from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
+
+    logger = MetricsLogger()
+    logger.log_value(("timers", "t"), 30.0)
+    logger.log_value(("timers", "t"), 1.0)
+    assert logger.peek(("timers", "t")) > 29.0
+    logger.delete("timers", "t", key_error=False)
+    logger.log_value(("timers", "t"), 1.0)
+    assert logger.peek(("timers", "t")) == pytest.approx(1.0)

@@ -231,3 +231,74 @@ def test_gnn_log_std_bound_caps_the_policy_spread_and_leaves_the_mean():
         b = bounded.forward_inference({Columns.OBS: obs})[Columns.ACTION_DIST_INPUTS]
     assert torch.equal(a[:, :4], b[:, :4])
     assert (b[:, 4:] <= -1.0).all() and (a[:, 4:] > -1.0).any()
+
+
+def _gather_bmm(x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """The neighbour sum as index_select + bmm (the formulation NeighbourMix replaces)."""
+    n, k = nbr.shape
+    return torch.bmm(weight.transpose(1, 2), torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, -1))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_neighbour_mix_kernels_equal_gather_and_bmm_with_their_gradients(threads):
+    """Forward and both gradients, in float64, on one thread and split over two (parts summed)."""
+    from rlpomcp.rl.modules.gmm import _PARALLEL_MIN_NODES, neighbour_mix
+
+    gen = torch.Generator().manual_seed(threads)
+    n, k, K, F = 2 * _PARALLEL_MIN_NODES + 37, 6, 3, 5
+    x = torch.randn(n, F, dtype=torch.float64, generator=gen, requires_grad=True)
+    nbr = torch.randint(0, n, (n, k), generator=gen)
+    weight = torch.rand(n, k, K, dtype=torch.float64, generator=gen)
+    weight[torch.rand(n, k, generator=gen) < 0.2] = 0.0  # empty slots weigh 0
+    weight.requires_grad_(True)
+    grad = torch.randn(n, K, F, dtype=torch.float64, generator=gen)
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        got = neighbour_mix(x, nbr, weight)
+        got_x, got_w = torch.autograd.grad(got, (x, weight), grad)
+    finally:
+        torch.set_num_threads(before)
+    want = _gather_bmm(x, nbr, weight)
+    want_x, want_w = torch.autograd.grad(want, (x, weight), grad)
+    for a, b in ((got, want), (got_x, want_x), (got_w, want_w)):
+        assert torch.allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_neighbour_mix_passes_torch_gradcheck_and_skips_a_constant_input():
+    from rlpomcp.rl.modules.gmm import NeighbourMix
+
+    gen = torch.Generator().manual_seed(0)
+    x = torch.randn(9, 3, dtype=torch.float64, generator=gen, requires_grad=True)
+    nbr = torch.randint(0, 9, (9, 4), generator=gen)
+    weight = torch.rand(9, 4, 2, dtype=torch.float64, generator=gen, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda a, w: NeighbourMix.apply(a, nbr, w), (x, weight))
+    (gw,) = torch.autograd.grad(NeighbourMix.apply(x.detach(), nbr, weight).sum(), (weight,))
+    assert torch.allclose(gw, torch.autograd.grad(_gather_bmm(x.detach(), nbr, weight).sum(), (weight,))[0])
+
+
+def test_gnn_bfloat16_graph_side_stays_near_float32_and_unknown_precisions_are_refused():
+    from rlpomcp.errors import UsageError
+    from rlpomcp.experiments.roofline import synthetic_batch
+
+    torch.manual_seed(0)
+    plain = _gnn(64)
+    mixed = GNNModule(
+        observation_space=GraphEncoder(64).space(),
+        action_space=BOX,
+        model_config={"graph_precision": "bfloat16"},
+    )
+    mixed.load_state_dict(plain.state_dict())
+    batch = synthetic_batch(plain, 16, steps=14, seed=3)
+    a = plain.forward_train(batch)[Columns.ACTION_DIST_INPUTS]
+    b = mixed.forward_train(batch)[Columns.ACTION_DIST_INPUTS]
+    assert b.dtype == torch.float32 and not torch.equal(a, b)  # computed in bfloat16, returned in float32
+    assert torch.allclose(a, b, atol=0.05 * float(a.detach().abs().max()))
+    b.sum().backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in mixed._convs.parameters())
+    with pytest.raises(UsageError, match="graph_precision='float16'.*bfloat16, float32"):
+        GNNModule(
+            observation_space=GraphEncoder(64).space(),
+            action_space=BOX,
+            model_config={"graph_precision": "float16"},
+        )

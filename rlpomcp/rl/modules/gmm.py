@@ -11,17 +11,149 @@ sum over its second axis. The layer holds the same parameters as PyG's (``g``, `
 reordered: ``sum_j w_K(e_ij) x_j`` is formed first (gathering ``F`` input channels per edge rather than
 ``K x M`` transformed ones) and then multiplied by ``g`` once per node, and the Gaussian's exponent is
 expanded into small matmuls; equal up to float rounding.
+
+The neighbour sum ``sum_j w_K(e_ij) x_j`` is :class:`NeighbourMix`: on the CPU two numba kernels, the
+forward reading ``x_j`` in place (no ``(n, k, F)`` gathered copy) and the backward forming both
+gradients in one pass over the edges (no scatter-add through a gathered copy): the gather, the batched
+``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter were ~45 % of the learner's time,
+the fused kernels take about half as long. Elsewhere (a GPU) the same sum as ``index_select`` + ``bmm``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
+import numba as nb
+import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional
 
 #: PyG's guard against a zero ``sigma``.
 _EPS = 1e-15
+
+
+@nb.njit(cache=True, fastmath=True, boundscheck=False, nogil=True)
+def _mix_forward(x: np.ndarray, nbr: np.ndarray, w: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+    """``out[i, c] = sum_j w[i, j, c] x[nbr[i, j]]`` for nodes ``lo <= i < hi``.
+
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)``, ``w`` ``(n, k, K)``, ``out`` ``(n, K, F)``.
+    """
+    k, K, F = nbr.shape[1], w.shape[2], x.shape[1]
+    for i in range(lo, hi):
+        for c in range(K):
+            for f in range(F):
+                out[i, c, f] = 0.0
+        for j in range(k):
+            s = nbr[i, j]
+            for c in range(K):
+                wc = w[i, j, c]
+                if wc != 0.0:
+                    for f in range(F):
+                        out[i, c, f] += wc * x[s, f]
+
+
+@nb.njit(cache=True, fastmath=True, boundscheck=False, nogil=True)
+def _mix_backward(
+    x: np.ndarray,
+    nbr: np.ndarray,
+    w: np.ndarray,
+    g: np.ndarray,
+    gx: np.ndarray,
+    gw: np.ndarray,
+    want_x: bool,
+    lo: int,
+    hi: int,
+) -> None:
+    """Gradients of :func:`_mix_forward` for the output gradient ``g``, over nodes ``lo <= i < hi``:
+    ``gw[i, j, c] = <g[i, c], x[nbr[i, j]]>`` and, if ``want_x``, ``gx[s] += sum_c w[i, j, c] g[i, c]`` for
+    every edge ``s = nbr[i, j]`` (``gx`` zeroed here: each part of the nodes has its own, summed by the
+    caller, so parts run on threads of their own without two adding into the same row).
+
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)``, ``w`` and ``gw`` ``(n, k, K)``, ``g`` ``(n, K, F)``,
+    ``gx`` ``(n, F)``.
+    """
+    k, K, F = nbr.shape[1], w.shape[2], x.shape[1]
+    if want_x:
+        gx[:] = 0.0
+    for i in range(lo, hi):
+        for j in range(k):
+            s = nbr[i, j]
+            for c in range(K):
+                acc = 0.0
+                for f in range(F):
+                    acc += g[i, c, f] * x[s, f]
+                gw[i, j, c] = acc
+            if want_x:
+                for c in range(K):
+                    wc = w[i, j, c]
+                    for f in range(F):
+                        gx[s, f] += wc * g[i, c, f]
+
+
+#: Nodes below which the kernels run on the calling thread only.
+_PARALLEL_MIN_NODES = 2048
+_POOL: dict[int, ThreadPoolExecutor] = {}
+
+
+def _run_parts(kernel: Callable[[int, int, int], None], n: int) -> int:
+    """Run ``kernel(part, lo, hi)`` over ``n`` nodes split into torch's intra-op thread count of parts
+    (numba's kernels release the GIL; torch's own OpenMP pool is idle meanwhile, and numba's threading
+    layer is not used, whose second OpenMP runtime would fight torch's); returns the number of parts."""
+    parts = max(min(torch.get_num_threads(), n // _PARALLEL_MIN_NODES), 1)
+    bounds = [n * t // parts for t in range(parts + 1)]
+    if parts == 1:
+        kernel(0, 0, n)
+        return 1
+    pool = _POOL.get(parts)
+    if pool is None:
+        pool = _POOL[parts] = ThreadPoolExecutor(parts - 1, thread_name_prefix="rlpomcp-mix")
+    futures = [pool.submit(kernel, t, bounds[t], bounds[t + 1]) for t in range(1, parts)]
+    kernel(0, bounds[0], bounds[1])
+    for future in futures:
+        future.result()
+    return parts
+
+
+class NeighbourMix(torch.autograd.Function):
+    """``mixed[i, c] = sum_j weight[i, j, c] x[nbr[i, j]]`` with the numba kernels above (CPU tensors).
+
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)`` int64, ``weight`` ``(n, k, K)`` -> ``(n, K, F)``.
+    """
+
+    @staticmethod
+    def forward(ctx: Any, x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+        x, nbr, weight = x.detach().contiguous(), nbr.contiguous(), weight.detach().contiguous()
+        out = x.new_empty((x.shape[0], weight.shape[2], x.shape[1]))
+        xa, na, wa, oa = x.numpy(), nbr.numpy(), weight.numpy(), out.numpy()
+        _run_parts(lambda t, lo, hi: _mix_forward(xa, na, wa, oa, lo, hi), len(x))
+        ctx.save_for_backward(x, nbr, weight)
+        return out
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, None, torch.Tensor]:
+        x, nbr, weight = ctx.saved_tensors
+        want_x = bool(ctx.needs_input_grad[0])
+        n = len(x)
+        parts = max(min(torch.get_num_threads(), n // _PARALLEL_MIN_NODES), 1)
+        gx, gw = x.new_empty((parts, *x.shape)), torch.empty_like(weight)
+        xa, na, wa, ga = x.numpy(), nbr.numpy(), weight.numpy(), grad.contiguous().numpy()
+        gxa, gwa = gx.numpy(), gw.numpy()
+        _run_parts(lambda t, lo, hi: _mix_backward(xa, na, wa, ga, gxa[t], gwa, want_x, lo, hi), n)
+        return (gx.sum(0) if want_x else None), None, gw
+
+
+def neighbour_mix(x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """``sum_j weight[i, j, c] x[nbr[i, j]]`` (:class:`NeighbourMix` on the CPU, ``index_select`` + ``bmm``
+    elsewhere). Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)``, ``weight`` ``(n, k, K)`` -> ``(n, K, F)``."""
+    if x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and x.dtype == weight.dtype:
+        return NeighbourMix.apply(x, nbr.long(), weight)
+    n, k = nbr.shape
+    x_j = torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, x.shape[1])
+    return torch.bmm(weight.transpose(1, 2), x_j)
 
 
 class DenseGMMConv(nn.Module):
@@ -59,14 +191,16 @@ class DenseGMMConv(nn.Module):
         # The Gaussian exponent -0.5 sum_D (e_D - mu_KD)^2 / sigma_KD^2 expanded into two (n k, D) x (D, K)
         # products: a few small matmuls instead of an (n, k, K, D) elementwise chain and its backward. In
         # float64, as the expansion cancels (|e| / sigma reaches tens); the products are (n k, 3) x (3, 3).
-        inv = 1.0 / (_EPS + self.sigma.double().pow(2))  # (K, D)
-        mu = self.mu.double()
-        e = edge_attr.reshape(n * k, -1).double()
-        expo = (e * e) @ (-0.5 * inv).T + e @ (mu * inv).T - 0.5 * (mu.pow(2) * inv).sum(-1)
-        gaussian = torch.exp(expo).to(x.dtype).view(n, k, K)
-        count = valid.sum(-1, keepdim=True).clamp(min=1).to(x.dtype)  # (n, 1)
-        weight = gaussian * (valid.to(x.dtype) / count).unsqueeze(-1)  # (n, k, K)
-        x_j = torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, F)  # (n, k, F)
-        mixed = torch.bmm(weight.transpose(1, 2), x_j)  # (n, K, F)
+        # Outside any autocast (the graph_precision option): the weights stay float32.
+        with torch.autocast(x.device.type, enabled=False):
+            inv = 1.0 / (_EPS + self.sigma.double().pow(2))  # (K, D)
+            mu = self.mu.double()
+            e = edge_attr.reshape(n * k, -1).double()
+            expo = (e * e) @ (-0.5 * inv).T + e @ (mu * inv).T - 0.5 * (mu.pow(2) * inv).sum(-1)
+            dtype = self.g.dtype
+            gaussian = torch.exp(expo).to(dtype).view(n, k, K)
+            count = valid.sum(-1, keepdim=True).clamp(min=1).to(dtype)  # (n, 1)
+            weight = gaussian * (valid.to(dtype) / count).unsqueeze(-1)  # (n, k, K)
+            mixed = neighbour_mix(x.to(dtype), nbr, weight)  # (n, K, F)
         g = self.g.view(F, K, M).transpose(0, 1).reshape(K * F, M)
-        return mixed.reshape(n, K * F) @ g + self.root(x) + self.bias
+        return torch.addmm(functional.linear(x, self.root.weight, self.bias), mixed.reshape(n, K * F), g)
