@@ -20,8 +20,7 @@ runners. Figures:
   this architecture on this machine). The standalone SGD step's figures (``step_*``) are beside them;
   ``*_1thread_cpu`` are one thread's CPU time, robust on a shared machine. ``skinny_gflops_*`` is the
   rate of the GNN's own kind of product with its operands out of cache (the roof this architecture can
-  reach), ``skinny_fraction_*`` the SGD step's rate against it;
-* ``model_config``: the overrides measured (``--graph-precision``).
+  reach), ``skinny_fraction_*`` the SGD step's rate against it.
 
 Sampling and learning time are each update's own: RLlib's timers are moving averages seeded by the
 warm-up update (whose sampling includes numba's compilation), so they are dropped before every measured
@@ -52,13 +51,9 @@ def _timer(result: dict[str, Any], *names: str) -> float | None:
 
 
 def bench_train(
-    config: str = "quickstart",
-    method: str = "gnn-rl-pomcp",
-    iterations: int = 3,
-    model: dict[str, Any] | None = None,
+    config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3
 ) -> dict[str, Any]:
-    """Measure and project; ``model`` overrides the method's ``model_config`` (e.g. the GNN's
-    ``graph_precision``). Starts and stops its own Ray session."""
+    """Measure and project; starts and stops its own Ray session."""
     import ray
     import torch
 
@@ -72,11 +67,7 @@ def bench_train(
     fragment = exp.scale.rollout_fragment_length
     if exp.scale.train_batch_size % (2 * fragment):
         fragment = max(exp.scale.train_batch_size // 2, 1)
-    models = dict(exp.model)
-    models[method] = dict(models.get(method, {})) | dict(model or {})
-    exp = replace(
-        exp, model=models, scale=replace(exp.scale, num_env_runners=2, rollout_fragment_length=fragment)
-    )
+    exp = replace(exp, scale=replace(exp.scale, num_env_runners=2, rollout_fragment_length=fragment))
     started = init_ray()
     try:
         register_envs()
@@ -129,7 +120,6 @@ def bench_train(
     return {
         "config": config,
         "method": method,
-        "model_config": models[method],
         "env_runners": 2,
         "cpu_count": os.cpu_count(),
         "measured_updates": max(iterations, 1),

@@ -84,12 +84,6 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         default=3,
         help="measured PPO updates after one warm-up, 1 to 1,000 (default 3)",
     )
-    p.add_argument(
-        "--graph-precision",
-        choices=("float32", "bfloat16"),
-        default=None,
-        help="the GNN's graph_precision model option (default: the experiment's, float32)",
-    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_train)
 
@@ -164,14 +158,7 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
     if args.method not in METHODS or not METHODS.get(args.method).trainable:
         trainable = [m for m in METHODS.names() if METHODS.get(m).trainable]
         raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
-    model = {} if args.graph_precision is None else {"graph_precision": args.graph_precision}
-    if model:
-        from rlpomcp.methods import module_class
-        from rlpomcp.rl.modules.gnn import GNNModule
-
-        if not issubclass(module_class(METHODS.get(args.method)), GNNModule):
-            raise UsageError(f"--graph-precision applies to the GNN methods only, not {args.method!r}")
-    figures = bench_train(args.config, args.method, args.iterations, model)
+    figures = bench_train(args.config, args.method, args.iterations)
     if args.json:
         json.dump(figures, sys.stdout, indent=2)
         sys.stdout.write("\n")

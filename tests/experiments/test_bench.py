@@ -15,7 +15,7 @@ def test_bench_train_on_the_smoke_settings(ray_session):
     assert figures["projected_paper_h_32_workers"] <= figures["projected_paper_h_here"]
     assert figures["matmul_gflops_1thread_cpu"] > 0 and figures["mflop_per_sample_epoch"] > 0
     assert 0 < figures["roofline_fraction_1thread_cpu"] < 1.5
-    assert figures["skinny_gflops_1thread_cpu"] > 0 and figures["model_config"] == {}
+    assert figures["skinny_gflops_1thread_cpu"] > 0
 
 
 def test_roofline_counts_the_gnn_step_and_the_matmul_rate():

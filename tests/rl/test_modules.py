@@ -275,30 +275,3 @@ def test_neighbour_mix_passes_torch_gradcheck_and_skips_a_constant_input():
     assert torch.autograd.gradcheck(lambda a, w: NeighbourMix.apply(a, nbr, w), (x, weight))
     (gw,) = torch.autograd.grad(NeighbourMix.apply(x.detach(), nbr, weight).sum(), (weight,))
     assert torch.allclose(gw, torch.autograd.grad(_gather_bmm(x.detach(), nbr, weight).sum(), (weight,))[0])
-
-
-def test_gnn_bfloat16_graph_side_stays_near_float32_and_unknown_precisions_are_refused():
-    from rlpomcp.errors import UsageError
-    from rlpomcp.experiments.roofline import synthetic_batch
-
-    torch.manual_seed(0)
-    plain = _gnn(64)
-    mixed = GNNModule(
-        observation_space=GraphEncoder(64).space(),
-        action_space=BOX,
-        model_config={"graph_precision": "bfloat16"},
-    )
-    mixed.load_state_dict(plain.state_dict())
-    batch = synthetic_batch(plain, 16, steps=14, seed=3)
-    a = plain.forward_train(batch)[Columns.ACTION_DIST_INPUTS]
-    b = mixed.forward_train(batch)[Columns.ACTION_DIST_INPUTS]
-    assert b.dtype == torch.float32 and not torch.equal(a, b)  # computed in bfloat16, returned in float32
-    assert torch.allclose(a, b, atol=0.05 * float(a.detach().abs().max()))
-    b.sum().backward()
-    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in mixed._convs.parameters())
-    with pytest.raises(UsageError, match="graph_precision='float16'.*bfloat16, float32"):
-        GNNModule(
-            observation_space=GraphEncoder(64).space(),
-            action_space=BOX,
-            model_config={"graph_precision": "float16"},
-        )

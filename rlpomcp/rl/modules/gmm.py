@@ -191,16 +191,13 @@ class DenseGMMConv(nn.Module):
         # The Gaussian exponent -0.5 sum_D (e_D - mu_KD)^2 / sigma_KD^2 expanded into two (n k, D) x (D, K)
         # products: a few small matmuls instead of an (n, k, K, D) elementwise chain and its backward. In
         # float64, as the expansion cancels (|e| / sigma reaches tens); the products are (n k, 3) x (3, 3).
-        # Outside any autocast (the graph_precision option): the weights stay float32.
-        with torch.autocast(x.device.type, enabled=False):
-            inv = 1.0 / (_EPS + self.sigma.double().pow(2))  # (K, D)
-            mu = self.mu.double()
-            e = edge_attr.reshape(n * k, -1).double()
-            expo = (e * e) @ (-0.5 * inv).T + e @ (mu * inv).T - 0.5 * (mu.pow(2) * inv).sum(-1)
-            dtype = self.g.dtype
-            gaussian = torch.exp(expo).to(dtype).view(n, k, K)
-            count = valid.sum(-1, keepdim=True).clamp(min=1).to(dtype)  # (n, 1)
-            weight = gaussian * (valid.to(dtype) / count).unsqueeze(-1)  # (n, k, K)
-            mixed = neighbour_mix(x.to(dtype), nbr, weight)  # (n, K, F)
+        inv = 1.0 / (_EPS + self.sigma.double().pow(2))  # (K, D)
+        mu = self.mu.double()
+        e = edge_attr.reshape(n * k, -1).double()
+        expo = (e * e) @ (-0.5 * inv).T + e @ (mu * inv).T - 0.5 * (mu.pow(2) * inv).sum(-1)
+        gaussian = torch.exp(expo).to(x.dtype).view(n, k, K)
+        count = valid.sum(-1, keepdim=True).clamp(min=1).to(x.dtype)  # (n, 1)
+        weight = gaussian * (valid.to(x.dtype) / count).unsqueeze(-1)  # (n, k, K)
+        mixed = neighbour_mix(x, nbr, weight)  # (n, K, F)
         g = self.g.view(F, K, M).transpose(0, 1).reshape(K * F, M)
         return torch.addmm(functional.linear(x, self.root.weight, self.bias), mixed.reshape(n, K * F), g)

@@ -28,7 +28,6 @@ from ray.rllib.utils.annotations import override
 from torch import nn
 from torch_geometric.nn import global_add_pool
 
-from rlpomcp.errors import UsageError
 from rlpomcp.rl.encoders import POS_SCALE
 from rlpomcp.rl.modules.common import (
     EmbeddingHeadsModule,
@@ -60,11 +59,6 @@ class GNNConfig:
         log_std_max: upper bound of the parameter policy's log-std (None: unbounded). With an unbounded
             log-std the ``local`` run's std grew from 1 to ~3.5 in 140 updates: nearly every sampled action
             lies outside ``[-1, 1]`` and is clipped to a range end, so exploration is bang-bang.
-        graph_precision: ``float32`` (default), or ``bfloat16``: the graph side's matrix products under
-            torch's CPU autocast (mixed precision; on CPUs with AMX/AVX512-BF16 they run ~3x faster, and
-            the learner ~30 % faster on 2 threads, ``rlpomcp bench train``). The module computes the same
-            way on env runners and in the learner, so PPO's probability ratio starts at 1. Opt-in: no
-            policy trained with it has been checked against float32 training.
     """
 
     k: int = 6
@@ -75,16 +69,6 @@ class GNNConfig:
     meta_dense: int = 92
     dense: int = 256
     log_std_max: float | None = None
-    graph_precision: str = "float32"
-
-    def __post_init__(self) -> None:
-        if self.graph_precision not in GRAPH_PRECISIONS:
-            choices = ", ".join(sorted(GRAPH_PRECISIONS))
-            raise UsageError(f"model_config graph_precision={self.graph_precision!r}: choose {choices}")
-
-
-#: ``GNNConfig.graph_precision`` values and the autocast dtype each runs the graph side in (None: off).
-GRAPH_PRECISIONS: dict[str, torch.dtype | None] = {"float32": None, "bfloat16": torch.bfloat16}
 
 
 def _nearest(pos: torch.Tensor, mask: torch.Tensor, kk: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -178,7 +162,6 @@ class GNNModule(EmbeddingHeadsModule):
         cfg = config_from_model_config(GNNConfig, self.model_config)
         self._k = cfg.k
         self._log_std_max = cfg.log_std_max
-        self._autocast = GRAPH_PRECISIONS[cfg.graph_precision]
         width = 1
         self._convs = nn.ModuleList()
         for _ in range(cfg.conv_layers):
@@ -205,11 +188,8 @@ class GNNModule(EmbeddingHeadsModule):
             local = None
         nbr, valid, offset, graph = knn_neighbours(pos, mask, self._k, local)
         h = points[..., 3:4].reshape(-1, 1)[mask.reshape(-1)]
-        cast = self._autocast is not None and h.device.type == "cpu"
-        with torch.autocast("cpu", dtype=self._autocast or torch.bfloat16, enabled=cast):
-            for conv in self._convs:
-                h = torch.relu(conv(h, nbr, valid, offset))
-        h = h.float()
+        for conv in self._convs:
+            h = torch.relu(conv(h, nbr, valid, offset))
         pooled = global_add_pool(h, graph, size=points.shape[0])
         joint = torch.cat([self._graph_dense(pooled), self._meta_dense(obs["meta"].float())], dim=-1)
         return self._dense(joint)
