@@ -275,3 +275,23 @@ def test_neighbour_mix_passes_torch_gradcheck_and_skips_a_constant_input():
     assert torch.autograd.gradcheck(lambda a, w: NeighbourMix.apply(a, nbr, w), (x, weight))
     (gw,) = torch.autograd.grad(NeighbourMix.apply(x.detach(), nbr, weight).sum(), (weight,))
     assert torch.allclose(gw, torch.autograd.grad(_gather_bmm(x.detach(), nbr, weight).sum(), (weight,))[0])
+
+
+def test_gaussian_weights_kernel_equals_torch_ops_and_passes_gradcheck():
+    """Values (empty slots 0) and the gradients for mu and inv, against the plain torch formula."""
+    from rlpomcp.rl.modules.gmm import GaussianWeights
+
+    gen = torch.Generator().manual_seed(0)
+    e = torch.randn(50, 3, dtype=torch.float64, generator=gen) * 3
+    scale = torch.rand(50, dtype=torch.float64, generator=gen)
+    scale[::7] = 0.0
+    mu = torch.randn(3, 3, dtype=torch.float64, generator=gen, requires_grad=True)
+    inv = (torch.rand(3, 3, dtype=torch.float64, generator=gen) + 0.1).requires_grad_(True)
+    got = GaussianWeights.apply(e, mu, inv, scale)
+    want = torch.exp(-0.5 * ((e[:, None] - mu[None]) ** 2 * inv[None]).sum(-1)) * scale[:, None]
+    assert torch.allclose(got, want, rtol=1e-12, atol=1e-14) and (got[::7] == 0).all()
+    grad = torch.randn(50, 3, dtype=torch.float64, generator=gen)
+    got_grads = torch.autograd.grad(got, (mu, inv), grad)
+    for a, b in zip(got_grads, torch.autograd.grad(want, (mu, inv), grad), strict=True):
+        assert torch.allclose(a, b, rtol=1e-10, atol=1e-12)
+    assert torch.autograd.gradcheck(lambda m, i: GaussianWeights.apply(e, m, i, scale), (mu, inv))

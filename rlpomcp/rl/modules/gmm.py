@@ -156,6 +156,103 @@ def neighbour_mix(x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> t
     return torch.bmm(weight.transpose(1, 2), x_j)
 
 
+@nb.njit(cache=True, fastmath=False, boundscheck=False, nogil=True)
+def _gauss_forward(
+    e: np.ndarray, mu: np.ndarray, inv: np.ndarray, scale: np.ndarray, out: np.ndarray
+) -> None:
+    """``out[m, c] = scale[m] exp(-0.5 sum_D (e[m, D] - mu[c, D])^2 inv[c, D])``, accumulated in float64.
+
+    Shapes: ``e`` ``(m, D)``, ``mu`` and ``inv`` ``(K, D)`` float64, ``scale`` ``(m,)``, ``out`` ``(m, K)``.
+    """
+    K, D = mu.shape
+    for m in range(e.shape[0]):
+        if scale[m] == 0.0:
+            for c in range(K):
+                out[m, c] = 0.0
+            continue
+        for c in range(K):
+            acc = 0.0
+            for d in range(D):
+                diff = e[m, d] - mu[c, d]
+                acc += diff * diff * inv[c, d]
+            out[m, c] = scale[m] * np.exp(-0.5 * acc)
+
+
+@nb.njit(cache=True, fastmath=False, boundscheck=False, nogil=True)
+def _gauss_backward(
+    e: np.ndarray,
+    mu: np.ndarray,
+    inv: np.ndarray,
+    w: np.ndarray,
+    g: np.ndarray,
+    gmu: np.ndarray,
+    ginv: np.ndarray,
+) -> None:
+    """Gradients of :func:`_gauss_forward` (output ``w``, its gradient ``g``) for ``mu`` and ``inv``."""
+    K, D = mu.shape
+    gmu[:] = 0.0
+    ginv[:] = 0.0
+    for m in range(e.shape[0]):
+        for c in range(K):
+            t = g[m, c] * w[m, c]  # d loss / d exponent
+            if t == 0.0:
+                continue
+            for d in range(D):
+                diff = e[m, d] - mu[c, d]
+                gmu[c, d] += t * diff * inv[c, d]
+                ginv[c, d] -= 0.5 * t * diff * diff
+
+
+class GaussianWeights(torch.autograd.Function):
+    """Each edge's Gaussian kernel weights times its slot's mean factor, with gradients for ``mu`` and
+    ``inv`` only (the edges' offsets and the factors are data).
+
+    Why a kernel: as torch ops the exponent was either an ``(m, K, D)`` elementwise chain or, expanded,
+    ``(m, 3) x (3, 3)`` float64 products whose backward are ``(3, m) x (m, 3)`` reductions, which MKL runs at
+    a few GB/s on two threads: in the real learner they took ~5 ms each, a sixth of the update. One pass
+    over the edges here, in float64 without the expansion's cancellation.
+
+    Shapes: ``e`` ``(m, D)``, ``mu``, ``inv`` ``(K, D)``, ``scale`` ``(m,)`` -> ``(m, K)`` of ``e``'s dtype.
+    """
+
+    @staticmethod
+    def forward(
+        ctx: Any, e: torch.Tensor, mu: torch.Tensor, inv: torch.Tensor, scale: torch.Tensor
+    ) -> torch.Tensor:
+        e, scale = e.detach().contiguous(), scale.detach().contiguous()
+        mu64, inv64 = mu.detach().double().contiguous(), inv.detach().double().contiguous()
+        out = e.new_empty((e.shape[0], mu.shape[0]))
+        _gauss_forward(e.numpy(), mu64.numpy(), inv64.numpy(), scale.numpy(), out.numpy())
+        ctx.save_for_backward(e, mu64, inv64, out)
+        ctx.dtypes = (mu.dtype, inv.dtype)
+        return out
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[None, torch.Tensor, torch.Tensor, None]:
+        e, mu64, inv64, out = ctx.saved_tensors
+        gmu, ginv = torch.empty_like(mu64), torch.empty_like(inv64)
+        _gauss_backward(
+            e.numpy(),
+            mu64.numpy(),
+            inv64.numpy(),
+            out.numpy(),
+            grad.contiguous().numpy(),
+            gmu.numpy(),
+            ginv.numpy(),
+        )
+        return None, gmu.to(ctx.dtypes[0]), ginv.to(ctx.dtypes[1]), None
+
+
+def gaussian_weights(
+    e: torch.Tensor, mu: torch.Tensor, inv: torch.Tensor, scale: torch.Tensor
+) -> torch.Tensor:
+    """:class:`GaussianWeights` on the CPU, the same as torch ops elsewhere. Shapes: see the class."""
+    if e.device.type == "cpu" and e.dtype in (torch.float32, torch.float64):
+        return GaussianWeights.apply(e, mu, inv, scale)
+    diff = e[:, None, :] - mu[None].to(e.dtype)
+    return torch.exp(-0.5 * (diff * diff * inv[None].to(e.dtype)).sum(-1)) * scale[:, None]
+
+
 class DenseGMMConv(nn.Module):
     """Gaussian mixture model convolution over fixed-degree neighbourhoods (PyG ``GMMConv`` semantics).
 
@@ -188,16 +285,12 @@ class DenseGMMConv(nn.Module):
         """Shapes: see the class docstring."""
         n, k = nbr.shape
         F, M, K = self.in_channels, self.out_channels, self.kernel_size
-        # The Gaussian exponent -0.5 sum_D (e_D - mu_KD)^2 / sigma_KD^2 expanded into two (n k, D) x (D, K)
-        # products: a few small matmuls instead of an (n, k, K, D) elementwise chain and its backward. In
-        # float64, as the expansion cancels (|e| / sigma reaches tens); the products are (n k, 3) x (3, 3).
-        inv = 1.0 / (_EPS + self.sigma.double().pow(2))  # (K, D)
-        mu = self.mu.double()
-        e = edge_attr.reshape(n * k, -1).double()
-        expo = (e * e) @ (-0.5 * inv).T + e @ (mu * inv).T - 0.5 * (mu.pow(2) * inv).sum(-1)
-        gaussian = torch.exp(expo).to(x.dtype).view(n, k, K)
+        # w_K(e_ij) / |N(i)| for every slot (0 in an empty one): :class:`GaussianWeights`.
+        inv = 1.0 / (_EPS + self.sigma.pow(2))  # (K, D)
         count = valid.sum(-1, keepdim=True).clamp(min=1).to(x.dtype)  # (n, 1)
-        weight = gaussian * (valid.to(x.dtype) / count).unsqueeze(-1)  # (n, k, K)
+        scale = (valid.to(x.dtype) / count).reshape(n * k)
+        e = edge_attr.reshape(n * k, -1).to(x.dtype)
+        weight = gaussian_weights(e, self.mu, inv, scale).view(n, k, K)  # (n, k, K)
         mixed = neighbour_mix(x, nbr, weight)  # (n, K, F)
         g = self.g.view(F, K, M).transpose(0, 1).reshape(K * F, M)
         return torch.addmm(functional.linear(x, self.root.weight, self.bias), mixed.reshape(n, K * F), g)
