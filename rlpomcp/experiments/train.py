@@ -7,11 +7,12 @@ MLflow experiment. Checkpoints every ``run.checkpoint_every`` updates and at the
 continues an interrupted experiment from its directory; failed env runners are restarted by RLlib and a
 failed trial is retried ``run.max_failures`` times by Tune.
 
-Learner threads: Ray starts a trial's process with ``OMP_NUM_THREADS`` = its ``num_cpus_for_main_process``
-(1), so torch would learn on one thread although PPO's env runners sit idle while the learner updates. The
-trial's learner therefore sets torch's intra-op threads to every CPU the trial reserves
-(``num_cpus_for_main_process + num_env_runners x num_cpus_per_env_runner``, at most the CPUs of its
-machine); the environment variable ``RLPOMCP_LEARNER_THREADS`` overrides it (``0``: keep Ray's setting).
+Learner threads: torch's intra-op threads in a trial's learner are the CPUs the trial reserves for its main
+process (``num_cpus_for_main_process``, what Ray's ``OMP_NUM_THREADS`` says too); the environment variable
+``RLPOMCP_LEARNER_THREADS`` overrides it (``0``: keep Ray's setting). The learner used to borrow the env
+runners' CPUs as well (they sit idle while it updates), but with the GNN's numba kernels that is slower:
+torch's OpenMP workers keep spinning on the borrowed cores while the kernels run (``rlpomcp bench train``,
+quickstart settings on this project's 2-core machine: 0.70 ms per sample-epoch on one thread, 0.80 on two).
 """
 
 from __future__ import annotations
@@ -38,12 +39,12 @@ LEARNER_THREADS_ENV = "RLPOMCP_LEARNER_THREADS"
 
 
 def learner_threads(scale: ScaleConfig) -> int:
-    """Torch threads for a trial's learner: ``RLPOMCP_LEARNER_THREADS`` if set, else the trial's CPUs."""
+    """Torch threads for a trial's learner: ``RLPOMCP_LEARNER_THREADS`` if set, else the CPUs the trial
+    reserves for its main process (module docstring)."""
     raw = os.environ.get(LEARNER_THREADS_ENV)
     if raw is not None and raw.strip():
         return max(int(raw), 0)
-    runners = scale.num_env_runners * scale.num_cpus_per_env_runner
-    return max(int(scale.num_cpus_for_main_process + runners), 1)
+    return max(int(scale.num_cpus_for_main_process), 1)
 
 
 class ThreadedPPOTorchLearner(PPOTorchLearner):
