@@ -5,10 +5,10 @@ do. Two measurements on the learner's threads:
 
 * :func:`matmul_gflops` -- ``torch.mm`` of two ``size x size`` float32 matrices, the best dense rate
   torch reaches here (MKL/oneDNN sgemm); and :func:`skinny_gflops`, the product the GNN's layers are made
-  of (``(nodes, K F) x (K F, M)``, 16,384 x 192 x 64) with its operands not in cache, as they are in the
-  learner, where every layer's input was written by the layer before: on this machine it runs at about
-  half the square rate (the product is bound by memory traffic, not arithmetic), which is the honest
-  roof for this architecture;
+  of (``(nodes, K F) x (K F, M)``, 16,384 x 192 x 64) with its first operand just written and the cache
+  flushed, as in the learner, where every layer's input was written by the layer before: the roof this
+  architecture's arithmetic could reach (here ~141 GFLOP/s on one thread against ~164 for the square
+  product, ~240 against ~320 on two);
 * :func:`module_step` -- one SGD step (forward, a loss on the policy and value outputs, backward,
   Adam) of the RLModule on a synthetic minibatch shaped like training's (graph observations hold
   ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves), with its
