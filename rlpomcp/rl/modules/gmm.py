@@ -208,9 +208,9 @@ class GaussianWeights(torch.autograd.Function):
     ``inv`` only (the edges' offsets and the factors are data).
 
     Why a kernel: as torch ops the exponent was either an ``(m, K, D)`` elementwise chain or, expanded,
-    ``(m, 3) x (3, 3)`` float64 products whose backward are ``(3, m) x (m, 3)`` reductions, which MKL runs at
-    a few GB/s on two threads: in the real learner they took ~5 ms each, a sixth of the update. One pass
-    over the edges here, in float64 without the expansion's cancellation.
+    ``(m, 3) x (3, 3)`` float64 products whose backward are ``(3, m) x (m, 3)`` reductions (the largest took
+    ~5 ms each in a profile of the real learner on two threads). One pass over the edges here, in float64
+    without the expansion's cancellation; the SGD step ~12 % faster on one thread.
 
     Shapes: ``e`` ``(m, D)``, ``mu``, ``inv`` ``(K, D)``, ``scale`` ``(m,)`` -> ``(m, K)`` of ``e``'s dtype.
     """
