@@ -102,6 +102,26 @@ class PixelArrays(NamedTuple):
     px_cell: np.ndarray
 
 
+class LocalArrays(NamedTuple):
+    """The local planning belief (:mod:`rlpomcp.planner.local`): per cell (the point set one edge senses)
+    the exact-data posterior of its points and the simulation's fantasy counts.
+
+    Shapes: ``edge_cell (E,)`` the cell each edge senses (-1 if illegal; zero length off the local
+    path), ``cell_mu (C, k)`` posterior mean of each point, ``cell_var (C, J, k)`` its variance after
+    ``j`` fantasies of the same cell (``j = J - 1`` stands for more), ``cell_best (C,)`` the largest mean
+    among the scored points, ``count (C,)`` fantasies of each cell in the current simulation (zero
+    between simulations), ``touched (depth,)`` and ``ctr (1,)`` the cells counted so far.
+    """
+
+    edge_cell: np.ndarray
+    cell_mu: np.ndarray
+    cell_var: np.ndarray
+    cell_best: np.ndarray
+    count: np.ndarray
+    touched: np.ndarray
+    ctr: np.ndarray
+
+
 class TreeArrays(NamedTuple):
     """The search tree, filled in. Shapes: ``child (cap, A)``, ``npose``/``nvis``/``nW``/``expanded
     (cap,)``, ``ret_node``/``ret_val (sims * depth,)`` every stored return and its node."""
@@ -394,19 +414,155 @@ def generate_binned(e, m, best, xi, settings, edges, pixels, gp, cache, scratch,
 
 
 @njit(cache=True)
-def _call(e, m, best, xi, settings, edges, pixels, gp, cache, scratch, pscratch):
-    """:func:`generate_binned` when the edges carry their sensed points (binned), else :func:`generate`."""
+def generate_local(e, m, best, settings, edges, local):
+    """A generator call of the local belief: the exact-data reward of the move's points, self-fantasies.
+
+    The move ``e`` senses the points of cell ``c = local.edge_cell[e]``; each is scored with its
+    posterior mean and its variance given the real data and the ``j`` earlier fantasies of the same
+    cell in this simulation (``local.cell_var[c, j]``, precomputed by :func:`cell_posteriors`); the
+    fantasies of other cells are neglected (the local mode is chosen only where the lengthscale is a
+    small fraction of a cell, see :mod:`rlpomcp.planner.local`). ``m == 0`` starts a simulation.
+    Returns ``(reward, new best)``.
+    """
+    count, touched, ctr = local.count, local.touched, local.ctr
+    if m == 0:
+        for i in range(ctr[0]):
+            count[touched[i]] = 0
+        ctr[0] = 0
+    c = local.edge_cell[e]
+    J = local.cell_var.shape[1]
+    j = min(count[c], J - 1)
+    mu, var = local.cell_mu[c], local.cell_var[c, j]
+    loc_w = edges.loc_w
+    px = edges.edge_loc[e]
+    objective, zcode = settings.objective, settings.zcode
+    reward = 0.0
+    for p in range(mu.shape[0]):
+        reward += loc_w[px[p]] * objective_value(objective, zcode, mu[p], var[p], best)
+    if objective != ENTROPY_CODE:
+        best = max(best, local.cell_best[c])
+    count[c] += 1
+    touched[ctr[0]] = c
+    ctr[0] += 1
+    return reward, best
+
+
+@njit(cache=True)
+def cell_posteriors(
+    cells, cell_px, loc_xyz, loc_w, Xd, yd, nd, ad, theta, inv_ls, radius, out_mu, out_var, out_best, sig
+):
+    """Posterior of each cell's points: the exact mean, the covariance from the samples within ``radius``
+    lengthscales of them.
+
+    ``Xd``/``yd``/``nd`` are the belief's samples merged per location (``nd`` samples at one location
+    with mean ``yd`` are one observation of noise ``noise / nd``: the same posterior); ``ad`` is the
+    belief's ``alpha = K^-1 (y - prior)`` summed per merged location, so the mean is the full GP's. A cell is
+    recomputed only when the total sample count within its radius changed since ``sig[c]`` (the belief
+    only grows; the caller resets ``sig`` when the kernel or the belief changes). ``out_var[c, j]`` is the
+    variance after ``j`` further noisy observations of all of the cell's points (the planner's
+    self-fantasies), from the eigendecomposition of the cell's posterior covariance.
+
+    Shapes: ``cells (q,)``, ``cell_px (C, k)``, ``Xd (n, d)``, ``yd``/``nd``/``ad (n,)``,
+    ``out_mu (C, k)``, ``out_var (C, J, k)``,
+    ``out_best``/``sig (C,)``. Returns the number of cells recomputed.
+    """
+    s2, noise, prior = theta[0], theta[1], theta[2]
+    n, d = Xd.shape
+    k = cell_px.shape[1]
+    J = out_var.shape[1]
+    lo = np.empty(d)
+    hi = np.empty(d)
+    pick = np.empty(n, np.int64)
+    r2 = radius * radius
+    done = 0
+    for c in cells:
+        px = cell_px[c]
+        for a in range(d):
+            lo[a] = np.inf
+            hi[a] = -np.inf
+        for p in range(k):
+            for a in range(d):
+                lo[a] = min(lo[a], loc_xyz[px[p], a])
+                hi[a] = max(hi[a], loc_xyz[px[p], a])
+        m = 0
+        total = 0
+        for i in range(n):
+            d2 = 0.0
+            for a in range(d):
+                t = max(lo[a] - Xd[i, a], 0.0, Xd[i, a] - hi[a]) * inv_ls[a]
+                d2 += t * t
+            if d2 <= r2:
+                pick[m] = i
+                m += 1
+                total += nd[i]
+        if total == sig[c]:
+            continue
+        sig[c] = total
+        done += 1
+        K = np.empty((m, m))
+        for i in range(m):
+            xi = Xd[pick[i]]
+            for i2 in range(i + 1):
+                K[i, i2] = _kern(xi, Xd[pick[i2]], inv_ls, s2)
+                K[i2, i] = K[i, i2]
+            K[i, i] += noise / nd[pick[i]]
+        L = np.linalg.cholesky(K) if m > 0 else K
+        # W = L^-1 k(Xs, P) (m, k).
+        W = np.empty((m, k))
+        for i in range(m):
+            xi = Xd[pick[i]]
+            for p in range(k):
+                acc = _kern(xi, loc_xyz[px[p]], inv_ls, s2)
+                for q in range(i):
+                    acc -= L[i, q] * W[q, p]
+                W[i, p] = acc / L[i, i]
+        S = np.empty((k, k))
+        best = -np.inf
+        for p in range(k):
+            xp = loc_xyz[px[p]]
+            mu = prior
+            for i in range(n):
+                mu += _kern(Xd[i], xp, inv_ls, s2) * ad[i]
+            out_mu[c, p] = mu
+            if loc_w[px[p]] > 0.0:
+                best = max(best, mu)
+            for p2 in range(p + 1):
+                acc = _kern(loc_xyz[px[p]], loc_xyz[px[p2]], inv_ls, s2)
+                for i in range(m):
+                    acc -= W[i, p] * W[i, p2]
+                S[p, p2] = acc
+                S[p2, p] = acc
+        out_best[c] = best
+        lam, U = np.linalg.eigh(S)
+        for j in range(J):
+            for p in range(k):
+                v = 0.0
+                for q in range(k):
+                    lq = max(lam[q], 0.0)
+                    shrink = lq if j == 0 else lq * (noise / j) / (lq + noise / j)
+                    v += U[p, q] * U[p, q] * shrink
+                out_var[c, j, p] = v
+    return done
+
+
+@njit(cache=True)
+def _call(e, m, best, xi, settings, edges, pixels, local, gp, cache, scratch, pscratch):
+    """:func:`generate_local` when the edges have cells (local), :func:`generate_binned` when they carry
+    their sensed points (binned), else :func:`generate`."""
+    if local.edge_cell.shape[0] > 0:
+        return generate_local(e, m, best, settings, edges, local)
     if pixels.edge_px.shape[1] > 0:
         return generate_binned(e, m, best, xi, settings, edges, pixels, gp, cache, scratch, pscratch)
     return generate(e, m, best, xi, settings, edges, gp, cache, scratch)
 
 
 @njit(cache=True)
-def search(settings, transitions, edges, pixels, gp, cache, u_roll, xi, tree, paths):
+def search(settings, transitions, edges, pixels, local, gp, cache, u_roll, xi, tree, paths):
     """Run up to ``settings.sims`` POMCP simulations of ``settings.depth`` generator calls from
     ``settings.root`` (:class:`SearchSettings`).
 
-    ``pixels`` is :func:`generate_binned`'s (zero columns on the exact path). ``tree`` (:class:`TreeArrays`)
+    ``pixels`` is :func:`generate_binned`'s (zero columns on the exact path), ``local``
+    :func:`generate_local`'s (zero edges off the local path). ``tree`` (:class:`TreeArrays`)
     and ``paths`` (:class:`PathArrays`) are filled in. Shapes: ``transitions (P, A)``, ``u_roll (sims,
     depth)``, ``xi (sims, depth, k)``. Returns ``(simulations run, generator calls, tree nodes, stored
     returns)``.
@@ -473,7 +629,18 @@ def search(settings, transitions, edges, pixels, gp, cache, u_roll, xi, tree, pa
             if ba < 0:
                 break
             r, best = _call(
-                pose * A + ba, m, best, xi[sim, t], settings, edges, pixels, gp, cache, scratch, pscratch
+                pose * A + ba,
+                m,
+                best,
+                xi[sim, t],
+                settings,
+                edges,
+                pixels,
+                local,
+                gp,
+                cache,
+                scratch,
+                pscratch,
             )
             m += k
             ch = child[node, ba]
@@ -504,7 +671,18 @@ def search(settings, transitions, edges, pixels, gp, cache, u_roll, xi, tree, pa
                 break
             a = legal[min(int(u_roll[sim, t] * nl), nl - 1)]
             r, best = _call(
-                pose * A + a, m, best, xi[sim, t], settings, edges, pixels, gp, cache, scratch, pscratch
+                pose * A + a,
+                m,
+                best,
+                xi[sim, t],
+                settings,
+                edges,
+                pixels,
+                local,
+                gp,
+                cache,
+                scratch,
+                pscratch,
             )
             m += k
             path_act[sim, t] = a

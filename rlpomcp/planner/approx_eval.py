@@ -53,16 +53,34 @@ class PairedEpisode:
     binned_s: float
     same_moves: bool
     exact_reseeded_reward: float | None = None
+    approx: str = "binned"
 
 
 #: Offset of the episode seed of the ``--noise`` yardstick.
 RESEED = 10_000
 
 
-def run_pair(
-    scenario: str, objective: str, seed: int, steps: int = EPISODE_DEFAULTS.steps, noise: bool = False
-) -> PairedEpisode:
-    """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick)."""
+@dataclass(frozen=True)
+class EpisodeRun:
+    """One planner episode of the comparison: what ``--exact-cache`` stores (the exact planner is
+    deterministic for a seed, so its long episodes are run once and reused)."""
+
+    scenario: str
+    world: str
+    objective: str
+    seed: int
+    episode_seed: int
+    mode: str
+    steps: int
+    reward: float
+    rmse: float | None
+    seconds: float
+    poses: list[int]
+
+
+def run_one(scenario: str, objective: str, seed: int, episode_seed: int, mode: str, steps: int) -> EpisodeRun:
+    """The ``naive-pomcp`` episode of ``episode_seed`` on the held-out world of ``seed``, planning with
+    ``POMCPConfig(belief=mode)``; thread CPU seconds."""
     from rlpomcp.ipp import EpisodeConfig, run_episode
     from rlpomcp.planner.params import FixedParameters
     from rlpomcp.planner.policies import NAIVE_PARAMS, PlannerPolicy
@@ -70,24 +88,75 @@ def run_pair(
     from rlpomcp.scenarios import make_world
 
     world = make_world(scenario, seed, "test")
-    config = EpisodeConfig(steps=steps, objective=objective)
-    out: dict[str, Any] = {}
-    runs = [("exact", seed), ("binned", seed)] + ([("exact", seed + RESEED)] if noise else [])
-    for mode, episode_seed in runs:
-        policy = PlannerPolicy(
-            POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
-        )
-        t0 = time.thread_time()
-        out[(mode, episode_seed)] = (
-            run_episode(world, policy, config, episode_seed),
-            time.thread_time() - t0,
-        )
-    (ex, ex_s), (bi, bi_s) = out[("exact", seed)], out[("binned", seed)]
-    again = out.get(("exact", seed + RESEED))
+    policy = PlannerPolicy(
+        POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
+    )
+    t0 = time.thread_time()
+    trace = run_episode(world, policy, EpisodeConfig(steps=steps, objective=objective), episode_seed)
+    seconds = round(time.thread_time() - t0, 3)
+    poses = [int(p) for p in trace.poses]
+    return EpisodeRun(
+        scenario,
+        world.name,
+        objective,
+        seed,
+        episode_seed,
+        mode,
+        steps,
+        trace.cumulative_reward,
+        trace.rmse,
+        seconds,
+        poses,
+    )
+
+
+class ExactCache:
+    """Exact-planner episodes read from and appended to a JSON-lines file (``--exact-cache``)."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.runs: dict[tuple[str, str, int, int, int], EpisodeRun] = {}
+        if path is not None and path.exists():
+            for line in path.read_text().splitlines():
+                if line.strip():
+                    run = EpisodeRun(**json.loads(line))
+                    self.runs[_key(run)] = run
+
+    def get(self, scenario: str, objective: str, seed: int, episode_seed: int, steps: int) -> EpisodeRun:
+        """The cached exact episode, or run it (and append it to the file)."""
+        key = (scenario, objective, seed, episode_seed, steps)
+        if key not in self.runs:
+            run = run_one(scenario, objective, seed, episode_seed, "exact", steps)
+            self.runs[key] = run
+            if self.path is not None:
+                with self.path.open("a") as fh:
+                    fh.write(json.dumps(asdict(run)) + "\n")
+        return self.runs[key]
+
+
+def _key(run: EpisodeRun) -> tuple[str, str, int, int, int]:
+    return (run.scenario, run.objective, run.seed, run.episode_seed, run.steps)
+
+
+def run_pair(
+    scenario: str,
+    objective: str,
+    seed: int,
+    steps: int = EPISODE_DEFAULTS.steps,
+    noise: bool = False,
+    exact: ExactCache | None = None,
+    approx: str = "auto",
+) -> PairedEpisode:
+    """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick);
+    the exact ones come from ``exact`` when it holds them."""
+    exact = exact or ExactCache(None)
+    ex = exact.get(scenario, objective, seed, seed, steps)
+    bi = run_one(scenario, objective, seed, seed, approx, steps)
+    again = exact.get(scenario, objective, seed, seed + RESEED, steps) if noise else None
     return PairedEpisode(
-        scenario, world.name, objective, int(seed), ex.cumulative_reward, bi.cumulative_reward,
-        ex.rmse, bi.rmse, round(ex_s, 3), round(bi_s, 3), ex.poses == bi.poses,
-        None if again is None else again[0].cumulative_reward,
+        scenario, ex.world, objective, int(seed), ex.reward, bi.reward,
+        ex.rmse, bi.rmse, ex.seconds, bi.seconds, ex.poses == bi.poses,
+        None if again is None else again.reward, approx,
     )  # fmt: skip
 
 

@@ -44,6 +44,7 @@ import numpy as np
 from rlpomcp.belief.summary import BinnedBelief
 from rlpomcp.errors import UsageError
 from rlpomcp.planner import _kernels
+from rlpomcp.planner.local import CellTable, LocalBelief, local_applies, reachable_cells
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.planner.rows import EdgeTable, RowCache, SummaryTable
 from rlpomcp.planner.ttest import Commitment, SearchTree, commit_moves
@@ -55,9 +56,12 @@ if TYPE_CHECKING:
     from rlpomcp.world.base import World
 
 OBSERVATIONS = ("mean", "sample")
-BELIEFS = ("auto", "exact", "binned")
+BELIEFS = ("auto", "exact", "binned", "local")
 #: ``belief="auto"`` plans on the binned belief when a move senses more points than this.
 AUTO_BINNED_POINTS = 8
+#: ``belief="auto"`` plans a camera world on the local belief (else binned) when every lengthscale is at
+#: most this fraction of the lattice spacing and observations are the posterior mean.
+AUTO_LOCAL_FRACTION = 0.5
 #: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
 #: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
 SCORE_SPLIT = 3
@@ -86,6 +90,8 @@ class POMCPConfig:
     def __post_init__(self) -> None:
         choose("observation model", self.observations, OBSERVATIONS)
         choose("planning belief", self.belief, BELIEFS)
+        if self.belief == "local" and self.observations != "mean":
+            raise UsageError("belief=local plans with mean observations only (observations=mean)")
         if not np.isfinite(self.cell) or self.cell <= 0:
             raise UsageError(f"cell={self.cell} must be a finite number of lattice spacings > 0")
         if not np.isfinite(self.exploration) or self.exploration < 0:
@@ -135,6 +141,7 @@ class POMCPPlanner:
         self._cache: RowCache | None = None
         self._binned: tuple[SummaryTable, RowCache] | None = None
         self._noise: tuple[object, np.ndarray] | None = None
+        self._local: LocalBelief | None = None
 
     def edge_table(self, world: World) -> EdgeTable:
         """The world's edge table (built once per world object)."""
@@ -142,26 +149,49 @@ class POMCPPlanner:
             self._table = EdgeTable.build(world)
             self._cache = RowCache(len(self._table.loc_xyz))
             self._binned = None
+            self._local = None
             self._world = world
         return self._table
 
-    def planning_belief(self, world: World) -> str:
-        """``exact`` or ``binned``: what ``config.belief`` resolves to on ``world``."""
+    def planning_belief(self, world: World, belief: object | None = None) -> str:
+        """``exact``, ``binned`` or ``local``: what ``config.belief`` resolves to on ``world`` (for
+        ``auto`` on a camera world, with ``belief`` given, ``local`` where its kernel allows)."""
         if self.config.belief != "auto":
             return self.config.belief
-        return "binned" if self.edge_table(world).k > AUTO_BINNED_POINTS else "exact"
+        if self.edge_table(world).k <= AUTO_BINNED_POINTS:
+            return "exact"
+        if belief is not None and self.config.observations == "mean":
+            spacing = np.asarray(world.lattice.spacing, np.float64)
+            if local_applies(belief.kernel, belief.dim, spacing, AUTO_LOCAL_FRACTION):
+                return "local"
+        return "binned"
 
-    def _planning(self, episode: Episode) -> tuple[object, EdgeTable, RowCache, tuple, tuple, str]:
-        """The belief, edge table, row cache, ``(loc_w, loc_noise)``, ``(edge_px, px_cell)`` and the mode."""
+    def _planning(
+        self, episode: Episode, depth: int
+    ) -> tuple[object, EdgeTable, RowCache, tuple, tuple, _kernels.LocalArrays, str]:
+        """The belief, edge table, row cache, ``(loc_w, loc_noise)``, ``(edge_px, px_cell)``, the local
+        arrays and the mode."""
         table = self.edge_table(episode.world)
         assert self._cache is not None
         belief = episode.belief
         kern = belief.kernel
-        if self.planning_belief(episode.world) == "exact":
+        mode = self.planning_belief(episode.world, belief)
+        none = np.zeros((1, 0), np.int64)
+        off = _kernels.LocalArrays(
+            np.zeros(0, np.int64), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros(1),
+            np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64),
+        )  # fmt: skip
+        if mode in ("exact", "local"):
             U = len(table.loc_xyz)
-            none = np.zeros((1, 0), np.int64)
             pixels = _kernels.PixelArrays(none, none)
-            return belief, table, self._cache, (np.ones(U), np.full(U, kern.noise_var)), pixels, "exact"
+            weights = (np.ones(U), np.full(U, kern.noise_var))
+            if mode == "exact":
+                return belief, table, self._cache, weights, pixels, off, "exact"
+            if self._local is None:
+                self._local = LocalBelief(CellTable.build(table))
+            cells = reachable_cells(table.transitions, self._local.cells.edge_cell, int(episode.pose), depth)
+            self._local.update(belief, table, weights[0], cells)
+            return belief, table, RowCache(0), weights, pixels, self._local.arrays(depth), "local"
         lattice = episode.world.lattice
         origin = np.asarray(lattice.origin, np.float64)
         cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
@@ -174,7 +204,7 @@ class POMCPPlanner:
             self._noise = (kern, summary.noise(kern))
         binned = BinnedBelief.from_belief(belief, origin, cell / SCORE_SPLIT)
         pixels = _kernels.PixelArrays(summary.edge_px, summary.px_cell)
-        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, "binned"
+        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, off, "binned"
 
     @property
     def cache_bytes(self) -> int:
@@ -207,9 +237,10 @@ class POMCPPlanner:
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
     def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
-        belief, table, cache, (loc_w, loc_noise), pixels, mode = self._planning(episode)
+        belief, table, cache, (loc_w, loc_noise), pixels, local, mode = self._planning(episode, depth)
         k = table.k
-        cache.prepare(belief, sims * depth * (k + pixels.edge_px.shape[1]))
+        if mode != "local":
+            cache.prepare(belief, sims * depth * (k + pixels.edge_px.shape[1]))
         objective = episode.objective
         sampling = self.config.observations == "sample"
         u_roll = episode.rng.random((sims, depth))
@@ -258,6 +289,7 @@ class POMCPPlanner:
             table.transitions,
             _kernels.EdgeArrays(table.edge_loc, table.loc_xyz, loc_w, loc_noise),
             pixels,
+            local,
             gp,
             rows,
             u_roll,

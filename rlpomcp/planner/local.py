@@ -1,0 +1,174 @@
+"""A local planning belief for camera worlds whose lengthscale is a small fraction of a footprint.
+
+Why: on ``bay-camera:srtm`` the refit kernel's lengthscale is ~1.3 pixels against a 5 x 5-pixel
+footprint. The binned belief (:mod:`rlpomcp.belief.summary`) then averages away exactly the pixel-scale
+structure EI and PI look for (measured: with the binned *real* belief and exact fantasies the root's
+move values correlate 0.25-0.65 with the exact planner's on srtm EI/PI; with the exact real belief and a
+rank-1 fantasy they correlate ~0.9 and pick the same move). So this belief keeps the real data exact
+and is local instead:
+
+* **cells**: the point sets the edges sense (a camera edge senses the footprint at its destination, so
+  a cell is a pose's footprint); :class:`CellTable` maps each edge to its cell;
+* **real data, exact and local**: each cell's posterior mean and covariance of its points are computed
+  from the samples within :data:`LOCAL_RADIUS` lengthscales of the cell (a GP on those samples, samples
+  at one location merged into one observation of ``noise / count``, which is exact). Beyond three
+  lengthscales the prior correlation is below 1.1 % and nearer samples screen farther ones, so this
+  agrees with the full GP to ~1e-3 of the signal variance (tested). A cell is recomputed only when a
+  sample lands within its radius (or the kernel is refit), so a plan costs a few cells, not ``O(n^2)``;
+* **fantasies, per cell**: a simulated move is conditioned on its own cell only: its points' variances
+  after ``j`` fantasies of the same cell (``j = 0 .. LOCAL_FANTASIES - 1``, exact for that cell, from
+  the eigendecomposition of its covariance) are precomputed; fantasies of other cells are neglected,
+  which the short lengthscale makes small (measured on srtm roots: the same chosen move as with full
+  rank-25 fantasies). Rewards are scored at every pixel, with the exact incumbent rule.
+
+The local belief serves mean observations only (the default): with drawn observations a fantasy also
+moves the means of the neighbouring cells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rlpomcp.belief.gp import GPBelief, SEKernel
+from rlpomcp.planner import _kernels
+from rlpomcp.planner.rows import EdgeTable
+
+#: Samples within this many lengthscales of a cell's points condition its local posterior.
+LOCAL_RADIUS = 5.0
+#: Self-fantasy counts precomputed per cell (the last one stands for any more).
+LOCAL_FANTASIES = 4
+
+
+@dataclass(eq=False)
+class CellTable:
+    """The distinct point sets the edges of an :class:`EdgeTable` sense.
+
+    Attributes:
+        edge_cell: cell of each edge, -1 if illegal. Shape ``(P * A,)``.
+        cell_px: the table's location indices of each cell's points, in the order of the cell's first
+            edge. Shape ``(C, k)``.
+    """
+
+    edge_cell: np.ndarray
+    cell_px: np.ndarray
+
+    @classmethod
+    def build(cls, table: EdgeTable) -> CellTable:
+        """Group the legal edges by the set of locations they sense."""
+        legal = np.flatnonzero(table.edge_loc[:, 0] >= 0)
+        rows = np.sort(table.edge_loc[legal], axis=1)
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        edge_cell = np.full(len(table.edge_loc), -1, dtype=np.int64)
+        edge_cell[legal] = inverse.reshape(-1)
+        return cls(edge_cell, np.ascontiguousarray(table.edge_loc[legal[first]]))
+
+    @property
+    def n_cells(self) -> int:
+        """Number of cells."""
+        return int(self.cell_px.shape[0])
+
+
+def merge_duplicates(
+    X: np.ndarray, y: np.ndarray, alpha: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Samples at one location merged: their mean, count (one observation of ``noise / count``) and
+    summed ``alpha`` (the mean weights).
+
+    Shapes: ``X (n, d)``, ``y``/``alpha (n,)`` -> ``(u, d)``, ``(u,)``, ``(u,)`` int64, ``(u,)``.
+    """
+    keys = np.round(np.asarray(X, np.float64) / 1e-9).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    count = np.bincount(inverse, minlength=len(first))
+    mean = np.bincount(inverse, weights=y, minlength=len(first)) / count
+    a = np.bincount(inverse, weights=alpha, minlength=len(first))
+    return np.ascontiguousarray(X[first], dtype=np.float64), mean, count.astype(np.int64), a
+
+
+def reachable_cells(transitions: np.ndarray, edge_cell: np.ndarray, root: int, depth: int) -> np.ndarray:
+    """Cells of every legal edge leaving a pose within ``depth - 1`` moves of ``root``. Shape ``(q,)``."""
+    P, A = transitions.shape
+    seen = np.zeros(P, dtype=bool)
+    seen[root] = True
+    frontier = np.array([root])
+    for _ in range(max(depth - 1, 0)):
+        nxt = transitions[frontier].reshape(-1)
+        nxt = np.unique(nxt[nxt >= 0])
+        nxt = nxt[~seen[nxt]]
+        if len(nxt) == 0:
+            break
+        seen[nxt] = True
+        frontier = nxt
+    poses = np.flatnonzero(seen)
+    cells = edge_cell[(poses[:, None] * A + np.arange(A)).reshape(-1)]
+    return np.unique(cells[cells >= 0])
+
+
+class LocalBelief:
+    """Per-cell posterior of one world's cells for one belief, kept across plans (module docstring).
+
+    Shapes: ``cell_mu`` ``(C, k)``, ``cell_var`` ``(C, LOCAL_FANTASIES, k)``, ``cell_best`` and ``sig``
+    ``(C,)``.
+    """
+
+    def __init__(self, cells: CellTable) -> None:
+        self.cells = cells
+        C, k = cells.cell_px.shape
+        self.cell_mu = np.zeros((C, k))
+        self.cell_var = np.zeros((C, LOCAL_FANTASIES, k))
+        self.cell_best = np.zeros(C)
+        self.sig = np.full(C, -1, dtype=np.int64)
+        self.count = np.zeros(C, dtype=np.int64)
+        self._key: tuple[int, int, SEKernel] | None = None
+        self.recomputed = 0
+
+    def update(self, belief: GPBelief, table: EdgeTable, loc_w: np.ndarray, cells: np.ndarray) -> int:
+        """Bring ``cells`` up to date with ``belief``; returns how many were recomputed."""
+        key = (id(belief), belief.generation, belief.kernel)
+        if key != self._key:
+            self.sig.fill(-1)
+            self._key = key
+        kern = belief.kernel
+        theta = np.array([kern.signal_var, kern.noise_var, belief.prior_mean], dtype=np.float64)
+        inv_ls = 1.0 / kern.scales(belief.dim)
+        Xd, yd, nd, ad = merge_duplicates(belief.X, belief.y, belief.alpha)
+        done = _kernels.cell_posteriors(
+            np.ascontiguousarray(cells, dtype=np.int64),
+            self.cells.cell_px,
+            table.loc_xyz,
+            loc_w,
+            Xd,
+            yd,
+            nd,
+            ad,
+            theta,
+            inv_ls,
+            LOCAL_RADIUS,
+            self.cell_mu,
+            self.cell_var,
+            self.cell_best,
+            self.sig,
+        )
+        self.recomputed += int(done)
+        return int(done)
+
+    def arrays(self, depth: int) -> _kernels.LocalArrays:
+        """The compiled search's view (the fantasy counts are zero between simulations)."""
+        self.count.fill(0)
+        return _kernels.LocalArrays(
+            self.cells.edge_cell,
+            self.cell_mu,
+            self.cell_var,
+            self.cell_best,
+            self.count,
+            np.zeros(max(depth, 1), dtype=np.int64),
+            np.zeros(1, dtype=np.int64),
+        )
+
+
+def local_applies(kernel: SEKernel, dim: int, spacing: np.ndarray, max_fraction: float) -> bool:
+    """Whether every lengthscale is at most ``max_fraction`` of the lattice spacing (where neglecting the
+    other cells' fantasies is small)."""
+    return bool(np.all(kernel.scales(dim) <= max_fraction * np.min(spacing)))
