@@ -104,22 +104,32 @@ class PixelArrays(NamedTuple):
 
 class LocalArrays(NamedTuple):
     """The local planning belief (:mod:`rlpomcp.planner.local`): per cell (the point set one edge senses)
-    the exact-data posterior of its points and the simulation's fantasy counts.
+    its points' posterior and the simulation's fantasy counts.
 
     Shapes: ``edge_cell (E,)`` the cell each edge senses (-1 if illegal; zero length off the local
-    path), ``cell_mu (C, k)`` posterior mean of each point, ``cell_var (C, J, k)`` its variance after
-    ``j`` fantasies of the same cell (``j = J - 1`` stands for more), ``cell_best (C,)`` the largest mean
-    among the scored points, ``count (C,)`` fantasies of each cell in the current simulation (zero
-    between simulations), ``touched (depth,)`` and ``ctr (1,)`` the cells counted so far.
+    path), ``nbr (C, 4)`` each cell's neighbours (-1 none), ``cell_mu (C, k)`` posterior mean of each
+    point, ``cell_best (C,)`` the largest mean among the scored points, ``patch (C, k + 4 s, k + 4 s)``
+    the posterior covariance of the cell's points and of the ``s`` points of each neighbour nearest to
+    it (``strip``), ``version (C,)`` bumped when a cell's posterior is recomputed, ``entry_var (C, J,
+    2^4, k)`` the variance after ``j`` self-fantasies and the fantasies of the neighbours in a bit mask
+    (``j = J - 1`` stands for more), filled lazily, valid where ``entry_ver`` equals ``version``;
+    ``count (C,)`` fantasies of each cell in the current simulation (zero between simulations),
+    ``touched (depth,)`` and ``ctr (1,)`` the cells counted so far; ``theta (3,)`` = (s2, noise, prior
+    mean).
     """
 
     edge_cell: np.ndarray
+    nbr: np.ndarray
     cell_mu: np.ndarray
-    cell_var: np.ndarray
     cell_best: np.ndarray
+    patch: np.ndarray
+    version: np.ndarray
+    entry_var: np.ndarray
+    entry_ver: np.ndarray
     count: np.ndarray
     touched: np.ndarray
     ctr: np.ndarray
+    theta: np.ndarray
 
 
 class TreeArrays(NamedTuple):
@@ -414,25 +424,78 @@ def generate_binned(e, m, best, xi, settings, edges, pixels, gp, cache, scratch,
 
 
 @njit(cache=True)
+def local_variance(c, j, mask, local):
+    """The variance of cell ``c``'s points after ``j`` self-fantasies and one fantasy of each neighbour in
+    ``mask`` (bit ``b``: ``local.nbr[c, b]``), each neighbour's conditioned through its ``s`` points
+    nearest to ``c``; cached in ``local.entry_var``. Shape ``(k,)``."""
+    if local.entry_ver[c, j, mask] == local.version[c]:
+        return local.entry_var[c, j, mask]
+    k = local.cell_mu.shape[1]
+    s = (local.patch.shape[1] - k) // 4
+    noise = local.theta[1]
+    obs = np.empty(k + 4 * s, np.int64)
+    nz = np.empty(k + 4 * s)
+    q = 0
+    if j > 0:
+        for p in range(k):
+            obs[q] = p
+            nz[q] = noise / j
+            q += 1
+    for b in range(4):
+        if mask & (1 << b):
+            for p in range(s):
+                obs[q] = k + b * s + p
+                nz[q] = noise
+                q += 1
+    S = local.patch[c]
+    out = local.entry_var[c, j, mask]
+    for p in range(k):
+        out[p] = S[p, p]
+    if q > 0:
+        M = np.empty((q, q))
+        for a in range(q):
+            for a2 in range(q):
+                M[a, a2] = S[obs[a], obs[a2]]
+            M[a, a] += nz[a]
+        L = np.linalg.cholesky(M)
+        w = np.empty(q)
+        for p in range(k):
+            for a in range(q):
+                acc = S[p, obs[a]]
+                for a2 in range(a):
+                    acc -= L[a, a2] * w[a2]
+                w[a] = acc / L[a, a]
+            out[p] = max(out[p] - _dot(w, w, q), 0.0)
+    local.entry_ver[c, j, mask] = local.version[c]
+    return out
+
+
+@njit(cache=True)
 def generate_local(e, m, best, settings, edges, local):
-    """A generator call of the local belief: the exact-data reward of the move's points, self-fantasies.
+    """A generator call of the local belief: the exact-data reward of the move's points.
 
     The move ``e`` senses the points of cell ``c = local.edge_cell[e]``; each is scored with its
-    posterior mean and its variance given the real data and the ``j`` earlier fantasies of the same
-    cell in this simulation (``local.cell_var[c, j]``, precomputed by :func:`cell_posteriors`); the
-    fantasies of other cells are neglected (the local mode is chosen only where the lengthscale is a
-    small fraction of a cell, see :mod:`rlpomcp.planner.local`). ``m == 0`` starts a simulation.
-    Returns ``(reward, new best)``.
+    posterior mean and its variance given the real data, the ``j`` earlier fantasies of the same cell
+    and those of its neighbours in this simulation (:func:`local_variance`); fantasies of cells farther
+    away are neglected (the local mode is chosen only where the lengthscale is a small fraction of a
+    cell, see :mod:`rlpomcp.planner.local`). ``m == 0`` starts a simulation. Returns ``(reward, new
+    best)``.
     """
-    count, touched, ctr = local.count, local.touched, local.ctr
+    count, touched, ctr, nbr = local.count, local.touched, local.ctr, local.nbr
     if m == 0:
         for i in range(ctr[0]):
             count[touched[i]] = 0
         ctr[0] = 0
     c = local.edge_cell[e]
-    J = local.cell_var.shape[1]
+    J = local.entry_var.shape[1]
     j = min(count[c], J - 1)
-    mu, var = local.cell_mu[c], local.cell_var[c, j]
+    mask = 0
+    for b in range(4):
+        nb = nbr[c, b]
+        if nb >= 0 and count[nb] > 0:
+            mask |= 1 << b
+    var = local_variance(c, j, mask, local)
+    mu = local.cell_mu[c]
     loc_w = edges.loc_w
     px = edges.edge_loc[e]
     objective, zcode = settings.objective, settings.zcode
@@ -449,31 +512,50 @@ def generate_local(e, m, best, settings, edges, local):
 
 @njit(cache=True)
 def cell_posteriors(
-    cells, cell_px, loc_xyz, loc_w, Xd, yd, nd, ad, theta, inv_ls, radius, out_mu, out_var, out_best, sig
+    cells,
+    cell_px,
+    strip,
+    loc_xyz,
+    loc_w,
+    Xd,
+    yd,
+    nd,
+    ad,
+    theta,
+    inv_ls,
+    radius,
+    sig_radius,
+    out_mu,
+    out_best,
+    patch,
+    version,
+    sig,
 ):
-    """Posterior of each cell's points: the exact mean, the covariance from the samples within ``radius``
-    lengthscales of them.
+    """Posterior of each cell's points (and its neighbours' strips): the exact mean, the covariance from
+    the samples within ``radius`` lengthscales of the cell.
 
     ``Xd``/``yd``/``nd`` are the belief's samples merged per location (``nd`` samples at one location
     with mean ``yd`` are one observation of noise ``noise / nd``: the same posterior); ``ad`` is the
-    belief's ``alpha = K^-1 (y - prior)`` summed per merged location, so the mean is the full GP's. A cell is
-    recomputed only when the total sample count within its radius changed since ``sig[c]`` (the belief
-    only grows; the caller resets ``sig`` when the kernel or the belief changes). ``out_var[c, j]`` is the
-    variance after ``j`` further noisy observations of all of the cell's points (the planner's
-    self-fantasies), from the eigendecomposition of the cell's posterior covariance.
+    belief's ``alpha = K^-1 (y - prior)`` summed per merged location, so the mean is the full GP's. A cell
+    is recomputed (``version`` bumped) only when the total sample count within ``sig_radius``
+    lengthscales changed since ``sig[c]`` (the belief only grows; the caller resets ``sig`` when the
+    kernel or the belief changes).
 
-    Shapes: ``cells (q,)``, ``cell_px (C, k)``, ``Xd (n, d)``, ``yd``/``nd``/``ad (n,)``,
-    ``out_mu (C, k)``, ``out_var (C, J, k)``,
-    ``out_best``/``sig (C,)``. Returns the number of cells recomputed.
+    Shapes: ``cells (q,)``, ``cell_px (C, k)``, ``strip (C, 4, s)`` (-1 where no neighbour), ``Xd (n,
+    d)``, ``yd``/``nd``/``ad (n,)``, ``out_mu (C, k)``, ``out_best``/``version``/``sig (C,)``, ``patch (C,
+    k + 4 s, k + 4 s)``. Returns the number of cells recomputed.
     """
     s2, noise, prior = theta[0], theta[1], theta[2]
     n, d = Xd.shape
     k = cell_px.shape[1]
-    J = out_var.shape[1]
+    s = strip.shape[2]
+    npt = k + 4 * s
     lo = np.empty(d)
     hi = np.empty(d)
     pick = np.empty(n, np.int64)
+    pts = np.empty(npt, np.int64)
     r2 = radius * radius
+    rs2 = sig_radius * sig_radius
     done = 0
     for c in cells:
         px = cell_px[c]
@@ -491,14 +573,21 @@ def cell_posteriors(
             for a in range(d):
                 t = max(lo[a] - Xd[i, a], 0.0, Xd[i, a] - hi[a]) * inv_ls[a]
                 d2 += t * t
-            if d2 <= r2:
-                pick[m] = i
-                m += 1
+            if d2 <= rs2:
                 total += nd[i]
+                if d2 <= r2:
+                    pick[m] = i
+                    m += 1
         if total == sig[c]:
             continue
         sig[c] = total
+        version[c] += 1
         done += 1
+        for p in range(k):
+            pts[p] = px[p]
+        for b in range(4):
+            for p in range(s):
+                pts[k + b * s + p] = strip[c, b, p]
         K = np.empty((m, m))
         for i in range(m):
             xi = Xd[pick[i]]
@@ -507,16 +596,17 @@ def cell_posteriors(
                 K[i2, i] = K[i, i2]
             K[i, i] += noise / nd[pick[i]]
         L = np.linalg.cholesky(K) if m > 0 else K
-        # W = L^-1 k(Xs, P) (m, k).
-        W = np.empty((m, k))
+        # W = L^-1 k(Xs, points) (m, npt); absent neighbours' points stay zero in the patch.
+        W = np.zeros((m, npt))
         for i in range(m):
             xi = Xd[pick[i]]
-            for p in range(k):
-                acc = _kern(xi, loc_xyz[px[p]], inv_ls, s2)
+            for p in range(npt):
+                if pts[p] < 0:
+                    continue
+                acc = _kern(xi, loc_xyz[pts[p]], inv_ls, s2)
                 for q in range(i):
                     acc -= L[i, q] * W[q, p]
                 W[i, p] = acc / L[i, i]
-        S = np.empty((k, k))
         best = -np.inf
         for p in range(k):
             xp = loc_xyz[px[p]]
@@ -526,22 +616,18 @@ def cell_posteriors(
             out_mu[c, p] = mu
             if loc_w[px[p]] > 0.0:
                 best = max(best, mu)
-            for p2 in range(p + 1):
-                acc = _kern(loc_xyz[px[p]], loc_xyz[px[p2]], inv_ls, s2)
-                for i in range(m):
-                    acc -= W[i, p] * W[i, p2]
-                S[p, p2] = acc
-                S[p2, p] = acc
         out_best[c] = best
-        lam, U = np.linalg.eigh(S)
-        for j in range(J):
-            for p in range(k):
-                v = 0.0
-                for q in range(k):
-                    lq = max(lam[q], 0.0)
-                    shrink = lq if j == 0 else lq * (noise / j) / (lq + noise / j)
-                    v += U[p, q] * U[p, q] * shrink
-                out_var[c, j, p] = v
+        P = patch[c]
+        for p in range(npt):
+            for p2 in range(p + 1):
+                if pts[p] < 0 or pts[p2] < 0:
+                    acc = 1.0 if p == p2 else 0.0
+                else:
+                    acc = _kern(loc_xyz[pts[p]], loc_xyz[pts[p2]], inv_ls, s2)
+                    for i in range(m):
+                        acc -= W[i, p] * W[i, p2]
+                P[p, p2] = acc
+                P[p2, p] = acc
     return done
 
 

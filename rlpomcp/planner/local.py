@@ -36,33 +36,66 @@ from rlpomcp.planner import _kernels
 from rlpomcp.planner.rows import EdgeTable
 
 #: Samples within this many lengthscales of a cell's points condition its local posterior.
-LOCAL_RADIUS = 5.0
-#: Self-fantasy counts precomputed per cell (the last one stands for any more).
+LOCAL_RADIUS = 4.0
+#: A cell is recomputed when a sample lands within this many lengthscales (its mean is the full GP's,
+#: so this bounds how stale it may get: the effect of samples beyond it, ~1e-3 of the signal s.d.).
+SIG_RADIUS = 5.0
+#: Self-fantasy counts told apart per cell (the last one stands for any more).
 LOCAL_FANTASIES = 4
+#: Points of each neighbour through which its fantasy conditions a cell (the ones nearest to it).
+STRIP_POINTS = 10
 
 
 @dataclass(eq=False)
 class CellTable:
-    """The distinct point sets the edges of an :class:`EdgeTable` sense.
+    """The distinct point sets the edges of an :class:`EdgeTable` sense, and their neighbours.
 
     Attributes:
         edge_cell: cell of each edge, -1 if illegal. Shape ``(P * A,)``.
         cell_px: the table's location indices of each cell's points, in the order of the cell's first
             edge. Shape ``(C, k)``.
+        nbr: the cells one lattice spacing away along each of the first two axes (-x, +x, -y, +y),
+            -1 where none. Shape ``(C, 4)``.
+        strip: the ``s`` points of each neighbour nearest to the cell (its fantasies condition the cell
+            through them), -1 where no neighbour. Shape ``(C, 4, s)``.
     """
 
     edge_cell: np.ndarray
     cell_px: np.ndarray
+    nbr: np.ndarray
+    strip: np.ndarray
 
     @classmethod
-    def build(cls, table: EdgeTable) -> CellTable:
-        """Group the legal edges by the set of locations they sense."""
+    def build(cls, table: EdgeTable, spacing: np.ndarray) -> CellTable:
+        """Group the legal edges by the set of locations they sense; neighbours ``spacing`` apart."""
         legal = np.flatnonzero(table.edge_loc[:, 0] >= 0)
         rows = np.sort(table.edge_loc[legal], axis=1)
         _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
         edge_cell = np.full(len(table.edge_loc), -1, dtype=np.int64)
         edge_cell[legal] = inverse.reshape(-1)
-        return cls(edge_cell, np.ascontiguousarray(table.edge_loc[legal[first]]))
+        cell_px = np.ascontiguousarray(table.edge_loc[legal[first]])
+        C, k = cell_px.shape
+        pts = table.loc_xyz[cell_px]  # (C, k, d)
+        centre = pts.mean(1)
+        d = centre.shape[1]
+        spacing = np.broadcast_to(np.asarray(spacing, np.float64), (d,))
+        keys = {tuple(np.round(c / 1e-6).astype(np.int64)): i for i, c in enumerate(centre)}
+        nbr = np.full((C, 4), -1, dtype=np.int64)
+        s = min(k, STRIP_POINTS)
+        strip = np.full((C, 4, s), -1, dtype=np.int64)
+        lo, hi = pts.min(1), pts.max(1)
+        for b, (axis, sign) in enumerate([(0, -1), (0, 1), (1, -1), (1, 1)][: 2 * min(d, 2)]):
+            step = np.zeros(d)
+            step[axis] = sign * spacing[axis]
+            for c in range(C):
+                other = keys.get(tuple(np.round((centre[c] + step) / 1e-6).astype(np.int64)))
+                if other is None:
+                    continue
+                nbr[c, b] = other
+                gap = np.maximum(np.maximum(lo[c] - pts[other], pts[other] - hi[c]), 0.0)
+                near = np.argsort(np.sum(gap * gap, 1), kind="stable")[:s]
+                strip[c, b] = cell_px[other, near]
+        return cls(edge_cell, cell_px, nbr, strip)
 
     @property
     def n_cells(self) -> int:
@@ -109,18 +142,22 @@ def reachable_cells(transitions: np.ndarray, edge_cell: np.ndarray, root: int, d
 class LocalBelief:
     """Per-cell posterior of one world's cells for one belief, kept across plans (module docstring).
 
-    Shapes: ``cell_mu`` ``(C, k)``, ``cell_var`` ``(C, LOCAL_FANTASIES, k)``, ``cell_best`` and ``sig``
-    ``(C,)``.
+    The arrays are :class:`~rlpomcp.planner._kernels.LocalArrays`' (shapes there).
     """
 
     def __init__(self, cells: CellTable) -> None:
         self.cells = cells
         C, k = cells.cell_px.shape
+        npt = k + 4 * cells.strip.shape[2]
         self.cell_mu = np.zeros((C, k))
-        self.cell_var = np.zeros((C, LOCAL_FANTASIES, k))
         self.cell_best = np.zeros(C)
+        self.patch = np.zeros((C, npt, npt))
+        self.version = np.zeros(C, dtype=np.int64)
+        self.entry_var = np.zeros((C, LOCAL_FANTASIES, 16, k))
+        self.entry_ver = np.full((C, LOCAL_FANTASIES, 16), -1, dtype=np.int64)
         self.sig = np.full(C, -1, dtype=np.int64)
         self.count = np.zeros(C, dtype=np.int64)
+        self.theta = np.zeros(3)
         self._key: tuple[int, int, SEKernel] | None = None
         self.recomputed = 0
 
@@ -131,24 +168,27 @@ class LocalBelief:
             self.sig.fill(-1)
             self._key = key
         kern = belief.kernel
-        theta = np.array([kern.signal_var, kern.noise_var, belief.prior_mean], dtype=np.float64)
+        self.theta[:] = (kern.signal_var, kern.noise_var, belief.prior_mean)
         inv_ls = 1.0 / kern.scales(belief.dim)
         Xd, yd, nd, ad = merge_duplicates(belief.X, belief.y, belief.alpha)
         done = _kernels.cell_posteriors(
             np.ascontiguousarray(cells, dtype=np.int64),
             self.cells.cell_px,
+            self.cells.strip,
             table.loc_xyz,
             loc_w,
             Xd,
             yd,
             nd,
             ad,
-            theta,
+            self.theta,
             inv_ls,
             LOCAL_RADIUS,
+            SIG_RADIUS,
             self.cell_mu,
-            self.cell_var,
             self.cell_best,
+            self.patch,
+            self.version,
             self.sig,
         )
         self.recomputed += int(done)
@@ -159,13 +199,24 @@ class LocalBelief:
         self.count.fill(0)
         return _kernels.LocalArrays(
             self.cells.edge_cell,
+            self.cells.nbr,
             self.cell_mu,
-            self.cell_var,
             self.cell_best,
+            self.patch,
+            self.version,
+            self.entry_var,
+            self.entry_ver,
             self.count,
             np.zeros(max(depth, 1), dtype=np.int64),
             np.zeros(1, dtype=np.int64),
+            self.theta,
         )
+
+    def variance(self, cell: int, fantasies: int, neighbours: int = 0) -> np.ndarray:
+        """The variance of ``cell``'s points after ``fantasies`` of itself and one of each neighbour in the
+        bit mask ``neighbours`` (what the search reads). Shape ``(k,)``."""
+        j = min(int(fantasies), LOCAL_FANTASIES - 1)
+        return _kernels.local_variance(int(cell), j, int(neighbours), self.arrays(1)).copy()
 
 
 def local_applies(kernel: SEKernel, dim: int, spacing: np.ndarray, max_fraction: float) -> bool:

@@ -177,9 +177,10 @@ class POMCPPlanner:
         kern = belief.kernel
         mode = self.planning_belief(episode.world, belief)
         none = np.zeros((1, 0), np.int64)
+        i1, f1 = np.zeros(1, np.int64), np.zeros(1)
         off = _kernels.LocalArrays(
-            np.zeros(0, np.int64), np.zeros((1, 1)), np.zeros((1, 1, 1)), np.zeros(1),
-            np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64),
+            np.zeros(0, np.int64), np.zeros((1, 4), np.int64), np.zeros((1, 1)), f1, np.zeros((1, 1, 1)),
+            i1, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1), np.int64), i1, i1, i1, np.zeros(3),
         )  # fmt: skip
         if mode in ("exact", "local"):
             U = len(table.loc_xyz)
@@ -188,7 +189,8 @@ class POMCPPlanner:
             if mode == "exact":
                 return belief, table, self._cache, weights, pixels, off, "exact"
             if self._local is None:
-                self._local = LocalBelief(CellTable.build(table))
+                spacing = np.asarray(episode.world.lattice.spacing, np.float64)
+                self._local = LocalBelief(CellTable.build(table, spacing))
             cells = reachable_cells(table.transitions, self._local.cells.edge_cell, int(episode.pose), depth)
             self._local.update(belief, table, weights[0], cells)
             return belief, table, RowCache(0), weights, pixels, self._local.arrays(depth), "local"

@@ -54,7 +54,7 @@ def _episode(
 def test_cells_are_the_footprints_edges_into_one_pose_share() -> None:
     world = camera_world(SHORT)
     table = EdgeTable.build(world)
-    cells = CellTable.build(table)
+    cells = CellTable.build(table, world.lattice.spacing)
     A = world.lattice.n_moves
     legal = np.flatnonzero(table.edge_loc[:, 0] >= 0)
     dest = np.array([world.lattice.step(int(e // A), int(e % A)) for e in legal])
@@ -65,6 +65,16 @@ def test_cells_are_the_footprints_edges_into_one_pose_share() -> None:
     for e in legal[:10]:
         got = np.sort(cells.cell_px[cells.edge_cell[e]])
         np.testing.assert_array_equal(got, np.sort(table.edge_loc[e]))
+    # Neighbours one spacing away (-x, +x, -y, +y); a strip is the neighbour's two rows nearest the cell.
+    centre = table.loc_xyz[cells.cell_px].mean(1)
+    steps = np.array([[-5.0, 0.0], [5.0, 0.0], [0.0, -5.0], [0.0, 5.0]])
+    for c in range(cells.n_cells):
+        for b in range(4):
+            want = np.flatnonzero(np.all(np.abs(centre - (centre[c] + steps[b])) < 1e-9, axis=1))
+            assert cells.nbr[c, b] == (want[0] if len(want) else -1)
+            if cells.nbr[c, b] >= 0:
+                gap = np.abs(table.loc_xyz[cells.strip[c, b]] - centre[c])[:, b // 2]
+                np.testing.assert_array_equal(np.sort(gap), [3.0] * 5 + [4.0] * 5)
 
 
 def test_merged_duplicates_are_one_observation_of_the_mean() -> None:
@@ -81,7 +91,7 @@ def test_merged_duplicates_are_one_observation_of_the_mean() -> None:
 @pytest.mark.parametrize("kernel", [SHORT, LONG], ids=["short", "long"])
 def test_cell_posterior_is_the_exact_gp_and_its_self_fantasies(kernel: SEKernel) -> None:
     """The mean is the full GP's; the variance too where every sample is within the radius (the long
-    lengthscale on a small world), else to 0.1 % (samples beyond five lengthscales dropped); the variance
+    lengthscale on a small world), else to 0.3 % (samples beyond four lengthscales dropped); the variance
     after j fantasies of the cell is conditioning on j noisy looks at its points."""
     world = camera_world(kernel, side=4)
     ep = _episode(world, kernel, 6)
@@ -90,21 +100,36 @@ def test_cell_posterior_is_the_exact_gp_and_its_self_fantasies(kernel: SEKernel)
     locs = world.move_locations(ep.pose, int(world.lattice.legal_moves(ep.pose)[0]))
     belief.add(locs, world.sense(locs))
     table = EdgeTable.build(world)
-    local = LocalBelief(CellTable.build(table))
+    local = LocalBelief(CellTable.build(table, world.lattice.spacing))
     cells = np.arange(local.cells.n_cells)
     assert local.update(belief, table, np.ones(len(table.loc_xyz)), cells) == len(cells)
     s2, noise = kernel.signal_var, kernel.noise_var
-    tol = {"atol": 1e-9 * s2, "rtol": 0} if kernel is LONG else {"atol": 0, "rtol": 1e-3}
+    tol = {"atol": 1e-9 * s2, "rtol": 0} if kernel is LONG else {"atol": 0, "rtol": 3e-3}
     for c in cells:
         P = table.loc_xyz[local.cells.cell_px[c]]
         mu, var = belief.predict(P)
         np.testing.assert_allclose(local.cell_mu[c], mu, atol=1e-9, rtol=0)
-        np.testing.assert_allclose(local.cell_var[c, 0], var, **tol)
+        np.testing.assert_allclose(local.variance(c, 0), var, **tol)
         V = solve_triangular(belief.L, kernel(belief.X, P), lower=True)
         S = kernel(P, P) - V.T @ V
         for j in range(1, LOCAL_FANTASIES):
             after = S - S @ np.linalg.solve(S + noise / j * np.eye(len(P)), S)
-            np.testing.assert_allclose(local.cell_var[c, j], np.diag(after), **tol)
+            np.testing.assert_allclose(local.variance(c, j), np.diag(after), **tol)
+        # One fantasy of the cell and of its neighbours in a mask: conditioning on the cell's points and
+        # on each neighbour's strip, all with the observation noise.
+        for mask in (1, 2, 5, 15):
+            obs = [local.cells.cell_px[c]] + [
+                local.cells.strip[c, b] for b in range(4) if mask >> b & 1 and local.cells.nbr[c, b] >= 0
+            ]
+            Q = table.loc_xyz[np.concatenate(obs)]
+            R = np.vstack([P, Q])
+            VR = solve_triangular(belief.L, kernel(belief.X, R), lower=True)
+            SR = kernel(R, R) - VR.T @ VR
+            n_p = len(P)
+            after = SR[:n_p, :n_p] - SR[:n_p, n_p:] @ np.linalg.solve(
+                SR[n_p:, n_p:] + noise * np.eye(len(Q)), SR[n_p:, :n_p]
+            )
+            np.testing.assert_allclose(local.variance(c, 1, mask), np.diag(after), **tol)
         assert local.cell_best[c] == pytest.approx(mu.max(), abs=1e-9)
     # Nothing new within any cell's radius: the next update recomputes nothing.
     assert local.update(belief, table, np.ones(len(table.loc_xyz)), cells) == 0
@@ -128,7 +153,8 @@ def test_one_step_local_rewards_are_the_exact_planners(objective: str) -> None:
 
 def test_a_revisit_in_a_simulation_is_scored_after_its_self_fantasy() -> None:
     """Depth 3 on a 1 x 3 strip, where simulations go back and forth over the same cells: each move's
-    entropy is that of its cell after as many fantasies of it as the simulation made before."""
+    entropy is that of its cell after as many fantasies of it, and of its neighbours, as the
+    simulation made before."""
     lattice = Lattice(np.zeros(2), np.full(2, 5.0), np.ones((1, 3), dtype=bool))
     world = World("test/strip", _field, lattice, CameraFootprint(5, 1.0), 0, kernel=SHORT)
     ep = _episode(world, SHORT, 0, "entropy")
@@ -144,8 +170,8 @@ def test_a_revisit_in_a_simulation_is_scored_after_its_self_fantasy() -> None:
         for t in range(trace.lengths[sim]):
             e = pose * A + int(trace.actions[sim, t])
             c = local.cells.edge_cell[e]
-            j = min(seen.get(c, 0), LOCAL_FANTASIES - 1)
-            var = local.cell_var[c, j]
+            mask = sum(1 << b for b in range(4) if seen.get(local.cells.nbr[c, b], 0) > 0)
+            var = local.variance(c, seen.get(c, 0), mask)
             want = float(np.sum(0.5 * (np.log(2 * np.pi * np.e) + np.log(var))))
             assert trace.rewards[sim, t] == pytest.approx(want, abs=1e-9)
             seen[c] = seen.get(c, 0) + 1
@@ -155,7 +181,7 @@ def test_a_revisit_in_a_simulation_is_scored_after_its_self_fantasy() -> None:
 def test_reachable_cells_are_those_within_the_depth() -> None:
     world = camera_world(SHORT, side=6)
     table = EdgeTable.build(world)
-    cells = CellTable.build(table)
+    cells = CellTable.build(table, world.lattice.spacing)
     root = 0
     one = reachable_cells(table.transitions, cells.edge_cell, root, 1)
     two = reachable_cells(table.transitions, cells.edge_cell, root, 2)
