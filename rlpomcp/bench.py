@@ -60,6 +60,8 @@ class PlannerBench:
     rollouts: int
     depth: int
     plans: int
+    lengthscale: list[float]
+    episode_modes: dict[str, int] | None
     plan_s_p50: float
     plan_s_p50_wall: float
     plan_s_cold: float
@@ -89,7 +91,10 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     )
     q.add_argument("--scenario", default="ocean-ctd", help="world to plan in, or 'all' (default ocean-ctd)")
     q.add_argument(
-        "--belief", default="auto", choices=("auto", "exact", "binned"), help="planning belief (auto)"
+        "--belief",
+        default="auto",
+        choices=("auto", "exact", "binned", "local"),
+        help="planning belief (auto)",
     )
     q.add_argument("--seed", type=argtypes.seed, default=0, help="world and belief seed (0 to 2**32 - 1)")
     q.add_argument(
@@ -117,15 +122,18 @@ def _world(scenario: str, seed: int):  # noqa: ANN202 (World, imported lazily)
     return make_world(scenario, seed)
 
 
-def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
-    """An episode whose belief holds ``samples`` samples sensed along a random walk from the start."""
+def _belief_episode(world: Any, samples: int, seed: int, budget: int, refit: bool = False) -> Any:
+    """An episode whose belief holds ``samples`` samples sensed along a random walk from the start
+    (with ``refit``, its kernel then fit to them once, as an episode's refits would)."""
     import numpy as np
 
     from rlpomcp.belief.gp import GPBelief
+    from rlpomcp.belief.hyper import RefitSchedule
     from rlpomcp.ipp import Episode, EpisodeConfig, default_kernel
 
     config = EpisodeConfig(steps=EPISODE_DEFAULTS.steps, seed_samples=1, rollout_budget=budget)
-    belief = GPBelief(default_kernel(world), world.ndim, 0.5)
+    schedule = RefitSchedule(first=samples, max_refits=1) if refit else None
+    belief = GPBelief(default_kernel(world), world.ndim, 0.5, refit=schedule)
     episode = Episode(world, config, seed, belief=belief)
     rng = np.random.default_rng(seed + 1)
     pose = episode.pose
@@ -134,6 +142,7 @@ def _belief_episode(world: Any, samples: int, seed: int, budget: int) -> Any:
         locs = world.move_locations(pose, move)
         belief.add(locs, world.sense(locs))
         pose = world.lattice.step(pose, move)
+    belief.maybe_refit()
     return episode
 
 
@@ -155,6 +164,7 @@ def run_planner_bench(
     depth: int = 15,
     episode_steps: int = EPISODE_DEFAULTS.steps,
     belief: str = "auto",
+    refit: bool = False,
 ) -> PlannerBench:
     """Run the benchmark (module docstring) and return its figures (smaller settings for tests)."""
     import numpy as np
@@ -169,10 +179,10 @@ def run_planner_bench(
     params = PlannerParams(rollouts=rollouts, gamma=0.9, ttest_p=0.05, max_depth=depth)
     config = POMCPConfig(belief=belief)
     planner = POMCPPlanner(config)
-    mode = planner.planning_belief(world)
     # Compile (cached on disk after the first run) on a throwaway episode.
     planner.plan(_belief_episode(world, 20, seed + 7, 10**9), PlannerParams(10, 0.9, 0.05, 3))
-    episode = _belief_episode(world, samples, seed, 10**9)
+    episode = _belief_episode(world, samples, seed, 10**9, refit)
+    mode = planner.planning_belief(world, episode.belief)
     times, walls, n_calls, ref_calls, ref_time, diff = [], [], [], 0, 0.0, 0.0
     for i in range(plans + 1):
         belief_before = episode.belief.copy_fixed()
@@ -198,12 +208,13 @@ def run_planner_bench(
     fast_per_call = float(np.median(np.array(times) / np.array(n_calls)))
     wall_per_call = float(np.median(np.array(walls) / np.array(n_calls)))
     ref_per_call = ref_time / ref_calls if ref_calls else None
-    episode_s = trace = None
+    episode_s = trace = modes = None
     if episode_steps > 0:
         policy = PlannerPolicy(POMCPPlanner(config), FixedParameters(NAIVE_PARAMS), "naive-pomcp")
         t0 = time.thread_time()
         trace = run_episode(world, policy, EpisodeConfig(steps=episode_steps), seed)
         episode_s = round(time.thread_time() - t0, 4)
+        modes = dict(sorted(policy.planner.beliefs_used.items()))
     return PlannerBench(
         world=world.name,
         belief=mode,
@@ -212,6 +223,8 @@ def run_planner_bench(
         rollouts=params.rollouts,
         depth=params.max_depth,
         plans=plans,
+        lengthscale=[round(float(v), 4) for v in episode.belief.kernel.scales(world.ndim)],
+        episode_modes=modes,
         plan_s_p50=round(float(np.median(times)), 5),
         plan_s_p50_wall=round(float(np.median(walls)), 5),
         plan_s_cold=round(cold, 5),
@@ -244,6 +257,7 @@ def _run(args: argparse.Namespace) -> PlannerBench:
 
 def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS) -> dict[str, Any]:
     """``--scenario all``: one row per scenario (module docstring)."""
+    from rlpomcp.planner.pomcp import AUTO_BINNED_POINTS
     from rlpomcp.planner.rows import EdgeTable
 
     seed_samples = EPISODE_DEFAULTS.seed_samples
@@ -261,6 +275,14 @@ def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS
             ).to_dict()
             for key in ("gen_calls_per_s", "plan_s_p50", "max_abs_reward_diff", "speedup"):
                 row[f"exact_{key}"] = exact[key]
+        if k > AUTO_BINNED_POINTS:
+            # The local belief on the same samples with the kernel fit to them (what auto picks on a
+            # short fitted lengthscale, as srtm's episodes reach after their first refits).
+            local = run_planner_bench(
+                scenario, args.seed, samples, args.plans, 0, args.rollouts, args.depth, 0, "local", True
+            ).to_dict()
+            for key in ("gen_calls_per_s", "plan_s_p50", "plan_s_cold", "lengthscale"):
+                row[f"local_{key}"] = local[key]
         row["meets_target"] = row["gen_calls_per_s"] >= TARGET_CALLS_PER_S
         table[scenario] = row
     return {"target_gen_calls_per_s": TARGET_CALLS_PER_S, "moves": ALL_MOVES, "scenarios": table}

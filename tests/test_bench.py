@@ -42,4 +42,9 @@ def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() ->
     assert camera["belief"] == "binned" and camera["points_per_move"] == 9 and camera["samples"] == 455
     assert camera["max_abs_reward_diff"] is None and camera["exact_max_abs_reward_diff"] <= 1e-8
     assert camera["episode_belief_n"] == 5 + 2 * 9
+    # The camera row also gives the local belief's speed on the same samples with a fitted kernel, and
+    # every row counts the planning beliefs its episode's plans used.
+    assert camera["local_gen_calls_per_s"] > 0 and len(camera["local_lengthscale"]) == 2
+    assert "local_gen_calls_per_s" not in ocean and set(ocean["episode_modes"]) == {"exact"}
+    assert sum(camera["episode_modes"].values()) >= 1
     assert isinstance(camera["meets_target"], bool)

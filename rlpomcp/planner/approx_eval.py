@@ -1,21 +1,24 @@
-"""``rlpomcp bench approx``: does the binned planning belief change decisions? Paired episodes vs exact.
+"""``rlpomcp bench approx``: does an approximate planning belief change decisions? Paired episodes vs exact.
 
 For every scenario, objective and seed, the same ``naive-pomcp`` episode (same held-out world, start,
-seed samples and episode RNG) runs twice: planning on the exact belief and on the binned one
-(:mod:`rlpomcp.belief.summary`). The episodes diverge only through the planner's decisions. Per
-objective (scenarios pooled) and per scenario x objective, the paired difference
-``binned - exact`` of the cumulative reward is summarised by its mean, a 95 % t-interval, a 95 %
-bootstrap interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two-sided Wilcoxon
-signed-rank p (``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both
-planners is recorded beside it.
+seed samples and episode RNG) runs twice: planning on the exact belief and on the approximation
+(``--approx``: ``auto``, the planner's default, i.e. ``local``/``binned`` per plan on the camera
+worlds; or ``binned``/``local`` throughout; see :mod:`rlpomcp.planner.pomcp`). The episodes diverge
+only through the planner's decisions. Per objective (scenarios pooled) and per scenario x objective,
+the paired difference ``approx - exact`` of the cumulative reward (stored as ``binned_*`` fields, with
+the approximation's name in ``approx``) is summarised by its mean, a 95 % t-interval, a 95 % bootstrap
+interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two-sided Wilcoxon signed-rank p
+(``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both planners is
+recorded beside it.
 
 The yardstick (``--noise``): a third episode with the exact planner on the same world with another
 episode seed (``seed + 10000``: other seed samples and rollouts), so ``exact' - exact`` is the
 run-to-run spread of the method itself; the summary gives its standard deviation beside that of
-``binned - exact``.
+``approx - exact``.
 
-``--out FILE`` writes the episodes as JSON lines as they finish (a long run keeps what it measured);
-the summary is printed (``--json`` for JSON).
+The exact planner is deterministic for a seed and its camera episodes are slow (srtm: 10-50 s), so
+``--exact-cache FILE`` keeps them (JSON lines of :class:`EpisodeRun`) and reuses them on the next run.
+``--out FILE`` writes the pairs as JSON lines as they finish; the summary is printed (``--json``).
 """
 
 from __future__ import annotations
@@ -214,7 +217,9 @@ def summarise(pairs: list[PairedEpisode]) -> dict[str, Any]:
 
 def register_approx(bench: argparse._SubParsersAction) -> None:
     """Add ``bench approx``."""
-    p = bench.add_parser("approx", help="paired episodes: binned vs exact planning belief (CI, Wilcoxon)")
+    p = bench.add_parser(
+        "approx", help="paired episodes: approximate vs exact planning belief (CI, Wilcoxon)"
+    )
     p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
     p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
     p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
@@ -225,6 +230,13 @@ def register_approx(bench: argparse._SubParsersAction) -> None:
         help=f"moves per episode (default {EPISODE_DEFAULTS.steps})",
     )
     p.add_argument("--noise", action="store_true", help="also run the reseeded exact yardstick")
+    p.add_argument(
+        "--approx",
+        default="auto",
+        choices=("auto", "binned", "local"),
+        help="the approximate planning belief (default auto: the planner's default)",
+    )
+    p.add_argument("--exact-cache", type=Path, help="JSON-lines file of exact episodes to reuse and extend")
     p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_approx)
@@ -239,11 +251,12 @@ def cmd_bench_approx(args: argparse.Namespace) -> int:
     if args.seeds < 2 or args.steps < 1:
         raise UsageError(f"--seeds {args.seeds} --steps {args.steps}: need >= 2 seeds and >= 1 step")
     pairs: list[PairedEpisode] = []
+    exact = ExactCache(args.exact_cache)
     with threadpool_limits(1):
         for scenario in args.scenario or DEFAULT_SCENARIOS:
             for seed in range(args.seeds):
                 for objective in args.objective or OBJECTIVES:
-                    pair = run_pair(scenario, objective, seed, args.steps, args.noise)
+                    pair = run_pair(scenario, objective, seed, args.steps, args.noise, exact, args.approx)
                     pairs.append(pair)
                     if args.out is not None:
                         with args.out.open("a") as fh:

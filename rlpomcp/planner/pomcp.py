@@ -28,10 +28,15 @@ Planning belief (``POMCPConfig.belief``): ``exact`` plans on the episode's GP be
 reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`
 (the samples averaged per sub-cell, :data:`SCORE_SPLIT` x :data:`SCORE_SPLIT` per lattice cell), a
 simulated move conditions on its cell (a rank-1 update where a camera move is rank 25) and is scored at
-its sub-cells (a weighted quadrature of its points);
-``auto`` (the default) is ``binned`` when a move senses more than :data:`AUTO_BINNED_POINTS` points
-(the camera worlds) and ``exact`` otherwise (every along-path and point sensor). The evidence for the
-default (speed, and the paired effect on decisions) is in ``rlpomcp bench approx`` and the README.
+its sub-cells (a weighted quadrature of its points); ``local`` plans on
+:class:`~rlpomcp.planner.local.LocalBelief` (each footprint's exact mean and local covariance, a move
+conditioned on its own footprint and its neighbours', scored at every pixel; mean observations only).
+``auto`` (the default) is ``exact`` unless a move senses more than :data:`AUTO_BINNED_POINTS` points
+(every along-path and point sensor stays exact); on the camera worlds it is ``local`` for a plan whose
+kernel's lengthscales are all at most :data:`AUTO_LOCAL_FRACTION` of the lattice spacing (srtm after its
+first refits) and ``binned`` otherwise (topobathy, whose lengthscale spans several poses, and srtm's
+first plans). The evidence for the default (speed, and the paired effect on decisions) is in
+``rlpomcp bench approx`` and ``docs/notes/issue-13-camera.md``.
 """
 
 from __future__ import annotations
@@ -77,7 +82,8 @@ class POMCPConfig:
             ``sample`` (drawn from the posterior predictive).
         early_stop: stop simulating once the most-visited root move can no longer be overtaken in visits
             (the best-arm early stop of ``tuned-pomcp``); unused rollouts stay in the episode budget.
-        belief: the belief the planner reasons with: ``exact``, ``binned`` or ``auto`` (module docstring).
+        belief: the belief the planner reasons with: ``exact``, ``binned``, ``local`` or ``auto`` (module
+            docstring).
         cell: side of a ``binned`` cell in lattice spacings (1: one cell per pose).
     """
 
@@ -113,7 +119,7 @@ class PlanTrace(NamedTuple):
         noise: standard normals of sampled observations (zeros for mean ones). Shape ``(S, depth, k)``.
         best: ``max mu(X#)`` at the root (0 for entropy).
         commitment: committed moves and the p-values behind them.
-        belief: the planning belief used, ``exact`` or ``binned``.
+        belief: the planning belief used, ``exact``, ``binned`` or ``local``.
     """
 
     root: int
@@ -136,6 +142,8 @@ class POMCPPlanner:
     def __init__(self, config: POMCPConfig = POMCPConfig()) -> None:  # noqa: B008 (frozen dataclass)
         self.config = config
         self.last: PlanTrace | None = None
+        #: Plans made per planning belief (``auto`` resolves per plan).
+        self.beliefs_used: dict[str, int] = {}
         self._world: World | None = None
         self._table: EdgeTable | None = None
         self._cache: RowCache | None = None
@@ -236,6 +244,7 @@ class POMCPPlanner:
         trace = self._search(episode, sims, depth, params)
         commitment = commit_moves(trace.tree, table.transitions.shape[1], params.ttest_p, depth)
         self.last = trace._replace(commitment=commitment)
+        self.beliefs_used[trace.belief] = self.beliefs_used.get(trace.belief, 0) + 1
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
     def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
