@@ -66,7 +66,7 @@ BELIEFS = ("auto", "exact", "binned", "local")
 AUTO_BINNED_POINTS = 8
 #: ``belief="auto"`` plans a camera world on the local belief (else binned) when every lengthscale is at
 #: most this fraction of the lattice spacing and observations are the posterior mean.
-AUTO_LOCAL_FRACTION = 0.5
+AUTO_LOCAL_FRACTION = 1.0
 #: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
 #: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
 SCORE_SPLIT = 3
