@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
 
@@ -48,3 +50,22 @@ def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() ->
     assert "local_gen_calls_per_s" not in ocean and set(ocean["episode_modes"]) == {"exact"}
     assert sum(camera["episode_modes"].values()) >= 1
     assert isinstance(camera["meets_target"], bool)
+
+
+def test_bench_approx_reuses_cached_exact_episodes(tmp_path: Path) -> None:
+    """The exact episodes go to the cache once; a second comparison reads them back instead of
+    re-running them, and gets the same pair."""
+    from rlpomcp.planner.approx_eval import ExactCache, run_pair, summarise
+
+    path = tmp_path / "exact.jsonl"
+    first = run_pair("bay-camera:topobathy", "ei", 0, steps=2, noise=True, exact=ExactCache(path))
+    lines = path.read_text().splitlines()
+    assert len(lines) == 2 and {json.loads(x)["episode_seed"] for x in lines} == {0, 10_000}
+    again = run_pair("bay-camera:topobathy", "ei", 0, steps=2, noise=True, exact=ExactCache(path))
+    assert path.read_text().splitlines() == lines
+    # Same pair (the approximate episode re-ran: only its CPU time may differ).
+    assert replace(again, binned_s=first.binned_s) == first
+    assert first.approx == "auto" and first.exact_reseeded_reward is not None
+    second = run_pair("bay-camera:topobathy", "ei", 1, steps=2, exact=ExactCache(path))
+    table = summarise([first, second])
+    assert table["ei"]["n"] == 2 and "bay-camera:topobathy/ei" in table

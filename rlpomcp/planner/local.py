@@ -1,25 +1,27 @@
-"""A local planning belief for camera worlds whose lengthscale is a small fraction of a footprint.
+"""A local planning belief for camera worlds whose lengthscale is at most about one footprint.
 
-Why: on ``bay-camera:srtm`` the refit kernel's lengthscale is ~1.3 pixels against a 5 x 5-pixel
-footprint. The binned belief (:mod:`rlpomcp.belief.summary`) then averages away exactly the pixel-scale
-structure EI and PI look for (measured: with the binned *real* belief and exact fantasies the root's
-move values correlate 0.25-0.65 with the exact planner's on srtm EI/PI; with the exact real belief and a
-rank-1 fantasy they correlate ~0.9 and pick the same move). So this belief keeps the real data exact
-and is local instead:
+Why: on ``bay-camera:srtm`` the refit kernel's lengthscale is 1.3-3 pixels against a 5 x 5-pixel
+footprint (one lattice spacing). The binned belief (:mod:`rlpomcp.belief.summary`) then averages away
+the pixel-scale structure EI and PI look for (measured on srtm roots: with the binned *real* belief and
+exact rank-25 fantasies the root's move values correlate 0.25-0.65 with the exact planner's for EI/PI;
+with the exact real belief and cruder fantasies ~0.9-1.0). So this belief keeps the real data exact and
+makes the fantasies local:
 
 * **cells**: the point sets the edges sense (a camera edge senses the footprint at its destination, so
-  a cell is a pose's footprint); :class:`CellTable` maps each edge to its cell;
-* **real data, exact and local**: each cell's posterior mean and covariance of its points are computed
-  from the samples within :data:`LOCAL_RADIUS` lengthscales of the cell (a GP on those samples, samples
-  at one location merged into one observation of ``noise / count``, which is exact). Beyond three
-  lengthscales the prior correlation is below 1.1 % and nearer samples screen farther ones, so this
-  agrees with the full GP to ~1e-3 of the signal variance (tested). A cell is recomputed only when a
-  sample lands within its radius (or the kernel is refit), so a plan costs a few cells, not ``O(n^2)``;
-* **fantasies, per cell**: a simulated move is conditioned on its own cell only: its points' variances
-  after ``j`` fantasies of the same cell (``j = 0 .. LOCAL_FANTASIES - 1``, exact for that cell, from
-  the eigendecomposition of its covariance) are precomputed; fantasies of other cells are neglected,
-  which the short lengthscale makes small (measured on srtm roots: the same chosen move as with full
-  rank-25 fantasies). Rewards are scored at every pixel, with the exact incumbent rule.
+  a cell is a pose's footprint); :class:`CellTable` maps each edge to its cell and finds each cell's
+  four neighbours (one spacing away along x and y);
+* **real data**: each cell's posterior mean is the full GP's (``k(X, x) . alpha`` over every sample);
+  its covariance, jointly with the :data:`STRIP_POINTS` points of each neighbour nearest to it, is a GP
+  on the samples within :data:`LOCAL_RADIUS` lengthscales of the cell (samples at one location merged
+  into one observation of ``noise / count``, which is exact). Beyond four lengthscales the prior
+  correlation is 3e-4 and nearer samples screen farther ones: the variances agree with the full GP's to
+  ~0.2 % (tested to 0.3 %). A cell is recomputed only when a sample lands within :data:`SIG_RADIUS`
+  lengthscales of it (or the kernel is refit), so a plan recomputes a few cells, not ``O(n^2)`` rows;
+* **fantasies**: a simulated move conditions its own cell (``j`` earlier fantasies of it are ``j``
+  noisy looks at all its points, exact for the cell) and reaches the cell's neighbours through their
+  strips; the variance of a cell's points for each (self count, neighbour mask) is computed once per
+  cell version, lazily, in the search (:func:`rlpomcp.planner._kernels.local_variance`). Fantasies of
+  cells farther away are neglected. Rewards are scored at every pixel with the exact incumbent rule.
 
 The local belief serves mean observations only (the default): with drawn observations a fantasy also
 moves the means of the neighbouring cells.

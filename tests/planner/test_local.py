@@ -21,7 +21,7 @@ from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
 from rlpomcp.planner.rows import EdgeTable
 from rlpomcp.world import CameraFootprint, Lattice, World
 
-#: Short enough for ``auto`` to pick the local belief on a lattice of spacing 5 (<= half of it).
+#: Short enough for ``auto`` to pick the local belief on a lattice of spacing 5 (at most one spacing).
 SHORT = SEKernel(signal_var=0.1, lengthscale=2.0, noise_var=1e-3)
 LONG = SEKernel(signal_var=0.1, lengthscale=10.0, noise_var=1e-3)
 
