@@ -160,15 +160,19 @@ class LocalBelief:
         self.sig = np.full(C, -1, dtype=np.int64)
         self.count = np.zeros(C, dtype=np.int64)
         self.theta = np.zeros(3)
-        self._key: tuple[int, int, SEKernel] | None = None
+        self._belief: GPBelief | None = None
+        self._key: tuple[int, SEKernel] | None = None
+        self._n = 0
         self.recomputed = 0
 
     def update(self, belief: GPBelief, table: EdgeTable, loc_w: np.ndarray, cells: np.ndarray) -> int:
         """Bring ``cells`` up to date with ``belief``; returns how many were recomputed."""
-        key = (id(belief), belief.generation, belief.kernel)
-        if key != self._key:
+        # Held by reference (as RowCache does), so a new belief never passes for the old one.
+        key = (belief.generation, belief.kernel)
+        if belief is not self._belief or key != self._key or belief.n < self._n:
             self.sig.fill(-1)
-            self._key = key
+            self._belief, self._key = belief, key
+        self._n = belief.n
         kern = belief.kernel
         self.theta[:] = (kern.signal_var, kern.noise_var, belief.prior_mean)
         inv_ls = 1.0 / kern.scales(belief.dim)

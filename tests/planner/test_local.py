@@ -131,8 +131,12 @@ def test_cell_posterior_is_the_exact_gp_and_its_self_fantasies(kernel: SEKernel)
             )
             np.testing.assert_allclose(local.variance(c, 1, mask), np.diag(after), **tol)
         assert local.cell_best[c] == pytest.approx(mu.max(), abs=1e-9)
-    # Nothing new within any cell's radius: the next update recomputes nothing.
+    # Nothing new within any cell's radius: the next update recomputes nothing; another belief object
+    # (even with the same samples) starts afresh.
     assert local.update(belief, table, np.ones(len(table.loc_xyz)), cells) == 0
+    other = GPBelief(kernel, 2, 0.5)
+    other.add(belief.X, belief.y)
+    assert local.update(other, table, np.ones(len(table.loc_xyz)), cells) == len(cells)
 
 
 @pytest.mark.parametrize("objective", ["entropy", "ei", "pi"])
