@@ -1,21 +1,24 @@
-"""``rlpomcp bench approx``: does the binned planning belief change decisions? Paired episodes vs exact.
+"""``rlpomcp bench approx``: does an approximate planning belief change decisions? Paired episodes vs exact.
 
 For every scenario, objective and seed, the same ``naive-pomcp`` episode (same held-out world, start,
-seed samples and episode RNG) runs twice: planning on the exact belief and on the binned one
-(:mod:`rlpomcp.belief.summary`). The episodes diverge only through the planner's decisions. Per
-objective (scenarios pooled) and per scenario x objective, the paired difference
-``binned - exact`` of the cumulative reward is summarised by its mean, a 95 % t-interval, a 95 %
-bootstrap interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two-sided Wilcoxon
-signed-rank p (``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both
-planners is recorded beside it.
+seed samples and episode RNG) runs twice: planning on the exact belief and on the approximation
+(``--approx``: ``auto``, the planner's default, i.e. ``local``/``binned`` per plan on the camera
+worlds; or ``binned``/``local`` throughout; see :mod:`rlpomcp.planner.pomcp`). The episodes diverge
+only through the planner's decisions. Per objective (scenarios pooled) and per scenario x objective,
+the paired difference ``approx - exact`` of the cumulative reward (stored as ``binned_*`` fields, with
+the approximation's name in ``approx``) is summarised by its mean, a 95 % t-interval, a 95 % bootstrap
+interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two-sided Wilcoxon signed-rank p
+(``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both planners is
+recorded beside it.
 
 The yardstick (``--noise``): a third episode with the exact planner on the same world with another
 episode seed (``seed + 10000``: other seed samples and rollouts), so ``exact' - exact`` is the
 run-to-run spread of the method itself; the summary gives its standard deviation beside that of
-``binned - exact``.
+``approx - exact``.
 
-``--out FILE`` writes the episodes as JSON lines as they finish (a long run keeps what it measured);
-the summary is printed (``--json`` for JSON).
+The exact planner is deterministic for a seed and its camera episodes are slow (srtm: 10-50 s), so
+``--exact-cache FILE`` keeps them (JSON lines of :class:`EpisodeRun`) and reuses them on the next run.
+``--out FILE`` writes the pairs as JSON lines as they finish; the summary is printed (``--json``).
 """
 
 from __future__ import annotations
@@ -53,16 +56,34 @@ class PairedEpisode:
     binned_s: float
     same_moves: bool
     exact_reseeded_reward: float | None = None
+    approx: str = "binned"
 
 
 #: Offset of the episode seed of the ``--noise`` yardstick.
 RESEED = 10_000
 
 
-def run_pair(
-    scenario: str, objective: str, seed: int, steps: int = EPISODE_DEFAULTS.steps, noise: bool = False
-) -> PairedEpisode:
-    """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick)."""
+@dataclass(frozen=True)
+class EpisodeRun:
+    """One planner episode of the comparison: what ``--exact-cache`` stores (the exact planner is
+    deterministic for a seed, so its long episodes are run once and reused)."""
+
+    scenario: str
+    world: str
+    objective: str
+    seed: int
+    episode_seed: int
+    mode: str
+    steps: int
+    reward: float
+    rmse: float | None
+    seconds: float
+    poses: list[int]
+
+
+def run_one(scenario: str, objective: str, seed: int, episode_seed: int, mode: str, steps: int) -> EpisodeRun:
+    """The ``naive-pomcp`` episode of ``episode_seed`` on the held-out world of ``seed``, planning with
+    ``POMCPConfig(belief=mode)``; thread CPU seconds."""
     from rlpomcp.ipp import EpisodeConfig, run_episode
     from rlpomcp.planner.params import FixedParameters
     from rlpomcp.planner.policies import NAIVE_PARAMS, PlannerPolicy
@@ -70,24 +91,75 @@ def run_pair(
     from rlpomcp.scenarios import make_world
 
     world = make_world(scenario, seed, "test")
-    config = EpisodeConfig(steps=steps, objective=objective)
-    out: dict[str, Any] = {}
-    runs = [("exact", seed), ("binned", seed)] + ([("exact", seed + RESEED)] if noise else [])
-    for mode, episode_seed in runs:
-        policy = PlannerPolicy(
-            POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
-        )
-        t0 = time.thread_time()
-        out[(mode, episode_seed)] = (
-            run_episode(world, policy, config, episode_seed),
-            time.thread_time() - t0,
-        )
-    (ex, ex_s), (bi, bi_s) = out[("exact", seed)], out[("binned", seed)]
-    again = out.get(("exact", seed + RESEED))
+    policy = PlannerPolicy(
+        POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
+    )
+    t0 = time.thread_time()
+    trace = run_episode(world, policy, EpisodeConfig(steps=steps, objective=objective), episode_seed)
+    seconds = round(time.thread_time() - t0, 3)
+    poses = [int(p) for p in trace.poses]
+    return EpisodeRun(
+        scenario,
+        world.name,
+        objective,
+        seed,
+        episode_seed,
+        mode,
+        steps,
+        trace.cumulative_reward,
+        trace.rmse,
+        seconds,
+        poses,
+    )
+
+
+class ExactCache:
+    """Exact-planner episodes read from and appended to a JSON-lines file (``--exact-cache``)."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.runs: dict[tuple[str, str, int, int, int], EpisodeRun] = {}
+        if path is not None and path.exists():
+            for line in path.read_text().splitlines():
+                if line.strip():
+                    run = EpisodeRun(**json.loads(line))
+                    self.runs[_key(run)] = run
+
+    def get(self, scenario: str, objective: str, seed: int, episode_seed: int, steps: int) -> EpisodeRun:
+        """The cached exact episode, or run it (and append it to the file)."""
+        key = (scenario, objective, seed, episode_seed, steps)
+        if key not in self.runs:
+            run = run_one(scenario, objective, seed, episode_seed, "exact", steps)
+            self.runs[key] = run
+            if self.path is not None:
+                with self.path.open("a") as fh:
+                    fh.write(json.dumps(asdict(run)) + "\n")
+        return self.runs[key]
+
+
+def _key(run: EpisodeRun) -> tuple[str, str, int, int, int]:
+    return (run.scenario, run.objective, run.seed, run.episode_seed, run.steps)
+
+
+def run_pair(
+    scenario: str,
+    objective: str,
+    seed: int,
+    steps: int = EPISODE_DEFAULTS.steps,
+    noise: bool = False,
+    exact: ExactCache | None = None,
+    approx: str = "auto",
+) -> PairedEpisode:
+    """Run the paired episode (module docstring) on the held-out world of ``seed`` (and the yardstick);
+    the exact ones come from ``exact`` when it holds them."""
+    exact = exact or ExactCache(None)
+    ex = exact.get(scenario, objective, seed, seed, steps)
+    bi = run_one(scenario, objective, seed, seed, approx, steps)
+    again = exact.get(scenario, objective, seed, seed + RESEED, steps) if noise else None
     return PairedEpisode(
-        scenario, world.name, objective, int(seed), ex.cumulative_reward, bi.cumulative_reward,
-        ex.rmse, bi.rmse, round(ex_s, 3), round(bi_s, 3), ex.poses == bi.poses,
-        None if again is None else again[0].cumulative_reward,
+        scenario, ex.world, objective, int(seed), ex.reward, bi.reward,
+        ex.rmse, bi.rmse, ex.seconds, bi.seconds, ex.poses == bi.poses,
+        None if again is None else again.reward, approx,
     )  # fmt: skip
 
 
@@ -145,7 +217,9 @@ def summarise(pairs: list[PairedEpisode]) -> dict[str, Any]:
 
 def register_approx(bench: argparse._SubParsersAction) -> None:
     """Add ``bench approx``."""
-    p = bench.add_parser("approx", help="paired episodes: binned vs exact planning belief (CI, Wilcoxon)")
+    p = bench.add_parser(
+        "approx", help="paired episodes: approximate vs exact planning belief (CI, Wilcoxon)"
+    )
     p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
     p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
     p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
@@ -156,6 +230,13 @@ def register_approx(bench: argparse._SubParsersAction) -> None:
         help=f"moves per episode (default {EPISODE_DEFAULTS.steps})",
     )
     p.add_argument("--noise", action="store_true", help="also run the reseeded exact yardstick")
+    p.add_argument(
+        "--approx",
+        default="auto",
+        choices=("auto", "binned", "local"),
+        help="the approximate planning belief (default auto: the planner's default)",
+    )
+    p.add_argument("--exact-cache", type=Path, help="JSON-lines file of exact episodes to reuse and extend")
     p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_approx)
@@ -170,11 +251,12 @@ def cmd_bench_approx(args: argparse.Namespace) -> int:
     if args.seeds < 2 or args.steps < 1:
         raise UsageError(f"--seeds {args.seeds} --steps {args.steps}: need >= 2 seeds and >= 1 step")
     pairs: list[PairedEpisode] = []
+    exact = ExactCache(args.exact_cache)
     with threadpool_limits(1):
         for scenario in args.scenario or DEFAULT_SCENARIOS:
             for seed in range(args.seeds):
                 for objective in args.objective or OBJECTIVES:
-                    pair = run_pair(scenario, objective, seed, args.steps, args.noise)
+                    pair = run_pair(scenario, objective, seed, args.steps, args.noise, exact, args.approx)
                     pairs.append(pair)
                     if args.out is not None:
                         with args.out.open("a") as fh:

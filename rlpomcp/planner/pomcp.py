@@ -28,10 +28,15 @@ Planning belief (``POMCPConfig.belief``): ``exact`` plans on the episode's GP be
 reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`
 (the samples averaged per sub-cell, :data:`SCORE_SPLIT` x :data:`SCORE_SPLIT` per lattice cell), a
 simulated move conditions on its cell (a rank-1 update where a camera move is rank 25) and is scored at
-its sub-cells (a weighted quadrature of its points);
-``auto`` (the default) is ``binned`` when a move senses more than :data:`AUTO_BINNED_POINTS` points
-(the camera worlds) and ``exact`` otherwise (every along-path and point sensor). The evidence for the
-default (speed, and the paired effect on decisions) is in ``rlpomcp bench approx`` and the README.
+its sub-cells (a weighted quadrature of its points); ``local`` plans on
+:class:`~rlpomcp.planner.local.LocalBelief` (each footprint's exact mean and local covariance, a move
+conditioned on its own footprint and its neighbours', scored at every pixel; mean observations only).
+``auto`` (the default) is ``exact`` unless a move senses more than :data:`AUTO_BINNED_POINTS` points
+(every along-path and point sensor stays exact); on the camera worlds it is ``local`` for a plan whose
+kernel's lengthscales are all at most :data:`AUTO_LOCAL_FRACTION` of the lattice spacing (srtm after its
+first refits) and ``binned`` otherwise (topobathy, whose lengthscale spans several poses, and srtm's
+first plans). The evidence for the default (speed, and the paired effect on decisions) is in
+``rlpomcp bench approx`` and ``docs/notes/issue-13-camera.md``.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ import numpy as np
 from rlpomcp.belief.summary import BinnedBelief
 from rlpomcp.errors import UsageError
 from rlpomcp.planner import _kernels
+from rlpomcp.planner.local import CellTable, LocalBelief, local_applies, reachable_cells
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.planner.rows import EdgeTable, RowCache, SummaryTable
 from rlpomcp.planner.ttest import Commitment, SearchTree, commit_moves
@@ -55,9 +61,12 @@ if TYPE_CHECKING:
     from rlpomcp.world.base import World
 
 OBSERVATIONS = ("mean", "sample")
-BELIEFS = ("auto", "exact", "binned")
+BELIEFS = ("auto", "exact", "binned", "local")
 #: ``belief="auto"`` plans on the binned belief when a move senses more points than this.
 AUTO_BINNED_POINTS = 8
+#: ``belief="auto"`` plans a camera world on the local belief (else binned) when every lengthscale is at
+#: most this fraction of the lattice spacing and observations are the posterior mean.
+AUTO_LOCAL_FRACTION = 1.0
 #: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
 #: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
 SCORE_SPLIT = 3
@@ -73,7 +82,8 @@ class POMCPConfig:
             ``sample`` (drawn from the posterior predictive).
         early_stop: stop simulating once the most-visited root move can no longer be overtaken in visits
             (the best-arm early stop of ``tuned-pomcp``); unused rollouts stay in the episode budget.
-        belief: the belief the planner reasons with: ``exact``, ``binned`` or ``auto`` (module docstring).
+        belief: the belief the planner reasons with: ``exact``, ``binned``, ``local`` or ``auto`` (module
+            docstring).
         cell: side of a ``binned`` cell in lattice spacings (1: one cell per pose).
     """
 
@@ -86,6 +96,8 @@ class POMCPConfig:
     def __post_init__(self) -> None:
         choose("observation model", self.observations, OBSERVATIONS)
         choose("planning belief", self.belief, BELIEFS)
+        if self.belief == "local" and self.observations != "mean":
+            raise UsageError("belief=local plans with mean observations only (observations=mean)")
         if not np.isfinite(self.cell) or self.cell <= 0:
             raise UsageError(f"cell={self.cell} must be a finite number of lattice spacings > 0")
         if not np.isfinite(self.exploration) or self.exploration < 0:
@@ -107,7 +119,7 @@ class PlanTrace(NamedTuple):
         noise: standard normals of sampled observations (zeros for mean ones). Shape ``(S, depth, k)``.
         best: ``max mu(X#)`` at the root (0 for entropy).
         commitment: committed moves and the p-values behind them.
-        belief: the planning belief used, ``exact`` or ``binned``.
+        belief: the planning belief used, ``exact``, ``binned`` or ``local``.
     """
 
     root: int
@@ -130,11 +142,14 @@ class POMCPPlanner:
     def __init__(self, config: POMCPConfig = POMCPConfig()) -> None:  # noqa: B008 (frozen dataclass)
         self.config = config
         self.last: PlanTrace | None = None
+        #: Plans made per planning belief (``auto`` resolves per plan).
+        self.beliefs_used: dict[str, int] = {}
         self._world: World | None = None
         self._table: EdgeTable | None = None
         self._cache: RowCache | None = None
         self._binned: tuple[SummaryTable, RowCache] | None = None
         self._noise: tuple[object, np.ndarray] | None = None
+        self._local: LocalBelief | None = None
 
     def edge_table(self, world: World) -> EdgeTable:
         """The world's edge table (built once per world object)."""
@@ -142,26 +157,51 @@ class POMCPPlanner:
             self._table = EdgeTable.build(world)
             self._cache = RowCache(len(self._table.loc_xyz))
             self._binned = None
+            self._local = None
             self._world = world
         return self._table
 
-    def planning_belief(self, world: World) -> str:
-        """``exact`` or ``binned``: what ``config.belief`` resolves to on ``world``."""
+    def planning_belief(self, world: World, belief: object | None = None) -> str:
+        """``exact``, ``binned`` or ``local``: what ``config.belief`` resolves to on ``world`` (for
+        ``auto`` on a camera world, with ``belief`` given, ``local`` where its kernel allows)."""
         if self.config.belief != "auto":
             return self.config.belief
-        return "binned" if self.edge_table(world).k > AUTO_BINNED_POINTS else "exact"
+        if self.edge_table(world).k <= AUTO_BINNED_POINTS:
+            return "exact"
+        if belief is not None and self.config.observations == "mean":
+            spacing = np.asarray(world.lattice.spacing, np.float64)
+            if local_applies(belief.kernel, belief.dim, spacing, AUTO_LOCAL_FRACTION):
+                return "local"
+        return "binned"
 
-    def _planning(self, episode: Episode) -> tuple[object, EdgeTable, RowCache, tuple, tuple, str]:
-        """The belief, edge table, row cache, ``(loc_w, loc_noise)``, ``(edge_px, px_cell)`` and the mode."""
+    def _planning(
+        self, episode: Episode, depth: int
+    ) -> tuple[object, EdgeTable, RowCache, tuple, tuple, _kernels.LocalArrays, str]:
+        """The belief, edge table, row cache, ``(loc_w, loc_noise)``, ``(edge_px, px_cell)``, the local
+        arrays and the mode."""
         table = self.edge_table(episode.world)
         assert self._cache is not None
         belief = episode.belief
         kern = belief.kernel
-        if self.planning_belief(episode.world) == "exact":
+        mode = self.planning_belief(episode.world, belief)
+        none = np.zeros((1, 0), np.int64)
+        i1, f1 = np.zeros(1, np.int64), np.zeros(1)
+        off = _kernels.LocalArrays(
+            np.zeros(0, np.int64), np.zeros((1, 4), np.int64), np.zeros((1, 1)), f1, np.zeros((1, 1, 1)),
+            i1, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1), np.int64), i1, i1, i1, np.zeros(3),
+        )  # fmt: skip
+        if mode in ("exact", "local"):
             U = len(table.loc_xyz)
-            none = np.zeros((1, 0), np.int64)
             pixels = _kernels.PixelArrays(none, none)
-            return belief, table, self._cache, (np.ones(U), np.full(U, kern.noise_var)), pixels, "exact"
+            weights = (np.ones(U), np.full(U, kern.noise_var))
+            if mode == "exact":
+                return belief, table, self._cache, weights, pixels, off, "exact"
+            if self._local is None:
+                spacing = np.asarray(episode.world.lattice.spacing, np.float64)
+                self._local = LocalBelief(CellTable.build(table, spacing))
+            cells = reachable_cells(table.transitions, self._local.cells.edge_cell, int(episode.pose), depth)
+            self._local.update(belief, table, weights[0], cells)
+            return belief, table, RowCache(0), weights, pixels, self._local.arrays(depth), "local"
         lattice = episode.world.lattice
         origin = np.asarray(lattice.origin, np.float64)
         cell = self.config.cell * np.broadcast_to(np.asarray(lattice.spacing, np.float64), origin.shape)
@@ -174,7 +214,7 @@ class POMCPPlanner:
             self._noise = (kern, summary.noise(kern))
         binned = BinnedBelief.from_belief(belief, origin, cell / SCORE_SPLIT)
         pixels = _kernels.PixelArrays(summary.edge_px, summary.px_cell)
-        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, "binned"
+        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, off, "binned"
 
     @property
     def cache_bytes(self) -> int:
@@ -204,12 +244,14 @@ class POMCPPlanner:
         trace = self._search(episode, sims, depth, params)
         commitment = commit_moves(trace.tree, table.transitions.shape[1], params.ttest_p, depth)
         self.last = trace._replace(commitment=commitment)
+        self.beliefs_used[trace.belief] = self.beliefs_used.get(trace.belief, 0) + 1
         return Decision(commitment.moves, trace.generator_calls, min(trace.simulations, counted), params)
 
     def _search(self, episode: Episode, sims: int, depth: int, params: PlannerParams) -> PlanTrace:
-        belief, table, cache, (loc_w, loc_noise), pixels, mode = self._planning(episode)
+        belief, table, cache, (loc_w, loc_noise), pixels, local, mode = self._planning(episode, depth)
         k = table.k
-        cache.prepare(belief, sims * depth * (k + pixels.edge_px.shape[1]))
+        if mode != "local":
+            cache.prepare(belief, sims * depth * (k + pixels.edge_px.shape[1]))
         objective = episode.objective
         sampling = self.config.observations == "sample"
         u_roll = episode.rng.random((sims, depth))
@@ -258,6 +300,7 @@ class POMCPPlanner:
             table.transitions,
             _kernels.EdgeArrays(table.edge_loc, table.loc_xyz, loc_w, loc_noise),
             pixels,
+            local,
             gp,
             rows,
             u_roll,
