@@ -9,14 +9,15 @@ sum over its second axis. The layer holds the same parameters as PyG's (``g``, `
 
 (0 for the neighbour term of a node without incoming edges, as PyG's scatter-mean gives). The sums are
 reordered: ``sum_j w_K(e_ij) x_j`` is formed first (gathering ``F`` input channels per edge rather than
-``K x M`` transformed ones) and then multiplied by ``g`` once per node, and the Gaussian's exponent is
-expanded into small matmuls; equal up to float rounding.
+``K x M`` transformed ones) and then multiplied by ``g`` once per node (with the root term, one ``addmm``);
+equal up to float rounding.
 
 The neighbour sum ``sum_j w_K(e_ij) x_j`` is :class:`NeighbourMix`: on the CPU two numba kernels, the
 forward reading ``x_j`` in place (no ``(n, k, F)`` gathered copy) and the backward forming both
 gradients in one pass over the edges (no scatter-add through a gathered copy): the gather, the batched
-``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter were ~45 % of the learner's time,
-the fused kernels take about half as long. Elsewhere (a GPU) the same sum as ``index_select`` + ``bmm``.
+``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter were ~42 % of an SGD step's time,
+the fused kernels take about half as long. The Gaussian weights are :class:`GaussianWeights`, one pass
+too. Elsewhere (a GPU) both are the same formulas in torch ops.
 """
 
 from __future__ import annotations
@@ -99,15 +100,20 @@ _PARALLEL_MIN_NODES = 2048
 _POOL: dict[int, ThreadPoolExecutor] = {}
 
 
-def _run_parts(kernel: Callable[[int, int, int], None], n: int) -> int:
-    """Run ``kernel(part, lo, hi)`` over ``n`` nodes split into torch's intra-op thread count of parts
-    (numba's kernels release the GIL; torch's own OpenMP pool is idle meanwhile, and numba's threading
-    layer is not used, whose second OpenMP runtime would fight torch's); returns the number of parts."""
-    parts = max(min(torch.get_num_threads(), n // _PARALLEL_MIN_NODES), 1)
+def _parts(n: int) -> int:
+    """How many parts the kernels split ``n`` nodes into: torch's intra-op threads, at most one per
+    :data:`_PARALLEL_MIN_NODES` nodes."""
+    return max(min(torch.get_num_threads(), n // _PARALLEL_MIN_NODES), 1)
+
+
+def _run_parts(kernel: Callable[[int, int, int], None], n: int, parts: int) -> None:
+    """Run ``kernel(part, lo, hi)`` over ``n`` nodes in ``parts`` contiguous parts, on threads of a small
+    pool (numba's kernels release the GIL; torch's own OpenMP pool is idle meanwhile; numba's threading
+    layer is not used, whose second OpenMP runtime fights torch's)."""
     bounds = [n * t // parts for t in range(parts + 1)]
     if parts == 1:
         kernel(0, 0, n)
-        return 1
+        return
     pool = _POOL.get(parts)
     if pool is None:
         pool = _POOL[parts] = ThreadPoolExecutor(parts - 1, thread_name_prefix="rlpomcp-mix")
@@ -115,7 +121,6 @@ def _run_parts(kernel: Callable[[int, int, int], None], n: int) -> int:
     kernel(0, bounds[0], bounds[1])
     for future in futures:
         future.result()
-    return parts
 
 
 class NeighbourMix(torch.autograd.Function):
@@ -129,7 +134,7 @@ class NeighbourMix(torch.autograd.Function):
         x, nbr, weight = x.detach().contiguous(), nbr.contiguous(), weight.detach().contiguous()
         out = x.new_empty((x.shape[0], weight.shape[2], x.shape[1]))
         xa, na, wa, oa = x.numpy(), nbr.numpy(), weight.numpy(), out.numpy()
-        _run_parts(lambda t, lo, hi: _mix_forward(xa, na, wa, oa, lo, hi), len(x))
+        _run_parts(lambda t, lo, hi: _mix_forward(xa, na, wa, oa, lo, hi), len(x), _parts(len(x)))
         ctx.save_for_backward(x, nbr, weight)
         return out
 
@@ -138,11 +143,11 @@ class NeighbourMix(torch.autograd.Function):
         x, nbr, weight = ctx.saved_tensors
         want_x = bool(ctx.needs_input_grad[0])
         n = len(x)
-        parts = max(min(torch.get_num_threads(), n // _PARALLEL_MIN_NODES), 1)
+        parts = _parts(n)
         gx, gw = x.new_empty((parts, *x.shape)), torch.empty_like(weight)
         xa, na, wa, ga = x.numpy(), nbr.numpy(), weight.numpy(), grad.contiguous().numpy()
         gxa, gwa = gx.numpy(), gw.numpy()
-        _run_parts(lambda t, lo, hi: _mix_backward(xa, na, wa, ga, gxa[t], gwa, want_x, lo, hi), n)
+        _run_parts(lambda t, lo, hi: _mix_backward(xa, na, wa, ga, gxa[t], gwa, want_x, lo, hi), n, parts)
         return (gx.sum(0) if want_x else None), None, gw
 
 
