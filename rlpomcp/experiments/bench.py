@@ -24,7 +24,7 @@ runners. Figures:
 
 Sampling and learning time are each update's own: RLlib's timers are moving averages seeded by the
 warm-up update (whose sampling includes numba's compilation), so they are dropped before every measured
-update. (Before this was done the bench reported ~4x the real sampling time: 3.8 h instead of ~0.7 h for
+update. (Before this was done the bench reported ~5x the real sampling time: 3.8 h instead of ~0.7 h for
 the paper's sampling here.)
 """
 
