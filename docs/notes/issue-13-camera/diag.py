@@ -20,6 +20,15 @@ from rlpomcp.objectives import OBJECTIVES
 
 scenario = sys.argv[1]; seeds = [int(s) for s in sys.argv[2].split(",")]; stops = [int(s) for s in sys.argv[3].split(",")]
 NP, D, G = int(sys.argv[4]) if len(sys.argv) > 4 else 40, 10, 0.9
+#: argv[5]: "all" (the first run) or "short" (the second run, at longer lengthscales; it was diag2.py).
+VARIANT_SETS = {
+    "all": [("exact","pixel","pixel"),("binned","centroid","quad"),("exact","centroid","pixel"),
+            ("binned","pixel","pixel"),("exact","pixel","quad"),("exact","centroid","quad"),
+            ("binned","eig3","quad"),("binned","eig3","pixel"),("binned","eig6","quad"),("binned","sub9","quad"),
+            ("binned","pixel","quad"),("exact","eig3","pixel"),("exact","self","pixel"),("exact","nb4","pixel"),("exact","nb8","pixel"),("exact","eig6","pixel"),("exact","eig10","pixel")],
+    "short": [("exact","pixel","pixel"),("binned","centroid","quad"),("exact","self","pixel"),("exact","nb4","pixel"),("exact","centroid","pixel")],
+}
+SET = sys.argv[5] if len(sys.argv) > 5 else "all"
 out = []
 with threadpool_limits(1):
   for seed in seeds:
@@ -63,10 +72,7 @@ with threadpool_limits(1):
         for rn, rb in reals.items():
             V = solve_triangular(rb.L, kern(rb.X, atoms), lower=True)
             Vall[rn] = (V, rb.prior_mean + V.T @ rb.beta)
-        variants = [("exact","pixel","pixel"),("binned","centroid","quad"),("exact","centroid","pixel"),
-                    ("binned","pixel","pixel"),("exact","pixel","quad"),("exact","centroid","quad"),
-                    ("binned","eig3","quad"),("binned","eig3","pixel"),("binned","eig6","quad"),("binned","sub9","quad"),
-                    ("binned","pixel","quad"),("exact","eig3","pixel"),("exact","self","pixel"),("exact","nb4","pixel"),("exact","nb8","pixel"),("exact","eig6","pixel"),("exact","eig10","pixel")]
+        variants = VARIANT_SETS[SET]
         rets = {v: [] for v in variants}
         for a0, es in paths:
             # atom indices per edge
@@ -136,4 +142,4 @@ with threadpool_limits(1):
                                 "path_corr": float(np.corrcoef(rets[v], rets[variants[0]])[0, 1]), "Q": [round(float(x), 4) for x in q]}
         out.append(row)
         print(json.dumps({k: (row[k] if not isinstance(row[k], dict) else {kk: row[k][kk] for kk in ("rel_regret", "same", "path_corr")}) for k in row if k not in ("eig",)}), flush=True)
-json.dump(out, open(f"/tmp/i13/diag_{scenario.split(':')[1]}.json", "w"))
+json.dump(out, open(f"/tmp/i13/diag{'' if SET == 'all' else '2'}_{scenario.split(':')[1]}.json", "w"))
