@@ -29,15 +29,34 @@ from typing import Any
 import numpy as np
 
 
-def _timed(fn: Any, repeats: int, cpu: bool) -> float:
+def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None) -> float:
+    """Median seconds of ``fn()`` after one warm-up call; ``prepare()`` (untimed) runs before each."""
     clock = time.thread_time if cpu else time.perf_counter
     fn()
     out = []
     for _ in range(repeats):
+        if prepare is not None:
+            prepare()
         t0 = clock()
         fn()
         out.append(clock() - t0)
     return float(np.median(out))
+
+
+def _one_and_many(fn: Any, threads: int, repeats: int, prepare: Any = None) -> tuple[float, float]:
+    """:func:`_timed` seconds of ``fn`` on one torch thread in CPU time and on ``threads`` in wall time
+    (torch's thread count restored after)."""
+    import torch
+
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = _timed(fn, repeats, cpu=True, prepare=prepare)
+        torch.set_num_threads(threads)
+        many = _timed(fn, repeats, cpu=False, prepare=prepare)
+    finally:
+        torch.set_num_threads(before)
+    return one, many
 
 
 def matmul_gflops(threads: int, size: int = 1024, repeats: int = 10) -> dict[str, float]:
@@ -46,18 +65,11 @@ def matmul_gflops(threads: int, size: int = 1024, repeats: int = 10) -> dict[str
 
     a = torch.randn(size, size)
     b = torch.randn(size, size)
+    one, many = _one_and_many(lambda: a @ b, threads, repeats)
     flops = 2.0 * size**3
-    before = torch.get_num_threads()
-    try:
-        torch.set_num_threads(1)
-        one = flops / _timed(lambda: a @ b, repeats, cpu=True) / 1e9
-        torch.set_num_threads(threads)
-        many = flops / _timed(lambda: a @ b, repeats, cpu=False) / 1e9
-    finally:
-        torch.set_num_threads(before)
     return {
-        "matmul_gflops_1thread_cpu": round(one, 1),
-        f"matmul_gflops_{threads}threads_wall": round(many, 1),
+        "matmul_gflops_1thread_cpu": round(flops / one / 1e9, 1),
+        f"matmul_gflops_{threads}threads_wall": round(flops / many / 1e9, 1),
     }
 
 
@@ -72,28 +84,14 @@ def skinny_gflops(
     flush = torch.empty(16 * 2**20)
     flops = 2.0 * m * k * n
 
-    def timed(clock: Any) -> float:
-        a @ b
-        out = []
-        for _ in range(repeats):
-            flush.fill_(1.0)
-            a.add_(0.0)  # a was written just now, as a layer's input is
-            t0 = clock()
-            a @ b
-            out.append(clock() - t0)
-        return float(np.median(out))
+    def prepare() -> None:
+        flush.fill_(1.0)
+        a.add_(0.0)  # a was written just now, as a layer's input is
 
-    before = torch.get_num_threads()
-    try:
-        torch.set_num_threads(1)
-        one = flops / timed(time.thread_time) / 1e9
-        torch.set_num_threads(threads)
-        many = flops / timed(time.perf_counter) / 1e9
-    finally:
-        torch.set_num_threads(before)
+    one, many = _one_and_many(lambda: a @ b, threads, repeats, prepare)
     return {
-        "skinny_gflops_1thread_cpu": round(one, 1),
-        f"skinny_gflops_{threads}threads_wall": round(many, 1),
+        "skinny_gflops_1thread_cpu": round(flops / one / 1e9, 1),
+        f"skinny_gflops_{threads}threads_wall": round(flops / many / 1e9, 1),
     }
 
 
@@ -148,14 +146,7 @@ def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) ->
     with FlopCounterMode(display=False) as counter:
         step()
     flops = float(counter.get_total_flops())
-    before = torch.get_num_threads()
-    try:
-        torch.set_num_threads(1)
-        one = _timed(step, repeats, cpu=True)
-        torch.set_num_threads(threads)
-        many = _timed(step, repeats, cpu=False)
-    finally:
-        torch.set_num_threads(before)
+    one, many = _one_and_many(step, threads, repeats)
     return {
         "step_gflop": round(flops / 1e9, 3),
         "mflop_per_sample_epoch": round(flops / size / 1e6, 4),
