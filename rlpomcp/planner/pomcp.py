@@ -70,6 +70,13 @@ AUTO_LOCAL_FRACTION = 1.0
 #: Sub-cells per cell side of the binned belief: its samples and a move's scored points are binned at
 #: ``cell / SCORE_SPLIT``, a move's fantasies at ``cell``.
 SCORE_SPLIT = 3
+#: Placeholders the kernel takes where a plan uses no pixel table or no local belief (never written to).
+_NO_PIXELS = _kernels.PixelArrays(np.zeros((1, 0), np.int64), np.zeros((1, 0), np.int64))
+_I1, _F1 = np.zeros(1, np.int64), np.zeros(1)
+_NO_LOCAL = _kernels.LocalArrays(
+    np.zeros(0, np.int64), np.zeros((1, 4), np.int64), np.zeros((1, 1)), _F1, np.zeros((1, 1, 1)),
+    _I1, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1), np.int64), _I1, _I1, _I1, np.zeros(3),
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -184,18 +191,12 @@ class POMCPPlanner:
         belief = episode.belief
         kern = belief.kernel
         mode = self.planning_belief(episode.world, belief)
-        none = np.zeros((1, 0), np.int64)
-        i1, f1 = np.zeros(1, np.int64), np.zeros(1)
-        off = _kernels.LocalArrays(
-            np.zeros(0, np.int64), np.zeros((1, 4), np.int64), np.zeros((1, 1)), f1, np.zeros((1, 1, 1)),
-            i1, np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1), np.int64), i1, i1, i1, np.zeros(3),
-        )  # fmt: skip
         if mode in ("exact", "local"):
             U = len(table.loc_xyz)
-            pixels = _kernels.PixelArrays(none, none)
+            pixels = _NO_PIXELS
             weights = (np.ones(U), np.full(U, kern.noise_var))
             if mode == "exact":
-                return belief, table, self._cache, weights, pixels, off, "exact"
+                return belief, table, self._cache, weights, pixels, _NO_LOCAL, "exact"
             if self._local is None:
                 spacing = np.asarray(episode.world.lattice.spacing, np.float64)
                 self._local = LocalBelief(CellTable.build(table, spacing))
@@ -214,7 +215,7 @@ class POMCPPlanner:
             self._noise = (kern, summary.noise(kern))
         binned = BinnedBelief.from_belief(belief, origin, cell / SCORE_SPLIT)
         pixels = _kernels.PixelArrays(summary.edge_px, summary.px_cell)
-        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, off, "binned"
+        return binned, summary.table, cache, (summary.weight, self._noise[1]), pixels, _NO_LOCAL, "binned"
 
     @property
     def cache_bytes(self) -> int:
