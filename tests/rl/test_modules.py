@@ -233,48 +233,60 @@ def test_gnn_log_std_bound_caps_the_policy_spread_and_leaves_the_mean():
     assert (b[:, 4:] <= -1.0).all() and (a[:, 4:] > -1.0).any()
 
 
-def _gather_bmm(x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-    """The neighbour sum as index_select + bmm (the formulation NeighbourMix replaces)."""
+def _reference_conv(x, nbr, weight, gmat, root_w, bias):
+    """The layer as plain torch ops: index_select + bmm for the neighbour sum, then one addmm."""
     n, k = nbr.shape
-    return torch.bmm(weight.transpose(1, 2), torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, -1))
+    x_j = torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, -1)
+    mixed = torch.bmm(weight.transpose(1, 2), x_j).reshape(n, -1)
+    return torch.addmm(torch.nn.functional.linear(x, root_w, bias), mixed, gmat)
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_neighbour_mix_kernels_equal_gather_and_bmm_with_their_gradients(threads):
-    """Forward and both gradients, in float64, on one thread and split over two (parts summed)."""
-    from rlpomcp.rl.modules.gmm import _PARALLEL_MIN_NODES, neighbour_mix
-
-    gen = torch.Generator().manual_seed(threads)
-    n, k, K, F = 2 * _PARALLEL_MIN_NODES + 37, 6, 3, 5
-    x = torch.randn(n, F, dtype=torch.float64, generator=gen, requires_grad=True)
+def _conv_inputs(n, k, K, F, M, seed):
+    gen = torch.Generator().manual_seed(seed)
+    x = torch.randn(n, F, dtype=torch.float64, generator=gen)
     nbr = torch.randint(0, n, (n, k), generator=gen)
     weight = torch.rand(n, k, K, dtype=torch.float64, generator=gen)
     weight[torch.rand(n, k, generator=gen) < 0.2] = 0.0  # empty slots weigh 0
-    weight.requires_grad_(True)
-    grad = torch.randn(n, K, F, dtype=torch.float64, generator=gen)
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        got = neighbour_mix(x, nbr, weight)
-        got_x, got_w = torch.autograd.grad(got, (x, weight), grad)
-    finally:
-        torch.set_num_threads(before)
-    want = _gather_bmm(x, nbr, weight)
-    want_x, want_w = torch.autograd.grad(want, (x, weight), grad)
-    for a, b in ((got, want), (got_x, want_x), (got_w, want_w)):
+    gmat = torch.randn(K * F, M, dtype=torch.float64, generator=gen)
+    root_w = torch.randn(M, F, dtype=torch.float64, generator=gen)
+    bias = torch.randn(M, dtype=torch.float64, generator=gen)
+    return [
+        t.requires_grad_(True) if t.is_floating_point() else t for t in (x, nbr, weight, gmat, root_w, bias)
+    ]
+
+
+@pytest.mark.parametrize("K", [2, 3])
+def test_blocked_gmm_conv_equals_torch_ops_with_every_gradient(K):
+    """Output and the gradients of x, weight, g, root and bias, in float64, over several node blocks (the
+    general kernel for K = 2, the paper's unrolled one for K = 3)."""
+    from rlpomcp.rl.modules.gmm import BLOCK_NODES, GMMConvFunction
+
+    inputs = _conv_inputs(2 * BLOCK_NODES + 37, 6, K, 5, 4, seed=K)
+    grad = torch.randn(
+        2 * BLOCK_NODES + 37, 4, dtype=torch.float64, generator=torch.Generator().manual_seed(9)
+    )
+    diff = [t for t in inputs if t.requires_grad]
+    got = GMMConvFunction.apply(*inputs)
+    want = _reference_conv(*inputs)
+    assert torch.allclose(got, want, rtol=1e-12, atol=1e-12)
+    for a, b in zip(torch.autograd.grad(got, diff, grad), torch.autograd.grad(want, diff, grad), strict=True):
         assert torch.allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
-def test_neighbour_mix_passes_torch_gradcheck_and_skips_a_constant_input():
-    from rlpomcp.rl.modules.gmm import NeighbourMix
+def test_blocked_gmm_conv_passes_torch_gradcheck_and_skips_a_constant_input():
+    from rlpomcp.rl.modules.gmm import GMMConvFunction
 
-    gen = torch.Generator().manual_seed(0)
-    x = torch.randn(9, 3, dtype=torch.float64, generator=gen, requires_grad=True)
-    nbr = torch.randint(0, 9, (9, 4), generator=gen)
-    weight = torch.rand(9, 4, 2, dtype=torch.float64, generator=gen, requires_grad=True)
-    assert torch.autograd.gradcheck(lambda a, w: NeighbourMix.apply(a, nbr, w), (x, weight))
-    (gw,) = torch.autograd.grad(NeighbourMix.apply(x.detach(), nbr, weight).sum(), (weight,))
-    assert torch.allclose(gw, torch.autograd.grad(_gather_bmm(x.detach(), nbr, weight).sum(), (weight,))[0])
+    x, nbr, weight, gmat, root_w, bias = _conv_inputs(9, 4, 2, 3, 2, seed=0)
+    assert torch.autograd.gradcheck(
+        lambda *a: GMMConvFunction.apply(a[0], nbr, *a[1:]), (x, weight, gmat, root_w, bias)
+    )
+    data = x.detach()
+    got = torch.autograd.grad(
+        GMMConvFunction.apply(data, nbr, weight, gmat, root_w, bias).sum(), (weight, gmat)
+    )
+    want = torch.autograd.grad(_reference_conv(data, nbr, weight, gmat, root_w, bias).sum(), (weight, gmat))
+    for a, b in zip(got, want, strict=True):
+        assert torch.allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
 def test_gaussian_weights_kernel_equals_torch_ops_and_passes_gradcheck():

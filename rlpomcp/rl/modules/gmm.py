@@ -12,19 +12,17 @@ reordered: ``sum_j w_K(e_ij) x_j`` is formed first (gathering ``F`` input channe
 ``K x M`` transformed ones) and then multiplied by ``g`` once per node (with the root term, one ``addmm``);
 equal up to float rounding.
 
-The neighbour sum ``sum_j w_K(e_ij) x_j`` is :class:`NeighbourMix`: on the CPU two numba kernels, the
-forward reading ``x_j`` in place (no ``(n, k, F)`` gathered copy) and the backward forming both
-gradients in one pass over the edges (no scatter-add through a gathered copy): the gather, the batched
-``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter were ~42 % of an SGD step's time,
-the fused kernels take about half as long. The Gaussian weights are :class:`GaussianWeights`, one pass
-too. Elsewhere (a GPU) both are the same formulas in torch ops.
+On the CPU the layer is :class:`GMMConvFunction`: numba kernels for the neighbour sum ``sum_j w_K(e_ij)
+x_j`` (reading ``x_j`` in place, both gradients in one pass over the edges; the gather, the batched
+``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter they replace were ~42 % of an SGD
+step), and the sum and its matmul with ``g`` done block by block so that their intermediates stay in
+cache. The Gaussian weights are :class:`GaussianWeights`, a vectorised pass. Elsewhere (a GPU) both are
+the same formulas in torch ops.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba as nb
@@ -37,27 +35,31 @@ from torch.nn import functional
 _EPS = 1e-15
 
 
-@nb.njit(cache=True, fastmath=True, boundscheck=False, nogil=True)
-def _mix_forward(x: np.ndarray, nbr: np.ndarray, w: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
-    """``out[i, c] = sum_j w[i, j, c] x[nbr[i, j]]`` for nodes ``lo <= i < hi``.
+#: numba's fast-math flags for the kernels: reassociation (vectorised sums) and contraction (FMA), but not
+#: ``nnan``/``ninf``: an empty slot's log-weight is ``-inf`` (see :func:`_gauss_exponent`).
+_FAST = {"reassoc", "contract", "nsz", "arcp", "afn"}
 
-    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)``, ``w`` ``(n, k, K)``, ``out`` ``(n, K, F)``.
+
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _mix_forward(x: np.ndarray, nbr: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
+    """``out[i, c] = sum_j w[i, j, c] x[nbr[i, j]]`` for every row ``i`` of ``nbr`` (a block of the nodes).
+
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(b, k)``, ``w`` ``(b, k, K)``, ``out`` ``(b, K, F)``.
     """
     k, K, F = nbr.shape[1], w.shape[2], x.shape[1]
-    for i in range(lo, hi):
-        for c in range(K):
-            for f in range(F):
-                out[i, c, f] = 0.0
+    for i in range(nbr.shape[0]):
+        oi = out[i]
+        oi[:] = 0.0
         for j in range(k):
-            s = nbr[i, j]
+            xs = x[nbr[i, j]]
             for c in range(K):
                 wc = w[i, j, c]
-                if wc != 0.0:
-                    for f in range(F):
-                        out[i, c, f] += wc * x[s, f]
+                oc = oi[c]
+                for f in range(F):
+                    oc[f] += wc * xs[f]
 
 
-@nb.njit(cache=True, fastmath=True, boundscheck=False, nogil=True)
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
 def _mix_backward(
     x: np.ndarray,
     nbr: np.ndarray,
@@ -66,124 +68,183 @@ def _mix_backward(
     gx: np.ndarray,
     gw: np.ndarray,
     want_x: bool,
-    lo: int,
-    hi: int,
+    zero: Any,
 ) -> None:
-    """Gradients of :func:`_mix_forward` for the output gradient ``g``, over nodes ``lo <= i < hi``:
+    """Gradients of :func:`_mix_forward` for the output gradient ``g`` of a block of nodes:
     ``gw[i, j, c] = <g[i, c], x[nbr[i, j]]>`` and, if ``want_x``, ``gx[s] += sum_c w[i, j, c] g[i, c]`` for
-    every edge ``s = nbr[i, j]`` (``gx`` zeroed here: each part of the nodes has its own, summed by the
-    caller, so parts run on threads of their own without two adding into the same row).
+    every edge ``s = nbr[i, j]`` (``gx`` is added to: it holds every node, ``nbr`` indexes it). ``zero`` is
+    a 0 of the arrays' dtype: the dot products accumulate in it (a float64 accumulator over float32 data
+    would convert every term and halve the vector width).
 
-    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)``, ``w`` and ``gw`` ``(n, k, K)``, ``g`` ``(n, K, F)``,
-    ``gx`` ``(n, F)``.
+    Shapes: ``x`` and ``gx`` ``(n, F)``, ``nbr`` ``(b, k)``, ``w`` and ``gw`` ``(b, k, K)``, ``g``
+    ``(b, K, F)``.
     """
     k, K, F = nbr.shape[1], w.shape[2], x.shape[1]
-    if want_x:
-        gx[:] = 0.0
-    for i in range(lo, hi):
+    for i in range(nbr.shape[0]):
+        gi = g[i]
         for j in range(k):
             s = nbr[i, j]
+            xs = x[s]
             for c in range(K):
-                acc = 0.0
+                gc = gi[c]
+                acc = zero
                 for f in range(F):
-                    acc += g[i, c, f] * x[s, f]
+                    acc += gc[f] * xs[f]
                 gw[i, j, c] = acc
             if want_x:
+                gxs = gx[s]
                 for c in range(K):
                     wc = w[i, j, c]
+                    gc = gi[c]
                     for f in range(F):
-                        gx[s, f] += wc * g[i, c, f]
+                        gxs[f] += wc * gc[f]
 
 
-#: Nodes below which the kernels run on the calling thread only.
-_PARALLEL_MIN_NODES = 2048
-_POOL: dict[int, ThreadPoolExecutor] = {}
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _mix_backward3(
+    x: np.ndarray,
+    nbr: np.ndarray,
+    w: np.ndarray,
+    g: np.ndarray,
+    gx: np.ndarray,
+    gw: np.ndarray,
+    want_x: bool,
+    zero: Any,
+) -> None:
+    """:func:`_mix_backward` for ``K = 3`` (the paper's kernel size): the three dot products and the input
+    gradient's update in one pass over each edge's channels (~1.6x the general loop's speed)."""
+    k, F = nbr.shape[1], x.shape[1]
+    for i in range(nbr.shape[0]):
+        g0, g1, g2 = g[i, 0], g[i, 1], g[i, 2]
+        for j in range(k):
+            s = nbr[i, j]
+            xs, gxs = x[s], gx[s]
+            w0, w1, w2 = w[i, j, 0], w[i, j, 1], w[i, j, 2]
+            a0 = a1 = a2 = zero
+            if want_x:
+                for f in range(F):
+                    xv, u0, u1, u2 = xs[f], g0[f], g1[f], g2[f]
+                    a0 += u0 * xv
+                    a1 += u1 * xv
+                    a2 += u2 * xv
+                    gxs[f] += w0 * u0 + w1 * u1 + w2 * u2
+            else:
+                for f in range(F):
+                    xv = xs[f]
+                    a0 += g0[f] * xv
+                    a1 += g1[f] * xv
+                    a2 += g2[f] * xv
+            gw[i, j, 0], gw[i, j, 1], gw[i, j, 2] = a0, a1, a2
 
 
-def _parts(n: int) -> int:
-    """How many parts the kernels split ``n`` nodes into: torch's intra-op threads, at most one per
-    :data:`_PARALLEL_MIN_NODES` nodes."""
-    return max(min(torch.get_num_threads(), n // _PARALLEL_MIN_NODES), 1)
+#: Nodes per block of :class:`GMMConvFunction`: a block's ``(nodes, K F)`` neighbour sum (1.5 MB at
+#: ``K F = 192``) and its gradient stay in a core's L2 cache (2 MB here) between the kernel and the matmul.
+#: Measured on a 13,232-node minibatch, one 64-channel layer forward and backward: 27.4 ms unblocked,
+#: 22.3 ms in blocks of 1,024 nodes, 21.9 ms of 2,048, 23.9 ms of 4,096.
+BLOCK_NODES = 2048
 
 
-def _run_parts(kernel: Callable[[int, int, int], None], n: int, parts: int) -> None:
-    """Run ``kernel(part, lo, hi)`` over ``n`` nodes in ``parts`` contiguous parts, on threads of a small
-    pool (numba's kernels release the GIL; torch's own OpenMP pool is idle meanwhile; numba's threading
-    layer is not used, whose second OpenMP runtime fights torch's)."""
-    bounds = [n * t // parts for t in range(parts + 1)]
-    if parts == 1:
-        kernel(0, 0, n)
-        return
-    pool = _POOL.get(parts)
-    if pool is None:
-        pool = _POOL[parts] = ThreadPoolExecutor(parts - 1, thread_name_prefix="rlpomcp-mix")
-    futures = [pool.submit(kernel, t, bounds[t], bounds[t + 1]) for t in range(1, parts)]
-    kernel(0, bounds[0], bounds[1])
-    for future in futures:
-        future.result()
+class GMMConvFunction(torch.autograd.Function):
+    """One GMMConv layer on the CPU: ``x root_w^T + bias + mix(x).reshape(n, K F) @ gmat``, where
+    ``mix(x)[i, c] = sum_j weight[i, j, c] x[nbr[i, j]]``, computed block by block of :data:`BLOCK_NODES`.
 
+    Why blocks: unblocked, the ``(n, K F)`` neighbour sum and its gradient (10 MB each for a 13,000-node
+    minibatch) went to memory between the kernels and the matmuls, and the matmuls writing them into fresh
+    pages ran at half their in-cache rate. In blocks each stays in cache; the backward recomputes a block's
+    sum (cheaper than keeping and re-reading it). The neighbour sum's kernels read ``x_j`` in place (no
+    ``(n, k, F)`` gathered copy) and its backward forms both gradients in one pass over the edges (no
+    scatter-add). The kernels run on the calling thread; the matmuls on torch's intra-op threads.
 
-class NeighbourMix(torch.autograd.Function):
-    """``mixed[i, c] = sum_j weight[i, j, c] x[nbr[i, j]]`` with the numba kernels above (CPU tensors).
-
-    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)`` int64, ``weight`` ``(n, k, K)`` -> ``(n, K, F)``.
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)`` int64, ``weight`` ``(n, k, K)``, ``gmat`` ``(K F, M)``,
+    ``root_w`` ``(M, F)``, ``bias`` ``(M,)`` -> ``(n, M)``.
     """
 
     @staticmethod
-    def forward(ctx: Any, x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    def forward(
+        ctx: Any,
+        x: torch.Tensor,
+        nbr: torch.Tensor,
+        weight: torch.Tensor,
+        gmat: torch.Tensor,
+        root_w: torch.Tensor,
+        bias: torch.Tensor,
+    ) -> torch.Tensor:
         x, nbr, weight = x.detach().contiguous(), nbr.contiguous(), weight.detach().contiguous()
-        out = x.new_empty((x.shape[0], weight.shape[2], x.shape[1]))
-        xa, na, wa, oa = x.numpy(), nbr.numpy(), weight.numpy(), out.numpy()
-        _run_parts(lambda t, lo, hi: _mix_forward(xa, na, wa, oa, lo, hi), len(x), _parts(len(x)))
-        ctx.save_for_backward(x, nbr, weight)
+        gmat, root_w = gmat.detach(), root_w.detach()
+        n, F, K = x.shape[0], x.shape[1], weight.shape[2]
+        out = torch.addmm(bias.detach(), x, root_w.t())
+        block = x.new_empty((min(BLOCK_NODES, n), K * F))
+        xa, na, wa = x.numpy(), nbr.numpy(), weight.numpy()
+        for lo in range(0, n, BLOCK_NODES):
+            hi = min(lo + BLOCK_NODES, n)
+            mixed = block[: hi - lo]
+            _mix_forward(xa, na[lo:hi], wa[lo:hi], mixed.view(hi - lo, K, F).numpy())
+            rows = out[lo:hi]
+            torch.addmm(rows, mixed, gmat, out=rows)
+        ctx.save_for_backward(x, nbr, weight, gmat, root_w)
         return out
 
     @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, None, torch.Tensor]:
-        x, nbr, weight = ctx.saved_tensors
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, None, torch.Tensor, ...]:
+        x, nbr, weight, gmat, root_w = ctx.saved_tensors
         want_x = bool(ctx.needs_input_grad[0])
-        n = len(x)
-        parts = _parts(n)
-        gx, gw = x.new_empty((parts, *x.shape)), torch.empty_like(weight)
-        xa, na, wa, ga = x.numpy(), nbr.numpy(), weight.numpy(), grad.contiguous().numpy()
-        gxa, gwa = gx.numpy(), gw.numpy()
-        _run_parts(lambda t, lo, hi: _mix_backward(xa, na, wa, ga, gxa[t], gwa, want_x, lo, hi), n, parts)
-        return (gx.sum(0) if want_x else None), None, gw
+        grad = grad.contiguous()
+        n, F, K = x.shape[0], x.shape[1], weight.shape[2]
+        g_gmat, g_weight = torch.zeros_like(gmat), torch.empty_like(weight)
+        g_x = torch.zeros_like(x) if want_x else x.new_empty((0, F))
+        block, g_block = x.new_empty((2, min(BLOCK_NODES, n), K * F)).unbind(0)
+        xa, na, wa, gwa, gxa = x.numpy(), nbr.numpy(), weight.numpy(), g_weight.numpy(), g_x.numpy()
+        kernel, zero = (_mix_backward3 if K == 3 else _mix_backward), xa.dtype.type(0)
+        for lo in range(0, n, BLOCK_NODES):
+            hi = min(lo + BLOCK_NODES, n)
+            mixed, g_mixed, rows = block[: hi - lo], g_block[: hi - lo], grad[lo:hi]
+            _mix_forward(xa, na[lo:hi], wa[lo:hi], mixed.view(hi - lo, K, F).numpy())
+            g_gmat.addmm_(mixed.t(), rows)
+            torch.mm(rows, gmat.t(), out=g_mixed)
+            g_rows = g_mixed.view(hi - lo, K, F).numpy()
+            kernel(xa, na[lo:hi], wa[lo:hi], g_rows, gxa, gwa[lo:hi], want_x, zero)
+        if want_x:
+            g_x.addmm_(grad, root_w)
+        return (g_x if want_x else None), None, g_weight, g_gmat, grad.t() @ x, grad.sum(0)
 
 
-def neighbour_mix(x: torch.Tensor, nbr: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-    """``sum_j weight[i, j, c] x[nbr[i, j]]`` (:class:`NeighbourMix` on the CPU, ``index_select`` + ``bmm``
-    elsewhere). Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)``, ``weight`` ``(n, k, K)`` -> ``(n, K, F)``."""
+def gmm_conv(
+    x: torch.Tensor,
+    nbr: torch.Tensor,
+    weight: torch.Tensor,
+    gmat: torch.Tensor,
+    root_w: torch.Tensor,
+    bias: torch.Tensor,
+) -> torch.Tensor:
+    """:class:`GMMConvFunction` on the CPU; elsewhere (a GPU) the same function in torch ops (``index_select``
+    + ``bmm`` for the neighbour sum, one ``addmm``). Shapes: see the class."""
     if x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and x.dtype == weight.dtype:
-        return NeighbourMix.apply(x, nbr.long(), weight)
+        return GMMConvFunction.apply(x, nbr.long(), weight, gmat, root_w, bias)
     n, k = nbr.shape
     x_j = torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, x.shape[1])
-    return torch.bmm(weight.transpose(1, 2), x_j)
+    mixed = torch.bmm(weight.transpose(1, 2), x_j).reshape(n, -1)
+    return torch.addmm(functional.linear(x, root_w, bias), mixed, gmat)
 
 
-@nb.njit(cache=True, fastmath=False, boundscheck=False, nogil=True)
-def _gauss_forward(
-    e: np.ndarray, mu: np.ndarray, inv: np.ndarray, scale: np.ndarray, out: np.ndarray
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _gauss_exponent(
+    e: np.ndarray, mu: np.ndarray, inv: np.ndarray, logscale: np.ndarray, out: np.ndarray
 ) -> None:
-    """``out[m, c] = scale[m] exp(-0.5 sum_D (e[m, D] - mu[c, D])^2 inv[c, D])``, accumulated in float64.
+    """``out[m, c] = logscale[m] - 0.5 sum_d (e[m, d] - mu[c, d])^2 inv[c, d]`` for ``D = 3``, one kernel
+    ``c`` at a time so that the loop over the edges vectorises (the exponential is torch's, vectorised too).
 
-    Shapes: ``e`` ``(m, D)``, ``mu`` and ``inv`` ``(K, D)`` float64, ``scale`` ``(m,)``, ``out`` ``(m, K)``.
+    Shapes: ``e`` ``(m, 3)``, ``mu`` and ``inv`` ``(K, 3)``, ``logscale`` ``(m,)``, ``out`` ``(m, K)``,
+    all of one dtype.
     """
-    K, D = mu.shape
-    for m in range(e.shape[0]):
-        if scale[m] == 0.0:
-            for c in range(K):
-                out[m, c] = 0.0
-            continue
-        for c in range(K):
-            acc = 0.0
-            for d in range(D):
-                diff = e[m, d] - mu[c, d]
-                acc += diff * diff * inv[c, d]
-            out[m, c] = scale[m] * np.exp(-0.5 * acc)
+    for c in range(mu.shape[0]):
+        m0, m1, m2 = mu[c, 0], mu[c, 1], mu[c, 2]
+        h0, h1, h2 = -0.5 * inv[c, 0], -0.5 * inv[c, 1], -0.5 * inv[c, 2]
+        for m in range(e.shape[0]):
+            d0, d1, d2 = e[m, 0] - m0, e[m, 1] - m1, e[m, 2] - m2
+            out[m, c] = logscale[m] + h0 * d0 * d0 + h1 * d1 * d1 + h2 * d2 * d2
 
 
-@nb.njit(cache=True, fastmath=False, boundscheck=False, nogil=True)
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
 def _gauss_backward(
     e: np.ndarray,
     mu: np.ndarray,
@@ -193,42 +254,56 @@ def _gauss_backward(
     gmu: np.ndarray,
     ginv: np.ndarray,
 ) -> None:
-    """Gradients of :func:`_gauss_forward` (output ``w``, its gradient ``g``) for ``mu`` and ``inv``."""
-    K, D = mu.shape
-    gmu[:] = 0.0
-    ginv[:] = 0.0
-    for m in range(e.shape[0]):
-        for c in range(K):
+    """Gradients of the weights ``w`` (their gradient ``g``) for ``mu`` and ``inv``, ``D = 3``, summed in
+    float64 over the edges one kernel at a time (a vectorised reduction).
+
+    Shapes: ``e``, ``w``, ``g`` as in :func:`_gauss_exponent`; ``mu``, ``inv``, ``gmu``, ``ginv`` ``(K, 3)``
+    float64.
+    """
+    for c in range(mu.shape[0]):
+        m0, m1, m2 = mu[c, 0], mu[c, 1], mu[c, 2]
+        a0 = a1 = a2 = b0 = b1 = b2 = 0.0
+        for m in range(e.shape[0]):
             t = g[m, c] * w[m, c]  # d loss / d exponent
-            if t == 0.0:
-                continue
-            for d in range(D):
-                diff = e[m, d] - mu[c, d]
-                gmu[c, d] += t * diff * inv[c, d]
-                ginv[c, d] -= 0.5 * t * diff * diff
+            d0, d1, d2 = e[m, 0] - m0, e[m, 1] - m1, e[m, 2] - m2
+            a0 += t * d0
+            a1 += t * d1
+            a2 += t * d2
+            b0 += t * d0 * d0
+            b1 += t * d1 * d1
+            b2 += t * d2 * d2
+        gmu[c, 0], gmu[c, 1], gmu[c, 2] = a0 * inv[c, 0], a1 * inv[c, 1], a2 * inv[c, 2]
+        ginv[c, 0], ginv[c, 1], ginv[c, 2] = -0.5 * b0, -0.5 * b1, -0.5 * b2
 
 
 class GaussianWeights(torch.autograd.Function):
     """Each edge's Gaussian kernel weights times its slot's mean factor, with gradients for ``mu`` and
-    ``inv`` only (the edges' offsets and the factors are data).
+    ``inv`` only (the edges' offsets and the factors are data); 3-D offsets.
 
-    Why a kernel: as torch ops the exponent was either an ``(m, K, D)`` elementwise chain or, expanded,
-    ``(m, 3) x (3, 3)`` float64 products whose backward are ``(3, m) x (m, 3)`` reductions (the largest took
-    ~5 ms each in a profile of the real learner on two threads). One pass over the edges here, in float64
-    without the expansion's cancellation; the SGD step ~12 % faster on one thread.
+    Why kernels: as torch ops the exponent was an ``(m, K, D)`` elementwise chain (or, expanded, float64
+    products whose backward were ``(3, m) x (m, 3)`` reductions of ~5 ms each in a profile of the real
+    learner). Here the exponent, with the factor as its log (an empty slot's ``-inf`` gives exactly 0), is
+    one vectorised pass in the data's dtype, the exponential torch's; the gradients one float64 pass.
 
-    Shapes: ``e`` ``(m, D)``, ``mu``, ``inv`` ``(K, D)``, ``scale`` ``(m,)`` -> ``(m, K)`` of ``e``'s dtype.
+    Shapes: ``e`` ``(m, 3)``, ``mu``, ``inv`` ``(K, 3)``, ``scale`` ``(m,)`` -> ``(m, K)`` of ``e``'s dtype.
     """
 
     @staticmethod
     def forward(
         ctx: Any, e: torch.Tensor, mu: torch.Tensor, inv: torch.Tensor, scale: torch.Tensor
     ) -> torch.Tensor:
-        e, scale = e.detach().contiguous(), scale.detach().contiguous()
-        mu64, inv64 = mu.detach().double().contiguous(), inv.detach().double().contiguous()
+        e = e.detach().contiguous()
+        dtype = e.dtype
         out = e.new_empty((e.shape[0], mu.shape[0]))
-        _gauss_forward(e.numpy(), mu64.numpy(), inv64.numpy(), scale.numpy(), out.numpy())
-        ctx.save_for_backward(e, mu64, inv64, out)
+        _gauss_exponent(
+            e.numpy(),
+            mu.detach().to(dtype).contiguous().numpy(),
+            inv.detach().to(dtype).contiguous().numpy(),
+            scale.detach().to(dtype).log().numpy(),
+            out.numpy(),
+        )
+        out.exp_()
+        ctx.save_for_backward(e, mu.detach().double().contiguous(), inv.detach().double().contiguous(), out)
         ctx.dtypes = (mu.dtype, inv.dtype)
         return out
 
@@ -251,8 +326,9 @@ class GaussianWeights(torch.autograd.Function):
 def gaussian_weights(
     e: torch.Tensor, mu: torch.Tensor, inv: torch.Tensor, scale: torch.Tensor
 ) -> torch.Tensor:
-    """:class:`GaussianWeights` on the CPU, the same as torch ops elsewhere. Shapes: see the class."""
-    if e.device.type == "cpu" and e.dtype in (torch.float32, torch.float64):
+    """:class:`GaussianWeights` on the CPU for 3-D offsets, the same formula as torch ops otherwise.
+    Shapes: see the class."""
+    if e.device.type == "cpu" and e.dtype in (torch.float32, torch.float64) and e.shape[1] == 3:
         return GaussianWeights.apply(e, mu, inv, scale)
     diff = e[:, None, :] - mu[None].to(e.dtype)
     return torch.exp(-0.5 * (diff * diff * inv[None].to(e.dtype)).sum(-1)) * scale[:, None]
@@ -296,6 +372,5 @@ class DenseGMMConv(nn.Module):
         scale = (valid.to(x.dtype) / count).reshape(n * k)
         e = edge_attr.reshape(n * k, -1).to(x.dtype)
         weight = gaussian_weights(e, self.mu, inv, scale).view(n, k, K)  # (n, k, K)
-        mixed = neighbour_mix(x, nbr, weight)  # (n, K, F)
         g = self.g.view(F, K, M).transpose(0, 1).reshape(K * F, M)
-        return torch.addmm(functional.linear(x, self.root.weight, self.bias), mixed.reshape(n, K * F), g)
+        return gmm_conv(x, nbr, weight, g, self.root.weight, self.bias)
