@@ -47,6 +47,11 @@ class ScaleConfig:
         custom_resources_for_main_process: Ray custom resources the trial's process requests (e.g.
             ``{worker_node: 0.01}`` to keep trials off a head that lacks it).
         custom_resources_per_env_runner: Ray custom resources each env runner requests.
+        overlap_sampling: the env runners sample the next train batch while the learner updates on the
+            current one (:class:`rlpomcp.experiments.train.SettingsPPO`): sampling time is hidden behind
+            learning at the price of a one-update policy lag (each update learns on episodes sampled with
+            the weights from before the previous update; PPO's ratio uses the logp recorded at sampling, so
+            its clip still bounds the step). Needs ``num_env_runners >= 1``.
     """
 
     num_env_runners: int = 2
@@ -62,6 +67,7 @@ class ScaleConfig:
     num_gpus_per_learner: float = 0.0
     custom_resources_for_main_process: dict[str, float] = field(default_factory=dict)
     custom_resources_per_env_runner: dict[str, float] = field(default_factory=dict)
+    overlap_sampling: bool = False
 
 
 @dataclass(frozen=True)
@@ -237,6 +243,11 @@ def _check_consistency(exp: ExperimentConfig) -> None:
             raise UsageError(f"env.{key}: set by the method; remove it")
     EnvConfig.from_dict(dict(exp.env))
     s = exp.scale
+    if s.overlap_sampling and s.num_env_runners == 0:
+        raise UsageError(
+            "scale.overlap_sampling=true needs scale.num_env_runners >= 1 (the trial's own process cannot "
+            "sample while it learns)"
+        )
     per_round = s.rollout_fragment_length * max(s.num_env_runners, 1) * s.num_envs_per_env_runner
     if s.train_batch_size % per_round:
         raise UsageError(

@@ -13,20 +13,40 @@ process (``num_cpus_for_main_process``, what Ray's ``OMP_NUM_THREADS`` says too)
 runners' CPUs as well (they sit idle while it updates), but with the GNN's numba kernels that is slower:
 torch's OpenMP workers keep spinning on the borrowed cores while the kernels run (``rlpomcp bench train``,
 quickstart settings on this project's 2-core machine: 0.70 ms per sample-epoch on one thread, 0.80 on two).
+
+Overlapped sampling (``scale.overlap_sampling``, :class:`SettingsPPO`): the env runners sample the next
+train batch while the learner updates on the current one, instead of RLlib PPO's sample-then-learn.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import torch
-from ray.rllib.algorithms.ppo import PPO
+from ray.rllib.algorithms.algorithm_config import NotProvided
+from ray.rllib.algorithms.ppo import PPO, PPOConfig
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
+from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE
+from ray.rllib.env.env_runner import EnvRunner
+from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
+from ray.rllib.utils.metrics import (
+    ALL_MODULES,
+    ENV_RUNNER_RESULTS,
+    ENV_RUNNER_SAMPLING_TIMER,
+    LEARNER_RESULTS,
+    LEARNER_UPDATE_TIMER,
+    NUM_ENV_STEPS_SAMPLED,
+    NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    NUM_MODULE_STEPS_TRAINED_LIFETIME,
+    SYNCH_WORKER_WEIGHTS_TIMER,
+    TIMERS,
+)
 
-from rlpomcp.errors import RlpomcpError
+from rlpomcp.errors import RlpomcpError, UsageError
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
 from rlpomcp.methods import METHODS as LEARNING_METHODS
 from rlpomcp.methods import MethodSpec as LearningMethod
@@ -63,9 +83,83 @@ class ThreadedPPOTorchLearner(PPOTorchLearner):
         add_knn_column(self)
 
 
+#: Tag of the overlapped mode's train-batch request to the env runners (RLlib's async request bookkeeping).
+OVERLAP_TAG = "rlpomcp_overlap_sample"
+
+
+def _sample_train_batch(runner: EnvRunner, rounds: int) -> tuple[list[Any], dict[str, Any], dict[str, Any]]:
+    """On an env runner: ``rounds`` of ``sample()`` (what PPO's synchronous loop asks of each runner for one
+    train batch), then its connector states and metrics, in one remote call (as RLlib's
+    ``EnvRunner.sample_get_state_and_metrics`` does for one round)."""
+    episodes = [episode for _ in range(rounds) for episode in runner.sample()]
+    return episodes, runner.get_state(not_components=COMPONENT_RL_MODULE), runner.get_metrics()
+
+
+class SettingsPPOConfig(PPOConfig):
+    """PPO's config plus ``overlap_sampling`` (:class:`SettingsPPO`), set by ``.training(overlap_sampling=)``.
+
+    An :class:`~ray.rllib.algorithms.algorithm_config.AlgorithmConfig` subclass is how RLlib gives an
+    algorithm settings of its own (every RLlib algorithm's config is one): the attribute is in ``to_dict()``
+    (which copies ``vars(self)``), so Tune's param space carries it; Tune builds the trial's config as
+    ``SettingsPPO.get_default_config().update_from_dict(...)``, which sets it back; and a checkpoint's
+    config state records the class and every attribute (``AlgorithmConfig.get_state``), so a restored trial
+    keeps its mode. ``learner_config_dict`` is the learners' (this is the algorithm's loop), and an
+    unknown top-level key would be set silently but never validated.
+    """
+
+    def __init__(self, algo_class: type | None = None) -> None:
+        super().__init__(algo_class=algo_class or SettingsPPO)
+        self.overlap_sampling = False
+
+    def training(self, *, overlap_sampling: bool = NotProvided, **kwargs: Any) -> SettingsPPOConfig:
+        """PPO's ``training`` plus ``overlap_sampling``: sample the next batch while learning on this one."""
+        super().training(**kwargs)
+        if overlap_sampling is not NotProvided:
+            self.overlap_sampling = bool(overlap_sampling)
+        return self
+
+    def validate(self) -> None:
+        """PPO's checks; overlap needs remote env runners, and syncs their states itself (as IMPALA does)."""
+        super().validate()
+        if self.overlap_sampling and not self.in_evaluation:  # (the evaluation copy has its own runners)
+            if self.num_env_runners == 0:
+                raise UsageError(
+                    "overlap_sampling needs num_env_runners >= 1 (the trial's own process cannot sample "
+                    "while it learns)"
+                )
+            # Algorithm.step's own connector-state sync would block on runners busy with the next batch;
+            # SettingsPPO.training_step merges the states the batch brought and broadcasts them instead.
+            self._dont_auto_sync_env_runner_states = True
+
+
 class SettingsPPO(PPO):
     """PPO whose every checkpoint carries the run settings (:mod:`rlpomcp.rl.settings`), so that
-    evaluation, inference and deployment rebuild the episodes and the planner it was trained with."""
+    evaluation, inference and deployment rebuild the episodes and the planner it was trained with; and,
+    with ``config.overlap_sampling``, sampling overlapped with learning.
+
+    Overlapped sampling: each ``training_step`` takes the train batch requested in the previous one (the
+    first step, and the first after a restore or an env runner restart, sample synchronously as PPO does,
+    after making sure the runners hold the learner's weights), sends the learner's current weights and the
+    merged connector states to the env runners, requests the next batch asynchronously (per runner the
+    same number of ``sample()`` rounds as PPO's synchronous loop, so the same ``train_batch_size`` env
+    steps), and only then runs the learner update, so the runners sample while the learner learns.
+
+    The price is a one-update policy lag: update n learns on episodes sampled with the weights of update
+    n-2, while it starts from those of n-1. PPO's clip still bounds it: the ratio is taken against the
+    behaviour policy's logp recorded at sampling (the batch's ``action_logp``), so each update stays
+    within the clip of the policy that collected the data (at the start of an update the ratio is not 1,
+    and more samples may be clipped); the value targets (GAE) are computed by the learner with its
+    current value function, as in PPO. Metrics keep PPO's keys and timers (``env_runner_sampling_timer``
+    is the time spent waiting for the batch, ``learner_update_timer`` the update), so callbacks, MLflow,
+    checkpoints and ``--resume`` work unchanged. With the flag off, ``training_step`` is PPO's own.
+    """
+
+    _overlap_pending: bool = False
+
+    @classmethod
+    def get_default_config(cls) -> SettingsPPOConfig:
+        """:class:`SettingsPPOConfig` (Tune builds each trial's config from it)."""
+        return SettingsPPOConfig()
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
         """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
@@ -76,6 +170,145 @@ class SettingsPPO(PPO):
         name = str(getattr(storage, "experiment_dir_name", "") or "")
         settings = RunSettings.from_env_config(dict(self.config.env_config), name, int(self.config.seed or 0))
         write_settings(checkpoint_dir, settings)
+
+    def training_step(self) -> None:
+        """PPO's step, or with ``overlap_sampling`` take the requested batch, request the next, learn."""
+        if not getattr(self.config, "overlap_sampling", False):
+            return super().training_step()
+        with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
+            episodes, connector_states, env_runner_results = self._take_batch()
+            if not episodes:
+                return None
+            self.metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
+        with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
+            self._sync_and_request(connector_states)
+        with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
+            learner_results = self.learner_group.update(
+                episodes=episodes,
+                timesteps={
+                    NUM_ENV_STEPS_SAMPLED_LIFETIME: self.metrics.peek(
+                        (ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME)
+                    ),
+                    NUM_MODULE_STEPS_TRAINED_LIFETIME: self.metrics.peek(
+                        (LEARNER_RESULTS, ALL_MODULES, NUM_MODULE_STEPS_TRAINED_LIFETIME), default=0
+                    ),
+                },
+                num_epochs=self.config.num_epochs,
+                minibatch_size=self.config.minibatch_size,
+                shuffle_batch_per_epoch=self.config.shuffle_batch_per_epoch,
+            )
+            self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
+        return None
+
+    def _take_batch(self) -> tuple[list[Any], list[dict[str, Any]] | None, list[dict[str, Any]]]:
+        """The requested batch (waiting for it), topped up synchronously to ``train_batch_size`` env steps
+        when there is none (first step, after a restore or restart) or a runner failed to deliver.
+
+        Returns the episodes, the runners' connector states (None if any part was sampled synchronously:
+        the state sync then asks the runners, idle at that point, as PPO's does) and their metrics.
+        """
+        episodes: list[Any] = []
+        states: list[dict[str, Any]] | None = []
+        results: list[dict[str, Any]] = []
+        if self._overlap_pending:
+            for batch, state, metrics in self._collect(wait=True):
+                episodes.extend(batch)
+                states.append(state)
+                results.append(metrics)
+        steps = sum(int(r.get(NUM_ENV_STEPS_SAMPLED, 0)) for r in results)
+        wanted = self.config.total_train_batch_size
+        if steps < wanted:
+            # The learner's weights first, waiting for earlier state syncs: RLlib drops a fire-and-forget
+            # sync to a runner with two still in flight, which after Algorithm.from_checkpoint leaves the
+            # runners with their initial weights for PPO's first batch (rlpomcp's probe, RLlib 2.60).
+            self.env_runner_group.sync_weights(
+                from_worker_or_learner_group=self.learner_group,
+                inference_only=True,
+                timeout_seconds=self.config.sample_timeout_s,
+            )
+            more, more_results = synchronous_parallel_sample(
+                worker_set=self.env_runner_group,
+                max_env_steps=wanted - steps,
+                sample_timeout_s=self.config.sample_timeout_s,
+                _uses_new_env_runners=True,
+                _return_metrics=True,
+            )
+            episodes.extend(more)
+            results.extend(more_results)
+            states = None
+        return episodes, states, results
+
+    def _sync_and_request(self, connector_states: list[dict[str, Any]] | None) -> None:
+        """Send the learner's weights and the merged connector states to the runners, then request the next
+        train batch from every healthy runner (queued behind the state, so sampled with these weights)."""
+        rl_module_state = self.learner_group.get_state(
+            components=COMPONENT_LEARNER + "/" + COMPONENT_RL_MODULE, inference_only=True
+        )[COMPONENT_LEARNER]
+        self.env_runner_group.sync_env_runner_states(
+            config=self.config,
+            connector_states=connector_states,
+            rl_module_state=rl_module_state,
+            env_steps_sampled=self.metrics.peek(
+                (ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0
+            ),
+            env_to_module=self.env_to_module_connector,
+            module_to_env=self.module_to_env_connector,
+        )
+        runners = self.env_runner_group.num_healthy_remote_env_runners()
+        if runners <= 0:
+            self._overlap_pending = False
+            return
+        per_round = self.config.get_rollout_fragment_length() * self.config.num_envs_per_env_runner * runners
+        rounds = max(math.ceil(self.config.total_train_batch_size / per_round), 1)
+        sent = self.env_runner_group.foreach_env_runner_async(
+            _sample_train_batch, tag=OVERLAP_TAG, kwargs={"rounds": rounds}
+        )
+        self._overlap_pending = sent > 0
+
+    def _collect(self, wait: bool) -> list[tuple[list[Any], dict[str, Any], dict[str, Any]]]:
+        """Results of the pending request. ``wait``: until every runner has answered or failed (a failed one
+        is marked unhealthy by RLlib, which drops its request), warning every ``sample_timeout_s`` as PPO's
+        loop does; otherwise one wait of at most ``sample_timeout_s`` (at shutdown)."""
+        group = self.env_runner_group
+        timeout = self.config.sample_timeout_s
+        out: list[tuple[list[Any], dict[str, Any], dict[str, Any]]] = []
+        while group is not None and group.num_in_flight_async_reqs(OVERLAP_TAG) > 0:
+            ready = group.fetch_ready_async_reqs(tags=OVERLAP_TAG, timeout_seconds=timeout)
+            out.extend(result for _, result in ready)
+            if not wait:
+                break
+            if not ready:
+                logger.warning("no overlapped train batch from the env runners in %s s; waiting on", timeout)
+        self._overlap_pending = False
+        return out
+
+    def _drop_pending(self, wait: bool = True) -> None:
+        """Discard a pending request (its episodes were sampled for state the algorithm no longer has)."""
+        if self._overlap_pending:
+            self._collect(wait=wait)
+
+    def restore_env_runners(self, env_runner_group: Any) -> list[int]:
+        """RLlib's restart of failed runners; a restart drops the pending batch (the next step samples
+        synchronously, as PPO does)."""
+        restored = super().restore_env_runners(env_runner_group)
+        if restored and env_runner_group is self.env_runner_group:
+            self._drop_pending()
+        return restored
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Drop a pending batch (sampled with weights about to be replaced), then set state as PPO does."""
+        self._drop_pending()
+        super().set_state(state)
+
+    def restore_from_path(self, path: Any, *args: Any, **kwargs: Any) -> None:
+        """Drop a pending batch, then restore as PPO does (``load_checkpoint`` and Tune's restore)."""
+        self._drop_pending()
+        super().restore_from_path(path, *args, **kwargs)
+
+    def cleanup(self) -> None:
+        """Collect a pending request (at most ``sample_timeout_s``) before RLlib stops the runners."""
+        self._drop_pending(wait=False)
+        super().cleanup()
 
 
 class TrialOutcome(NamedTuple):
@@ -144,15 +377,14 @@ def module_spec_for(exp: ExperimentConfig, method: LearningMethod):
 
 
 def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
-    """The PPOConfig of one (method, seed) trial (used directly by tests and the benchmark)."""
-    from ray.rllib.algorithms.ppo import PPOConfig
-
+    """The config of one (method, seed) trial (used directly by tests and the benchmark); it builds
+    :class:`SettingsPPO`."""
     from rlpomcp.experiments.callbacks import RLPOMCPCallbacks
 
     method = LEARNING_METHODS.get(method_name)
     s, r = exp.scale, exp.run
     config = (
-        PPOConfig()
+        SettingsPPOConfig()
         .environment(method.env, env_config=env_config_for(exp, method))
         .env_runners(
             num_env_runners=s.num_env_runners,
@@ -178,6 +410,7 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             train_batch_size_per_learner=s.train_batch_size,
             minibatch_size=s.minibatch_size,
             num_epochs=s.num_epochs,
+            overlap_sampling=s.overlap_sampling,
             **dict(exp.ppo),
         )
         .rl_module(rl_module_spec=module_spec_for(exp, method))
