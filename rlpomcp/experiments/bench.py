@@ -5,12 +5,26 @@ runners. Figures:
 
 * ``env_steps_per_s``: env (planning) steps per second of wall time at the measured settings, sampling
   and learning included;
-* ``sample_steps_per_s_per_runner``: env steps per second of one runner while sampling;
-* ``learn_ms_per_sample_epoch``: learner time per sample per SGD epoch;
+* ``wall_s_per_update``: wall time of one measured update (``algo.train()``), whatever overlaps in it;
+* ``projected_paper_h_here``: the paper's 400,000 planning steps at this wall time per update, i.e.
+  ``PAPER_STEPS / env steps per update x wall_s_per_update``; the one figure that is right in both modes
+  (with ``overlap_sampling`` sampling runs during learning, so the two timers no longer add up to the
+  update), and at the paper's settings (``--config paper``: 1,600 steps per update, 30 epochs) the
+  projection of the paper's run on this machine with 2 env runners;
+* ``overlap_sampling``: whether the runners sampled the next batch while the learner learned
+  (:class:`rlpomcp.experiments.train.SettingsPPO`; ``--overlap`` / ``--no-overlap``, default the
+  experiment's own ``scale.overlap_sampling``);
+* ``sample_wait_s_per_update``: RLlib's ``env_runner_sampling_timer`` per update: the sampling in the
+  synchronous mode, only the wait for the batch in the overlapped one;
+* ``learn_ms_per_sample_epoch``: learner time per sample per SGD epoch (``learner_update_timer``);
 * ``learner_threads``: torch intra-op threads the learner ran with (see :mod:`rlpomcp.experiments.train`);
-* ``projected_paper_h_here``: the paper's 400,000 planning steps sampled by the 2 runners here, plus the
-  learning of ``tune_configs/paper.yaml`` (its epochs over every sample) on this machine's learner;
-* ``projected_paper_h_32_workers``: the same with 32 runners sampling in parallel (one core each) and the
+* synchronous mode only (null when overlapped, where the sampling time is not measured):
+  ``sample_steps_per_s_per_runner`` env steps per second of one runner while sampling,
+  ``projected_paper_sample_h_here`` the paper's steps sampled by the 2 runners here,
+  ``projected_paper_h_sample_plus_learn`` that plus ``projected_paper_learn_h`` (the learning of
+  ``tune_configs/paper.yaml``, its epochs over every sample, on this machine's learner; the timer-based
+  figure this bench called ``projected_paper_h_here`` before the wall-based one), and
+  ``projected_paper_h_32_workers`` the same with 32 runners sampling in parallel (one core each) and the
   same single CPU learner (synchronous PPO: sampling and learning alternate);
 * the roofline (:mod:`rlpomcp.experiments.roofline`, on the learner's threads): ``matmul_gflops_*`` the
   machine's dense float32 matmul rate, ``mflop_per_sample_epoch`` the module's counted matmul work per
@@ -50,10 +64,15 @@ def _timer(result: dict[str, Any], *names: str) -> float | None:
     return None
 
 
+def _rounded(value: float | None, digits: int) -> float | None:
+    return None if value is None else round(value, digits)
+
+
 def bench_train(
-    config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3
+    config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3, overlap: bool | None = None
 ) -> dict[str, Any]:
-    """Measure and project; starts and stops its own Ray session."""
+    """Measure and project; starts and stops its own Ray session. ``overlap``: sample the next batch while
+    learning (None: the experiment's ``scale.overlap_sampling``)."""
     import ray
     import torch
 
@@ -67,7 +86,13 @@ def bench_train(
     fragment = exp.scale.rollout_fragment_length
     if exp.scale.train_batch_size % (2 * fragment):
         fragment = max(exp.scale.train_batch_size // 2, 1)
-    exp = replace(exp, scale=replace(exp.scale, num_env_runners=2, rollout_fragment_length=fragment))
+    overlapped = exp.scale.overlap_sampling if overlap is None else bool(overlap)
+    exp = replace(
+        exp,
+        scale=replace(
+            exp.scale, num_env_runners=2, rollout_fragment_length=fragment, overlap_sampling=overlapped
+        ),
+    )
     started = init_ray()
     try:
         register_envs()
@@ -106,12 +131,18 @@ def bench_train(
         if started:
             ray.shutdown()
     steps = max(steps, 1.0)
+    updates = max(iterations, 1)
     rate = steps / wall
-    per_runner = steps / 2 / sample_s if sample_s > 0 else rate / 2
+    wall_per_update = wall / updates
     s = exp.scale
     learn_ms = 1000.0 * learn_s / (steps * s.num_epochs) if learn_s > 0 else 0.0
     paper = load_experiment("paper")
     learn_h = PAPER_STEPS * paper.scale.num_epochs * learn_ms / 1000.0 / 3600.0
+    wall_h = PAPER_STEPS / (steps / updates) * wall_per_update / 3600.0
+    # The runners' sampling time is the sampling timer only when nothing overlaps it.
+    per_runner = None if overlapped else (steps / 2 / sample_s if sample_s > 0 else rate / 2)
+    sample_h = None if per_runner is None else PAPER_STEPS / (2 * per_runner) / 3600.0
+    workers_h = None if per_runner is None else PAPER_STEPS / (32 * per_runner) / 3600.0 + learn_h
     roof = roofline(module, threads, min(s.minibatch_size, 128)) if module is not None else {}
     matmul = roof.get(f"matmul_gflops_{threads}threads_wall", 0.0)
     flops = roof.get("mflop_per_sample_epoch", 0.0) * 1e6
@@ -122,22 +153,26 @@ def bench_train(
         "method": method,
         "env_runners": 2,
         "cpu_count": os.cpu_count(),
-        "measured_updates": max(iterations, 1),
+        "measured_updates": updates,
+        "overlap_sampling": overlapped,
         "train_batch_size": s.train_batch_size,
         "num_epochs": s.num_epochs,
         "minibatch_size": s.minibatch_size,
         "env_steps_measured": int(steps),
         "wall_s": round(wall, 2),
+        "wall_s_per_update": round(wall_per_update, 3),
         "env_steps_per_s": round(rate, 2),
-        "sample_steps_per_s_per_runner": round(per_runner, 2),
+        "sample_wait_s_per_update": round(sample_s / updates, 3),
+        "sample_steps_per_s_per_runner": _rounded(per_runner, 2),
         "learn_ms_per_sample_epoch": round(learn_ms, 3),
         "learner_threads": threads,
         "paper_planning_steps": PAPER_STEPS,
         "paper_num_epochs": paper.scale.num_epochs,
-        "projected_paper_sample_h_here": round(PAPER_STEPS / (2 * per_runner) / 3600.0, 2),
+        "projected_paper_h_here": round(wall_h, 2),
+        "projected_paper_sample_h_here": _rounded(sample_h, 2),
         "projected_paper_learn_h": round(learn_h, 2),
-        "projected_paper_h_here": round(PAPER_STEPS / (2 * per_runner) / 3600.0 + learn_h, 2),
-        "projected_paper_h_32_workers": round(PAPER_STEPS / (32 * per_runner) / 3600.0 + learn_h, 2),
+        "projected_paper_h_sample_plus_learn": _rounded(None if sample_h is None else sample_h + learn_h, 2),
+        "projected_paper_h_32_workers": _rounded(workers_h, 2),
         "learner_gflops": round(learner_gflops, 2),
         "roofline_fraction": round(learner_gflops / matmul, 4) if matmul > 0 else 0.0,
         "projected_paper_learn_h_at_roofline": round(floor_h, 3),

@@ -84,6 +84,12 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         default=3,
         help="measured PPO updates after one warm-up, 1 to 1,000 (default 3)",
     )
+    p.add_argument(
+        "--overlap",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="sample the next batch while learning (scale.overlap_sampling; default: the experiment's)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_train)
 
@@ -158,7 +164,7 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
     if args.method not in METHODS or not METHODS.get(args.method).trainable:
         trainable = [m for m in METHODS.names() if METHODS.get(m).trainable]
         raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
-    figures = bench_train(args.config, args.method, args.iterations)
+    figures = bench_train(args.config, args.method, args.iterations, overlap=args.overlap)
     if args.json:
         json.dump(figures, sys.stdout, indent=2)
         sys.stdout.write("\n")

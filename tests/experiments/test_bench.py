@@ -12,10 +12,29 @@ def test_bench_train_on_the_smoke_settings(ray_session):
     assert figures["env_runners"] == 2 and figures["env_steps_measured"] > 0
     assert figures["env_steps_per_s"] > 0 and figures["sample_steps_per_s_per_runner"] > 0
     assert figures["paper_planning_steps"] == PAPER_STEPS
-    assert figures["projected_paper_h_32_workers"] <= figures["projected_paper_h_here"]
+    assert figures["projected_paper_h_32_workers"] <= figures["projected_paper_h_sample_plus_learn"]
     assert figures["matmul_gflops_1thread_cpu"] > 0 and figures["mflop_per_sample_epoch"] > 0
     assert 0 < figures["roofline_fraction_1thread_cpu"] < 1.5
     assert figures["skinny_gflops_1thread_cpu"] > 0
+    assert figures["overlap_sampling"] is False and figures["wall_s_per_update"] > 0
+    # Synchronous: the wall time of an update holds its sampling and its learning.
+    per_update = figures["train_batch_size"] * figures["num_epochs"]
+    learn_s = figures["learn_ms_per_sample_epoch"] / 1000.0 * per_update
+    assert figures["sample_wait_s_per_update"] + learn_s <= figures["wall_s_per_update"] * 1.01
+
+
+def test_bench_train_overlapped_projects_from_the_wall_time_per_update(ray_session):
+    from rlpomcp.experiments.bench import PAPER_STEPS, bench_train
+
+    figures = bench_train("smoke", "metadata-rl-pomcp", iterations=2, overlap=True)
+    assert figures["overlap_sampling"] is True and figures["env_steps_measured"] == 2 * 20
+    assert figures["projected_paper_h_here"] == pytest.approx(
+        PAPER_STEPS / 20 * figures["wall_s_per_update"] / 3600.0, rel=0.02, abs=0.01
+    )
+    assert figures["learn_ms_per_sample_epoch"] > 0
+    # The sampling timer is only the wait for the batch when overlapped: no per-runner rate from it.
+    assert figures["sample_steps_per_s_per_runner"] is None
+    assert figures["projected_paper_h_32_workers"] is None
 
 
 def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
