@@ -151,3 +151,24 @@ def test_overlap_with_no_env_runners_is_a_usage_error():
     config = SettingsPPOConfig().env_runners(num_env_runners=0).training(overlap_sampling=True)
     with pytest.raises(UsageError, match="overlap_sampling needs num_env_runners >= 1"):
         config.validate()
+
+
+@pytest.mark.slow
+def test_an_overlapped_tune_trial_logs_every_update_to_mlflow_and_checkpoints(ray_session, tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    from rlpomcp.experiments.runner import run_experiment
+    from rlpomcp.rl.settings import read_settings
+
+    exp = parse_experiment(RAW | {"run": RAW["run"] | {"checkpoint_every": 1}}, "overlap")
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    report = run_experiment(exp, tmp_path, tracking_uri=uri, progress=False)
+    (trial,) = report.trials
+    assert trial.error is None and trial.metrics["iterations"] == 3
+    assert trial.metrics["env_steps"] == 3 * BATCH
+    assert read_settings(trial.checkpoint).method == "metadata-rl-pomcp"
+    client = MlflowClient(tracking_uri=uri)
+    run = client.search_runs([client.get_experiment_by_name("rlpomcp/overlap").experiment_id])[0]
+    assert run.data.params["scale.overlap_sampling"] == "True"
+    steps = [m.step for m in client.get_metric_history(run.info.run_id, "train/episode_return_mean")]
+    assert sorted(steps) == [1, 2, 3]

@@ -54,13 +54,18 @@ def _wait_gone(tmpdir: str, timeout: float) -> list[psutil.Process]:
     return left
 
 
+#: The same with the env runners sampling the next batch while the learner learns (2 runners).
+OVERLAPPED = CONFIG | {"scale": TINY_SCALE | {"num_env_runners": 2, "overlap_sampling": True}}
+
+
 @pytest.mark.slow
-def test_kill_then_resume_continues_one_mlflow_run_without_orphans(tmp_path):
+@pytest.mark.parametrize("config", [CONFIG, OVERLAPPED], ids=["synchronous", "overlapped"])
+def test_kill_then_resume_continues_one_mlflow_run_without_orphans(tmp_path, config):
     from mlflow.tracking import MlflowClient
 
     started = time.monotonic()
     cfg = tmp_path / "killed.yaml"
-    cfg.write_text(yaml.safe_dump(CONFIG))
+    cfg.write_text(yaml.safe_dump(config))
     ray_tmp = tempfile.mkdtemp(prefix="rlpk-", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
     env = os.environ | {"RAY_TMPDIR": ray_tmp, "RLPOMCP_NUM_CPUS": "2", "RAY_AUTH_MODE": "disabled"}
     env.pop("MLFLOW_TRACKING_URI", None)
