@@ -32,6 +32,7 @@ from ray.rllib.algorithms.ppo import PPO, PPOConfig
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE
 from ray.rllib.env.env_runner import EnvRunner
+from ray.rllib.env.env_runner_group import EnvRunnerGroup
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 from ray.rllib.utils.metrics import (
     ALL_MODULES,
@@ -173,6 +174,7 @@ class SettingsPPO(PPO):
 
     def training_step(self) -> None:
         """PPO's step, or with ``overlap_sampling`` take the requested batch, request the next, learn."""
+        # getattr: a checkpoint from before the flag restores a plain PPOConfig.
         if not getattr(self.config, "overlap_sampling", False):
             return super().training_step()
         with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
@@ -287,7 +289,7 @@ class SettingsPPO(PPO):
         if self._overlap_pending:
             self._collect(wait=wait)
 
-    def restore_env_runners(self, env_runner_group: Any) -> list[int]:
+    def restore_env_runners(self, env_runner_group: EnvRunnerGroup) -> list[int]:
         """RLlib's restart of failed runners; a restart drops the pending batch (the next step samples
         synchronously, as PPO does)."""
         restored = super().restore_env_runners(env_runner_group)
