@@ -8,11 +8,13 @@ continues an interrupted experiment from its directory; failed env runners are r
 failed trial is retried ``run.max_failures`` times by Tune.
 
 Learner threads: torch's intra-op threads in a trial's learner are the CPUs the trial reserves for its main
-process (``num_cpus_for_main_process``, what Ray's ``OMP_NUM_THREADS`` says too); the environment variable
-``RLPOMCP_LEARNER_THREADS`` overrides it (``0``: keep Ray's setting). The learner used to borrow the env
-runners' CPUs as well (they sit idle while it updates), but with the GNN's numba kernels that is slower:
-torch's OpenMP workers keep spinning on the borrowed cores while the kernels run (``rlpomcp bench train``,
-quickstart settings on this project's 2-core machine: 0.70 ms per sample-epoch on one thread, 0.80 on two).
+process (``num_cpus_for_main_process``) plus, when sampling and learning alternate (the default), its env
+runners' CPUs, which sit idle while it updates; with ``scale.overlap_sampling`` the runners sample beside the
+learner, so it keeps to its own CPUs. Capped at the machine's CPUs; ``RLPOMCP_LEARNER_THREADS`` overrides it
+(``0``: keep Ray's setting). Measured (``rlpomcp bench train --config paper``, this project's 2-core machine,
+the blocked GMMConv layer): 0.52 ms per sample-epoch on two threads against 0.68 on one. (Round 4's kernels
+ran in a thread pool beside torch's, whose OpenMP worker spun on the second core, and one thread was faster
+then; the numba kernels now run on the calling thread, and a second thread speeds up the matmuls.)
 
 Overlapped sampling (``scale.overlap_sampling``, :class:`SettingsPPO`): the env runners sample the next
 train batch while the learner updates on the current one, instead of RLlib PPO's sample-then-learn.
@@ -61,11 +63,15 @@ LEARNER_THREADS_ENV = "RLPOMCP_LEARNER_THREADS"
 
 def learner_threads(scale: ScaleConfig) -> int:
     """Torch threads for a trial's learner: ``RLPOMCP_LEARNER_THREADS`` if set, else the CPUs the trial
-    reserves for its main process (module docstring)."""
+    reserves for its main process, plus its env runners' unless they sample while it learns (module
+    docstring)."""
     raw = os.environ.get(LEARNER_THREADS_ENV)
     if raw is not None and raw.strip():
         return max(int(raw), 0)
-    return max(int(scale.num_cpus_for_main_process), 1)
+    cpus = scale.num_cpus_for_main_process
+    if not scale.overlap_sampling:
+        cpus += scale.num_env_runners * scale.num_cpus_per_env_runner
+    return max(int(cpus), 1)
 
 
 class ThreadedPPOTorchLearner(PPOTorchLearner):
@@ -303,9 +309,18 @@ class SettingsPPO(PPO):
         super().set_state(state)
 
     def restore_from_path(self, path: Any, *args: Any, **kwargs: Any) -> None:
-        """Drop a pending batch, then restore as PPO does (``load_checkpoint`` and Tune's restore)."""
+        """Drop a pending batch, restore as PPO does (``load_checkpoint`` and Tune's restore), then send the
+        restored weights to the env runners and wait for them: RLlib 2.60's own sync after a restore is
+        fire-and-forget and is dropped for a runner with two syncs still in flight, which left the runners
+        sampling the first batch after a resume with their initial weights."""
         self._drop_pending()
         super().restore_from_path(path, *args, **kwargs)
+        if self.env_runner_group is not None:
+            self.env_runner_group.sync_weights(
+                from_worker_or_learner_group=self.learner_group,
+                inference_only=True,
+                timeout_seconds=self.config.sample_timeout_s,
+            )
 
     def cleanup(self) -> None:
         """Collect a pending request (at most ``sample_timeout_s``) before RLlib stops the runners."""

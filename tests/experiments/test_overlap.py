@@ -133,6 +133,25 @@ def test_an_overlapped_checkpoint_restores_and_trains_on(ray_session, tmp_path):
     assert [int(r["num_env_steps_sampled_lifetime"]) for r in results] == [3 * BATCH, 4 * BATCH]
 
 
+@pytest.mark.slow
+def test_a_synchronous_restore_samples_its_first_batch_with_the_restored_weights(ray_session, tmp_path):
+    from ray.rllib.algorithms.algorithm import Algorithm
+
+    algo = _build(overlap=False)
+    try:
+        for _ in range(2):
+            algo.train()
+        algo.save_to_path(str(tmp_path / "ckpt"))
+    finally:
+        algo.stop()
+    restored = Algorithm.from_checkpoint(str(tmp_path / "ckpt"))
+    try:
+        results = [restored.train() for _ in range(2)]
+    finally:
+        restored.stop()
+    assert _lags(results) == [(2, 3), (3, 4)]
+
+
 def test_overlap_survives_tunes_config_dict_round_trip():
     from rlpomcp.experiments.train import SettingsPPO, SettingsPPOConfig, ppo_config
 
@@ -172,3 +191,15 @@ def test_an_overlapped_tune_trial_logs_every_update_to_mlflow_and_checkpoints(ra
     assert run.data.params["scale.overlap_sampling"] == "True"
     steps = [m.step for m in client.get_metric_history(run.info.run_id, "train/episode_return_mean")]
     assert sorted(steps) == [1, 2, 3]
+
+
+def test_the_learner_borrows_the_env_runners_cpus_only_when_they_sit_idle(monkeypatch):
+    from rlpomcp.experiments.config import ScaleConfig
+    from rlpomcp.experiments.train import LEARNER_THREADS_ENV, learner_threads
+
+    monkeypatch.delenv(LEARNER_THREADS_ENV, raising=False)
+    scale = ScaleConfig(num_env_runners=2, num_cpus_per_env_runner=0.5, num_cpus_for_main_process=1.0)
+    assert learner_threads(scale) == 2
+    assert learner_threads(replace(scale, overlap_sampling=True)) == 1
+    monkeypatch.setenv(LEARNER_THREADS_ENV, "3")
+    assert learner_threads(replace(scale, overlap_sampling=True)) == 3

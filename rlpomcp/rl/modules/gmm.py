@@ -154,6 +154,9 @@ class GMMConvFunction(torch.autograd.Function):
     sum (cheaper than keeping and re-reading it). The neighbour sum's kernels read ``x_j`` in place (no
     ``(n, k, F)`` gathered copy) and its backward forms both gradients in one pass over the edges (no
     scatter-add). The kernels run on the calling thread; the matmuls on torch's intra-op threads.
+    Accumulating products are written ``torch.addmm(a, b, c, out=a)``, not ``a.addmm_(b, c)``:
+    ``torch.utils.flop_counter`` (the roofline's work count, :mod:`rlpomcp.experiments.roofline`) does
+    not count ``addmm_``.
 
     Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)`` int64, ``weight`` ``(n, k, K)``, ``gmat`` ``(K F, M)``,
     ``root_w`` ``(M, F)``, ``bias`` ``(M,)`` -> ``(n, M)``.
@@ -199,12 +202,12 @@ class GMMConvFunction(torch.autograd.Function):
             hi = min(lo + BLOCK_NODES, n)
             mixed, g_mixed, rows = block[: hi - lo], g_block[: hi - lo], grad[lo:hi]
             _mix_forward(xa, na[lo:hi], wa[lo:hi], mixed.view(hi - lo, K, F).numpy())
-            g_gmat.addmm_(mixed.t(), rows)
+            torch.addmm(g_gmat, mixed.t(), rows, out=g_gmat)
             torch.mm(rows, gmat.t(), out=g_mixed)
             g_rows = g_mixed.view(hi - lo, K, F).numpy()
             kernel(xa, na[lo:hi], wa[lo:hi], g_rows, gxa, gwa[lo:hi], want_x, zero)
         if want_x:
-            g_x.addmm_(grad, root_w)
+            torch.addmm(g_x, grad, root_w, out=g_x)
         return (g_x if want_x else None), None, g_weight, g_gmat, grad.t() @ x, grad.sum(0)
 
 
