@@ -25,18 +25,31 @@ def head(tmp_path_factory) -> Head:
         stop_head(h)
 
 
-def submit_cli(head: Head, *args: str, timeout: float = 480) -> subprocess.CompletedProcess:
+#: What Ray's job server answers while the head's dashboard agent has not registered yet ("please try again
+#: later"): seen once on a fresh head, seconds after ``ray start``.
+NO_AGENT_YET = "No available agent to submit job"
+
+
+def submit_cli(
+    head: Head, *args: str, timeout: float = 480, agent_wait: float = 60
+) -> subprocess.CompletedProcess:
     """The README's command, run from the checkout:
-    ``RAY_AUTH_MODE=token ray job submit --address A --runtime-env cluster/runtime_env.yaml -- ARGS``."""
+    ``RAY_AUTH_MODE=token ray job submit --address A --runtime-env cluster/runtime_env.yaml -- ARGS``;
+    submitted again, for at most ``agent_wait`` s, only while Ray answers :data:`NO_AGENT_YET`."""
     cmd = ["ray", "job", "submit", "--address", head.address, "--runtime-env", "cluster/runtime_env.yaml"]
-    return subprocess.run(
-        [*cmd, "--", *args],
-        cwd=REPO,
-        env=head.env | {"RAY_AUTH_MODE": "token"},
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    deadline = time.monotonic() + agent_wait
+    while True:
+        out = subprocess.run(
+            [*cmd, "--", *args],
+            cwd=REPO,
+            env=head.env | {"RAY_AUTH_MODE": "token"},
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+        if out.returncode == 0 or NO_AGENT_YET not in out.stderr + out.stdout or time.monotonic() > deadline:
+            return out
+        time.sleep(2.0)
 
 
 def job_client(head: Head):

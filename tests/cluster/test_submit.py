@@ -68,9 +68,14 @@ def test_killed_job_resumes_from_its_checkpoint(head, tmp_path: Path):
         f"--tracking-uri {tracking} --quiet"
     )
     client = job_client(head)
+    # Tune saves its experiment state (what --resume restores) at most every ~10 s by default; this job's
+    # updates take ~1 s, so without a shorter period it could finish before a state newer than its first
+    # checkpoint was saved, and there would be nothing to kill mid-run.
+    runtime_env = _readme_runtime_env()
+    runtime_env["env_vars"] = {**runtime_env.get("env_vars", {}), "TUNE_GLOBAL_CHECKPOINT_S": "1"}
     t0 = time.monotonic()
     start = time.time()
-    job = client.submit_job(entrypoint=entry, runtime_env=_readme_runtime_env())
+    job = client.submit_job(entrypoint=entry, runtime_env=runtime_env)
     exp_dir = store / "resume"
     deadline = time.monotonic() + 300
     while not list(exp_dir.glob("*/checkpoint_000001/.is_checkpoint")) and not list(
@@ -86,7 +91,7 @@ def test_killed_job_resumes_from_its_checkpoint(head, tmp_path: Path):
     (trial,) = [p for p in exp_dir.iterdir() if p.is_dir() and p.name.startswith("gnn-rl-pomcp")]
     assert not (trial / "checkpoint_000005").exists(), "the job finished before it was killed"
 
-    again = client.submit_job(entrypoint=entry + " --resume", runtime_env=_readme_runtime_env())
+    again = client.submit_job(entrypoint=entry + " --resume", runtime_env=runtime_env)
     assert wait_job(client, again, {"SUCCEEDED"}) == "SUCCEEDED"
     trials = [p for p in exp_dir.iterdir() if p.is_dir() and p.name.startswith("gnn-rl-pomcp")]
     assert trials == [trial], "resume started a new trial instead of continuing the killed one"
