@@ -149,11 +149,12 @@ class GMMConvFunction(torch.autograd.Function):
     ``mix(x)[i, c] = sum_j weight[i, j, c] x[nbr[i, j]]``, computed block by block of :data:`BLOCK_NODES`.
 
     Why blocks: unblocked, the ``(n, K F)`` neighbour sum and its gradient (10 MB each for a 13,000-node
-    minibatch) went to memory between the kernels and the matmuls, and the matmuls writing them into fresh
-    pages ran at half their in-cache rate. In blocks each stays in cache; the backward recomputes a block's
-    sum (cheaper than keeping and re-reading it). The neighbour sum's kernels read ``x_j`` in place (no
-    ``(n, k, F)`` gathered copy) and its backward forms both gradients in one pass over the edges (no
-    scatter-add). The kernels run on the calling thread; the matmuls on torch's intra-op threads.
+    minibatch) went to memory between the kernels and the matmuls, which ran at about half their in-cache
+    rate (MKL_VERBOSE: 5.97 vs 2.58 ms for the same product). In blocks each stays in cache; the backward
+    recomputes a block's sum (cheaper than keeping and re-reading it). The neighbour sum's kernels read
+    ``x_j`` in place (no ``(n, k, F)`` gathered copy) and its backward forms both gradients in one pass over
+    the edges (no scatter-add). The kernels run on the calling thread; the matmuls on torch's intra-op
+    threads.
     Accumulating products are written ``torch.addmm(a, b, c, out=a)``, not ``a.addmm_(b, c)``:
     ``torch.utils.flop_counter`` (the roofline's work count, :mod:`rlpomcp.experiments.roofline`) does
     not count ``addmm_``.
