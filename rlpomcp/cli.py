@@ -29,7 +29,7 @@ COMMAND_MODULES = (
     "rlpomcp.bench",
     "rlpomcp.experiments.cli",
     "rlpomcp.evaluation.cli",
-    "rlpomcp.evaluation.oracle",
+    "rlpomcp.search.oracle",
     "rlpomcp.deploy.cli",
     "rlpomcp.deploy.simrobot",
     "rlpomcp.search.cli",

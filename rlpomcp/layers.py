@@ -19,7 +19,7 @@ from typing import NamedTuple
 #: Lowest first. Each entry is a tuple of module prefixes (a prefix is a module and everything below it).
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("rlpomcp.__init__", "rlpomcp.errors", "rlpomcp.layers"),  # 0 foundation
-    ("rlpomcp.registry", "rlpomcp.argtypes", "rlpomcp.tracking"),  # 1 name registries, MLflow experiment
+    ("rlpomcp.registry", "rlpomcp.argtypes", "rlpomcp.tracking", "rlpomcp.pool"),  # 1 registries, workers
     ("rlpomcp.objectives",),  # 2 the objective formulas
     ("rlpomcp.base",),  # 3 what several layers share (parameters, decision, episode settings, protocols)
     ("rlpomcp.records", "rlpomcp.methods"),  # 4 episode records; the method registry

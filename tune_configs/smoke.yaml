@@ -11,6 +11,10 @@ env:
   seed_samples: 4              # evaluation and inference rebuild them from the checkpoint
   zscore: paper
   planner: {exploration: 0.7}
+  seeds_per_world: 1           # a finite episode pool: the paired-control reward plays each control once
+  reward: {control: naive-pomcp}
+model:
+  gnn-rl-pomcp: {action_dist: beta}
 scale:
   num_env_runners: 0
   num_cpus_per_env_runner: 0.5
@@ -23,6 +27,7 @@ run:
   iterations: 2
   checkpoint_every: 1
   max_failures: 0
+validation: {every: 1, windows: 2, seeds: 1}   # the validation curve at every update; it picks the checkpoint
 evaluation:                  # rlpomcp.evaluation.protocol.EvalConfig
   size: quick
   environments: [ocean-ctd]

@@ -4,7 +4,9 @@
 parameters chosen (ParameterSelection only), the generator calls and plans used, and the raw environment
 return (the objective summed over the episode, before normalisation). After each update the headline
 numbers are copied into ``result["train"]`` and ``result["planner"]``
-so that MLflow shows them as ``train/…`` and ``planner/…``.
+so that MLflow shows them as ``train/…`` and ``planner/…``; every ``validation.every`` updates the
+deterministic policy plays the validation episodes (:mod:`rlpomcp.experiments.validation`) and the point
+goes to ``result["validation"]`` (``validation/…``).
 
 :class:`ProgressCallback` runs in Tune's driver and prints one line per trial update.
 """
@@ -56,6 +58,12 @@ class RLPOMCPCallbacks(RLlibCallback):
         metrics_logger.log_value("planner/plans", float(len(steps)))
         calls = [i.get("generator_calls", 0) for i in steps]
         metrics_logger.log_value("planner/generator_calls", float(sum(calls)))
+        bound = [i["action_at_bound"] for i in steps if "action_at_bound" in i]
+        if bound:
+            metrics_logger.log_value("planner/action_at_bound", float(np.mean(bound)))
+        paired = [i["paired_change"] for i in steps if "paired_change" in i]
+        if paired:
+            metrics_logger.log_value("planner/paired_change", float(paired[-1]))
         for name in _PARAMS:
             values = [i[f"param_{name}"] for i in steps if f"param_{name}" in i]
             if values:
@@ -75,6 +83,49 @@ class RLPOMCPCallbacks(RLlibCallback):
         result["train"] = {k: v for k, v in result["train"].items() if v is not None}
         result["train"]["env_runner_restarts"] = env_runner_restarts(algorithm, result)
         result["planner"] = {k.split("/", 1)[1]: v for k, v in env.items() if str(k).startswith("planner/")}
+        point = self._validate(algorithm, int(result.get("training_iteration") or 0))
+        if point is not None:
+            result["validation"] = point.metrics()
+
+    def _validate(self, algorithm: Any, iteration: int):
+        """The validation point of this update, or None when validation is off or not due."""
+        from rlpomcp.experiments.validation import ValidationConfig
+
+        raw = getattr(getattr(algorithm, "config", None), "validation", None) or {}
+        cfg = ValidationConfig(**raw)
+        if not cfg.every or iteration % cfg.every:
+            return None
+        if getattr(self, "_validation", None) is None:
+            self._validation = _ValidationRun(algorithm, cfg)
+        return self._validation.play(algorithm)
+
+
+class _ValidationRun:
+    """A trial's validation episodes, control cache and scales (built at the first validation)."""
+
+    def __init__(self, algorithm: Any, cfg: Any):
+        from rlpomcp.experiments.validation import validation_env_config, validation_keys, validation_scales
+        from rlpomcp.rl.control import ControlCache
+
+        self.env = validation_env_config(dict(algorithm.config.env_config), cfg)
+        self.keys = validation_keys(self.env, cfg)
+        self.cache = ControlCache(self.env.control_spec(), self.env.reward.cache or None)
+        self.scales = validation_scales(self.env, self.keys, self.cache)
+        self.method = self.env.method
+
+    def play(self, algorithm: Any):
+        import torch
+        from ray.rllib.core import DEFAULT_MODULE_ID
+
+        from rlpomcp.experiments.validation import play_validation
+        from rlpomcp.planner.pomcp import POMCPConfig
+        from rlpomcp.rl.inference import module_policy
+
+        learner = getattr(getattr(algorithm, "learner_group", None), "_learner", None)
+        module = learner.module[DEFAULT_MODULE_ID] if learner is not None else algorithm.get_module()
+        policy = module_policy(module, self.method, POMCPConfig(**self.env.planner))
+        with torch.no_grad():
+            return play_validation(policy, self.env, self.keys, self.cache, self.scales)
 
 
 class ProgressCallback(Callback):

@@ -14,6 +14,7 @@ import yaml
 
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EvalConfig
+from rlpomcp.experiments.validation import ValidationConfig
 from rlpomcp.methods import METHODS as LEARNING_METHODS
 from rlpomcp.registry import check_keys
 
@@ -114,6 +115,8 @@ class ExperimentConfig:
         scale: compute per trial.
         run: stopping, checkpoints, fault tolerance.
         evaluation: the evaluation protocol after training (:class:`~rlpomcp.evaluation.protocol.EvalConfig`).
+        validation: the validation curve during training and the checkpoint it selects
+            (:class:`~rlpomcp.experiments.validation.ValidationConfig`).
     """
 
     name: str
@@ -126,13 +129,19 @@ class ExperimentConfig:
     scale: ScaleConfig = field(default_factory=ScaleConfig)
     run: RunConfigSpec = field(default_factory=RunConfigSpec)
     evaluation: EvalConfig = field(default_factory=EvalConfig)
+    validation: ValidationConfig = field(default_factory=ValidationConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (what MLflow logs as parameters)."""
         return asdict(self)
 
 
-_SECTIONS = {"scale": ScaleConfig, "run": RunConfigSpec, "evaluation": EvalConfig}
+_SECTIONS = {
+    "scale": ScaleConfig,
+    "run": RunConfigSpec,
+    "evaluation": EvalConfig,
+    "validation": ValidationConfig,
+}
 _NON_NEGATIVE = {
     "num_env_runners",
     "num_learners",
@@ -253,6 +262,13 @@ def _check_consistency(exp: ExperimentConfig) -> None:
         raise UsageError(
             f"scale.train_batch_size={s.train_batch_size} must be a multiple of rollout_fragment_length x "
             f"env runners x envs per runner = {per_round} (RLlib samples whole fragments)"
+        )
+    v = exp.validation
+    if v.every and (exp.run.checkpoint_every == 0 or exp.run.checkpoint_every % v.every):
+        raise UsageError(
+            f"run.checkpoint_every={exp.run.checkpoint_every} must be a multiple of "
+            f"validation.every={v.every} (the validation curve selects a checkpoint, so every checkpoint "
+            "needs its validation point)"
         )
     if exp.scale.minibatch_size > exp.scale.train_batch_size:
         raise UsageError(

@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -117,12 +118,23 @@ class SettingsPPOConfig(PPOConfig):
     def __init__(self, algo_class: type | None = None) -> None:
         super().__init__(algo_class=algo_class or SettingsPPO)
         self.overlap_sampling = False
+        self.validation: dict[str, Any] = {}
 
-    def training(self, *, overlap_sampling: bool = NotProvided, **kwargs: Any) -> SettingsPPOConfig:
-        """PPO's ``training`` plus ``overlap_sampling``: sample the next batch while learning on this one."""
+    def training(
+        self,
+        *,
+        overlap_sampling: bool = NotProvided,
+        validation: dict[str, Any] = NotProvided,
+        **kwargs: Any,
+    ) -> SettingsPPOConfig:
+        """PPO's ``training`` plus ``overlap_sampling`` (sample the next batch while learning on this one)
+        and ``validation`` (the validation curve's settings,
+        :class:`~rlpomcp.experiments.validation.ValidationConfig` as a dict)."""
         super().training(**kwargs)
         if overlap_sampling is not NotProvided:
             self.overlap_sampling = bool(overlap_sampling)
+        if validation is not NotProvided:
+            self.validation = dict(validation)
         return self
 
     def validate(self) -> None:
@@ -428,6 +440,7 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             minibatch_size=s.minibatch_size,
             num_epochs=s.num_epochs,
             overlap_sampling=s.overlap_sampling,
+            validation=asdict(exp.validation),
             **dict(exp.ppo),
         )
         .rl_module(rl_module_spec=module_spec_for(exp, method))
@@ -439,6 +452,40 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
         .debugging(seed=seed)
     )
     return config
+
+
+#: Folder of the control-episode cache under the storage root (:mod:`rlpomcp.rl.control`).
+CONTROL_CACHE = ".control-cache"
+
+
+def prepare_control(exp: ExperimentConfig, cache_dir: Path, progress: bool = True) -> ExperimentConfig:
+    """With ``env.reward.control``: play every control episode of the training pool (and of the
+    validation episodes) once, on every core, into the cache at ``cache_dir``, and record the cache and
+    the reward's per-objective scales in the env settings, so that no env runner plays or measures them
+    again. Without a control, ``exp`` unchanged."""
+    from rlpomcp.experiments.validation import validation_env_config, validation_keys
+    from rlpomcp.rl.control import ControlCache
+    from rlpomcp.rl.envs import EnvConfig
+
+    env = EnvConfig.from_dict(env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])))
+    if not env.reward.control and not exp.validation.every:
+        return exp
+    reward = dict(exp.env.get("reward") or {})
+    if env.reward.control:
+        cache = ControlCache(env.control_spec(), cache_dir)
+        keys = env.episode_keys()
+        cache.fill(keys, progress=progress)
+        reward["scales"] = dict(env.reward.scales) or cache.scales(keys)
+    reward["cache"] = env.reward.cache or str(Path(cache_dir).resolve())
+    exp = replace(exp, env=dict(exp.env) | {"reward": reward})
+    if exp.validation.every:
+        venv = validation_env_config(
+            env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])), exp.validation
+        )
+        ControlCache(venv.control_spec(), venv.reward.cache or cache_dir).fill(
+            validation_keys(venv, exp.validation), progress=progress
+        )
+    return exp
 
 
 def stop_criteria(exp: ExperimentConfig) -> dict[str, float]:
@@ -503,6 +550,7 @@ def train(
     storage_path = store.storage_root(exp.run.storage, root, storage)
     exp_uri = store.join(storage_path, exp.name)
     exp_dir = store.local_path(exp_uri) or (root / "runs" / exp.name).resolve()
+    exp = prepare_control(exp, (store.local_path(storage_path) or (root / "runs")) / CONTROL_CACHE, progress)
     uri = tracking_uri or default_tracking_uri(root)
     ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
     mlflow_cb = ResumableMLflowLoggerCallback(
@@ -562,8 +610,14 @@ def train(
         method = str(cfg.get("env_config", {}).get("method", "?"))
         metrics = result.metrics or {}
         ckpt_uri = ckpt = None
-        if result.checkpoint is not None:
-            ckpt_uri = store.to_uri(result.checkpoint.filesystem, result.checkpoint.path)
+        chosen = result.checkpoint
+        if exp.validation.every:
+            from rlpomcp.experiments.validation import best_checkpoint
+
+            best = best_checkpoint(list(result.best_checkpoints or []))
+            chosen = best[0] if best is not None else chosen
+        if chosen is not None:
+            ckpt_uri = store.to_uri(chosen.filesystem, chosen.path)
             ckpt = store.local_copy(ckpt_uri, root / "runs" / ".cache")
         outcomes.append(
             TrialOutcome(

@@ -10,11 +10,18 @@
   ``info["illegal_action"]``.
 
 Per episode the objective is drawn from ``objectives`` and the window from ``world_pool`` training
-windows of ``scenario`` (built once per env and cached). The episode ends when the move budget is spent.
+windows of ``scenario`` (built once per env and cached): the first ``world_pool`` of the split, or with
+``world_sampling: balanced`` as many taken in turn from each deployment (the split's own order lists one
+deployment's windows after another's). The episode seed is fresh per episode, or with
+``seeds_per_world: k`` one of ``k`` fixed seeds per window, which makes the episodes a finite pool: what the
+paired-control reward needs (``reward.control``, :mod:`rlpomcp.rl.reward`), since each control episode is
+then played once and cached (:mod:`rlpomcp.rl.control`). The episode ends when the move budget is spent.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -28,10 +35,43 @@ from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
 from rlpomcp.registry import load_dataclass
 from rlpomcp.rl.actions import action_to_params
 from rlpomcp.rl.encoders import ENCODERS, GRAPH_MAX_POINTS, make_encoder
-from rlpomcp.rl.reward import RewardStats, shaped_reward
+from rlpomcp.rl.reward import RewardConfig, RewardStats, paired_reward, shaped_reward
 
 #: Size of the EndToEnd action space: the 6 moves of a 3-D lattice (2-D lattices use the first 4).
 MAX_MOVES = 6
+#: How the training windows are chosen from the split.
+WORLD_SAMPLING = ("first", "balanced")
+#: A sampled action coordinate this close to a range end (in ``[-1, 1]`` units) counts as at the end.
+AT_BOUND = 0.98
+
+
+def pool_windows(
+    scenario: str, split: str, count: int, sampling: str = "first", exclude: Sequence[int] = ()
+) -> tuple[int, ...]:
+    """``count`` window indices of ``split``: the first ones, or (``balanced``) taken in turn from each
+    deployment, in the split's order within a deployment; indices in ``exclude`` are skipped. Worlds that
+    are drawn by seed (rasters, the light field) have no deployments: their first ``count`` seeds."""
+    from rlpomcp.scenarios import list_windows
+
+    skip = {int(i) for i in exclude}
+    try:
+        refs = list_windows(scenario, split)
+    except UsageError:
+        refs = None
+    if refs is None or sampling == "first":
+        total = len(refs) if refs is not None else count + len(skip)
+        return tuple([i for i in range(total) if i not in skip][:count])
+    by_deployment: dict[str, list[int]] = {}
+    for ref in refs:
+        if ref.seed not in skip:
+            by_deployment.setdefault(ref.dataset, []).append(ref.seed)
+    out: list[int] = []
+    queues = [list(v) for _, v in sorted(by_deployment.items())]
+    while len(out) < count and any(queues):
+        for queue in queues:
+            if queue and len(out) < count:
+                out.append(queue.pop(0))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -47,9 +87,15 @@ class EnvConfig:
         steps: move budget per episode (the paper's 50).
         rollout_budget: planner rollouts for the whole episode.
         seed_samples: random samples that seed the belief.
-        world_pool: windows are seeds ``0 .. world_pool - 1`` of the split.
+        world_pool: how many windows of the split episodes are drawn from.
+        world_sampling: ``first`` (windows ``0 .. world_pool - 1``) or ``balanced`` (in turn from each
+            deployment, :func:`pool_windows`).
+        seeds_per_world: 0 for a fresh episode seed every episode; ``k >= 1`` for the fixed seeds
+            ``1000 * window + s``, ``s < k`` (a finite pool of episodes, needed by ``reward.control``).
         zscore: z-score convention of EI and PI.
         reward_stats: path of the reward statistics file (the shipped one when empty).
+        reward: the reward paid (:class:`~rlpomcp.rl.reward.RewardConfig`: the paper's shaped reward, or the
+            paired difference against ``reward.control``).
         planner: overrides of the planner's ``POMCPConfig`` fields.
         method: the Table I method the environment trains (recorded, not used by the environment).
     """
@@ -63,12 +109,31 @@ class EnvConfig:
     rollout_budget: int = EPISODE_DEFAULTS.rollout_budget
     seed_samples: int = EPISODE_DEFAULTS.seed_samples
     world_pool: int = 64
+    world_sampling: str = "first"
+    seeds_per_world: int = 0
     zscore: str = EPISODE_DEFAULTS.zscore
     reward_stats: str = ""
+    reward: RewardConfig = field(default_factory=RewardConfig)
     planner: dict[str, Any] = field(default_factory=dict)
     method: str = ""
 
     def __post_init__(self) -> None:
+        from rlpomcp.registry import choose
+
+        if isinstance(self.reward, Mapping):
+            object.__setattr__(self, "reward", load_dataclass(RewardConfig, self.reward, "env.reward"))
+        elif not isinstance(self.reward, RewardConfig):
+            raise UsageError(f"env.reward: expected a mapping, got {type(self.reward).__name__}")
+        choose("env.world_sampling", self.world_sampling, WORLD_SAMPLING)
+        if isinstance(self.seeds_per_world, bool) or not isinstance(self.seeds_per_world, int):
+            raise UsageError(f"env.seeds_per_world={self.seeds_per_world!r} must be an integer >= 0")
+        if self.seeds_per_world < 0 or self.seeds_per_world > 999:
+            raise UsageError(f"env.seeds_per_world={self.seeds_per_world} must lie in [0, 999]")
+        if self.reward.control and self.seeds_per_world < 1:
+            raise UsageError(
+                "env.reward.control needs a finite episode pool: set env.seeds_per_world >= 1 (each control "
+                "episode is then played once and cached)"
+            )
         object.__setattr__(self, "objectives", tuple(self.objectives))
         if not self.objectives:
             raise UsageError("env objectives: give at least one objective")
@@ -94,6 +159,37 @@ class EnvConfig:
         d["objectives"] = list(self.objectives)
         return d
 
+    def windows(self) -> tuple[int, ...]:
+        """The window indices episodes are drawn from (:func:`pool_windows`)."""
+        return pool_windows(self.scenario, self.split, self.world_pool, self.world_sampling)
+
+    def episode_keys(self, windows: Sequence[int] | None = None):
+        """The finite episode pool (``seeds_per_world >= 1``): every (window, objective, seed).
+
+        Returns :class:`~rlpomcp.rl.control.ControlKey` tuples, windows as :meth:`windows` unless given.
+        """
+        from rlpomcp.rl.control import ControlKey
+
+        if self.seeds_per_world < 1:
+            raise UsageError("env.seeds_per_world is 0: the episodes are not a finite pool")
+        return [
+            ControlKey(int(w), o, 1000 * int(w) + s)
+            for w in (self.windows() if windows is None else windows)
+            for o in self.objectives
+            for s in range(self.seeds_per_world)
+        ]
+
+    def control_spec(self):
+        """The :class:`~rlpomcp.rl.control.ControlSpec` of ``reward.control`` (None for the shaped reward)."""
+        from rlpomcp.rl.control import ControlSpec
+
+        if not self.reward.control:
+            return None
+        return ControlSpec(
+            self.reward.control, self.scenario, self.split, self.steps, self.seed_samples,
+            self.rollout_budget, self.zscore,
+        )  # fmt: skip
+
 
 class _IPPEnv(gym.Env):
     """Shared part: drawing windows and objectives, building the episode, encoding observations."""
@@ -107,6 +203,24 @@ class _IPPEnv(gym.Env):
         for name in self.cfg.objectives:
             self.stats.get(name)
         self._worlds: dict[int, Any] = {}
+        self._windows = self.cfg.windows()
+        if not self._windows:
+            raise UsageError(
+                f"env: {self.cfg.scenario} has no {self.cfg.split} windows to draw episodes from"
+            )
+        self.control = None
+        self.scales: dict[str, float] = {}
+        if self.cfg.reward.control:
+            from rlpomcp.rl.control import ControlCache
+
+            self.control = ControlCache(self.cfg.control_spec(), self.cfg.reward.cache or None)
+            self.scales = dict(self.cfg.reward.scales) or self.control.scales(
+                self.cfg.episode_keys(self._windows)
+            )
+            missing = sorted(set(self.cfg.objectives) - set(self.scales))
+            if missing:
+                raise UsageError(f"env.reward.scales has no scale for {', '.join(missing)}")
+        self._control_episode = None
         self.episode: Episode | None = None
         self.observation_space = self.encoder.space()
 
@@ -119,15 +233,22 @@ class _IPPEnv(gym.Env):
 
     def _new_episode(self, options: dict[str, Any] | None) -> Episode:
         options = options or {}
-        window = int(options.get("window", self.np_random.integers(self.cfg.world_pool)))
+        window = int(options.get("window", self._windows[self.np_random.integers(len(self._windows))]))
         objective = str(
             options.get("objective", self.cfg.objectives[self.np_random.integers(len(self.cfg.objectives))])
         )
-        return Episode(
-            self._world(window),
-            self.cfg.episode_config(objective),
-            seed=int(self.np_random.integers(2**31 - 1)),
-        )
+        if "seed" in options:
+            seed = int(options["seed"])
+        elif self.cfg.seeds_per_world:
+            seed = 1000 * window + int(self.np_random.integers(self.cfg.seeds_per_world))
+        else:
+            seed = int(self.np_random.integers(2**31 - 1))
+        self._control_episode = None
+        if self.control is not None:
+            from rlpomcp.rl.control import ControlKey
+
+            self._control_episode = self.control.get(ControlKey(window, objective, seed))
+        return Episode(self._world(window), self.cfg.episode_config(objective), seed=seed)
 
     def _obs(self) -> dict[str, np.ndarray]:
         assert self.episode is not None
@@ -142,7 +263,7 @@ class _IPPEnv(gym.Env):
         }
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start an episode; ``options`` may fix ``window`` (a seed of the split) and ``objective``."""
+        """Start an episode; ``options`` may fix ``window`` (of the split), ``objective`` and ``seed``."""
         super().reset(seed=seed)
         self.episode = self._new_episode(options)
         return self._obs(), self._info()
@@ -150,8 +271,17 @@ class _IPPEnv(gym.Env):
     def _finish_step(self, moves_before: int, generator_calls: int, extra: dict[str, Any]):
         assert self.episode is not None
         move_rewards = [r.reward for r in self.episode.records[moves_before:]]
-        reward = shaped_reward(move_rewards, generator_calls, self.stats.get(self.episode.objective.name))
+        objective = self.episode.objective.name
         info = self._info() | extra | {"env_reward": float(np.sum(move_rewards))}
+        if self._control_episode is not None:
+            control = self._control_episode.rewards
+            reward = paired_reward(move_rewards, control, moves_before, self.scales[objective])
+            info["control_reward"] = float(np.sum(control[moves_before : moves_before + len(move_rewards)]))
+            if self.episode.done:
+                learned = math.fsum(r.reward for r in self.episode.records)
+                info["paired_change"] = 100.0 * (learned - math.fsum(control)) / self.scales[objective]
+        else:
+            reward = shaped_reward(move_rewards, generator_calls, self.stats.get(objective))
         return self._obs(), reward, bool(self.episode.done), False, info
 
 
@@ -172,9 +302,12 @@ class ParameterSelectionEnv(_IPPEnv):
         decision = self.planner.plan(self.episode, params)
         before = self.episode.step_index
         self.episode.execute(decision)
-        extra = {"generator_calls": int(decision.generator_calls), "committed": len(decision.moves)} | {
-            f"param_{k}": float(v) for k, v in params.as_dict().items()
-        }
+        raw = np.nan_to_num(np.asarray(action, dtype=np.float64).reshape(-1), nan=0.0)
+        extra = {
+            "generator_calls": int(decision.generator_calls),
+            "committed": len(decision.moves),
+            "action_at_bound": float(np.mean(np.abs(raw) >= AT_BOUND)),
+        } | {f"param_{k}": float(v) for k, v in params.as_dict().items()}
         return self._finish_step(before, int(decision.generator_calls), extra)
 
 

@@ -172,12 +172,17 @@ def make_learned(name: str, options: MethodOptions):
     checkpoint = _checkpoint(options, name)
     resolve_method(name, checkpoint)
     settings = read_settings(checkpoint)
+    return module_policy(load_module(checkpoint), name, settings.planner_config())
+
+
+def module_policy(module: Any, name: str, planner_config: Any):
+    """The deterministic move policy of learned method ``name`` around ``module`` (a loaded or a training
+    RLModule): the moves themselves (end-to-end), or POMCP with ``planner_config`` and the module's
+    parameters."""
     method = LEARNING_METHODS.get(name)
-    module = load_module(checkpoint)
     if method.env == "EndToEnd":
         return LearnedMovePolicy(module, method)
     from rlpomcp.planner.policies import PlannerPolicy
     from rlpomcp.planner.pomcp import POMCPPlanner
 
-    planner = POMCPPlanner(settings.planner_config())
-    return PlannerPolicy(planner, LearnedParameterPolicy(module, method), name)
+    return PlannerPolicy(POMCPPlanner(planner_config), LearnedParameterPolicy(module, method), name)

@@ -1,4 +1,5 @@
-"""The paper's RL reward and the per-objective statistics that normalise it.
+"""The RL rewards: the paper's shaped reward with its per-objective statistics, and the paired-control
+reward (:func:`paired_reward`, chosen by :class:`RewardConfig`).
 
 ``R = clip((r - mu_obj) / sigma_obj, -3, 3) + b_survival - p_gen * generator_calls`` with
 ``b_survival = 1`` and ``p_gen = 1e-5``. ``r`` is the environment reward of one executed move (the
@@ -9,12 +10,20 @@ their sum; the generator-call penalty is charged once per planning call.
 ``mu_obj, sigma_obj`` are measured on the training windows by ``rlpomcp rl reward-stats`` (per-move
 rewards of uniformly random legal moves, so the figures do not depend on any planner setting) and written
 to the versioned file :data:`DEFAULT_STATS_PATH` with how they were measured.
+
+The paired-control reward (``reward.control: naive-pomcp``) scores the moves a step committed against
+what a fixed-parameter control earned over the same move indices of its own episode on the same (world,
+objective, seed) (:mod:`rlpomcp.rl.control`): ``R = 100 * (sum r[k:k+m] - sum c[k:k+m]) / scale_obj``,
+``scale_obj`` the control's mean gain over random moves on the training pool. The episode's return is then
+the paired difference ``100 * (G - C) / scale_obj`` exactly: what the evaluation measures, with the
+world's and the objective's own variance (which the parameters do not control) taken out.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -30,6 +39,44 @@ STATS_FORMAT = 1
 CLIP = 3.0
 SURVIVAL_BONUS = 1.0
 GENERATOR_PENALTY = 1e-5
+
+
+#: Reward kinds: the paper's shaped reward, or the paired difference against a control.
+REWARD_KINDS = ("shaped", "paired")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Which reward the environment pays (the ``env.reward`` section of an experiment).
+
+    Attributes:
+        control: ``""`` for the paper's shaped reward; a fixed-parameter method (``naive-pomcp``) for the
+            paired-control reward. The paired reward needs a finite episode pool
+            (``env.seeds_per_world >= 1``) so that each control episode is played once.
+        scales: per objective, the control's mean gain over random moves on the training pool (the
+            paired reward's unit); empty: measured on the pool when the environment is built (the
+            experiment runner measures it once, before training, and records it here).
+        cache: folder of the control-episode cache (empty: memory only; the experiment runner sets
+            ``<storage>/control-cache``).
+    """
+
+    control: str = ""
+    scales: dict[str, float] = field(default_factory=dict)
+    cache: str = ""
+
+    def __post_init__(self) -> None:
+        for name, value in self.scales.items():
+            if name not in OBJECTIVE_NAMES:
+                raise UsageError(
+                    f"env.reward.scales: unknown objective {name!r}; known: {', '.join(OBJECTIVE_NAMES)}"
+                )
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise UsageError(f"env.reward.scales.{name}={value!r} must be a finite number > 0")
+
+    @property
+    def kind(self) -> str:
+        """``shaped`` or ``paired``."""
+        return "paired" if self.control else "shaped"
 
 
 @dataclass(frozen=True)
@@ -82,6 +129,22 @@ def shaped_reward(
     r = np.asarray(move_rewards, dtype=np.float64)
     z = np.clip((r - stats.mu) / max(stats.sigma, 1e-12), -CLIP, CLIP) + SURVIVAL_BONUS
     return float(np.sum(z) - GENERATOR_PENALTY * generator_calls)
+
+
+def paired_reward(
+    move_rewards: Sequence[float], control_rewards: Sequence[float], start: int, scale: float
+) -> float:
+    """The paired-control reward of one planning step that committed the moves ``start ..
+    start + len(move_rewards) - 1``: ``100 * (their sum - the control's over the same indices) / scale``.
+
+    Shapes: ``move_rewards`` ``(m,)``, ``control_rewards`` ``(steps,)`` (the control's whole episode).
+    """
+    end = start + len(move_rewards)
+    if end > len(control_rewards):
+        raise ValueError(f"moves {start}..{end - 1} lie beyond the control episode's {len(control_rewards)}")
+    learned = math.fsum(float(r) for r in move_rewards)
+    control = math.fsum(float(r) for r in control_rewards[start:end])
+    return 100.0 * (learned - control) / scale
 
 
 def measure_reward_stats(

@@ -3,7 +3,7 @@ and the policy/value heads over an embedding (:class:`EmbeddingHeadsModule`)."""
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
 import gymnasium as gym
@@ -23,6 +23,33 @@ MASKED_LOGIT = -30.0
 NON_INPUT_KEYS = frozenset({"action_mask", "mask", "points"})
 
 C = TypeVar("C")
+
+
+@dataclass(frozen=True)
+class PolicyHeadConfig:
+    """What every module's config shares: the policy's action distribution.
+
+    Attributes:
+        action_dist: for a Box action (the planner's parameters): ``gaussian`` (RLlib's diagonal Gaussian,
+            whose samples outside ``[-1, 1]`` the environment clips to the range end) or ``beta`` (a Beta on
+            the box, :class:`rlpomcp.rl.distributions.TorchBeta`). Discrete actions are always categorical.
+    """
+
+    action_dist: str = "gaussian"
+
+
+def set_action_dist(module: TorchRLModule, name: str) -> None:
+    """Give ``module`` the action distribution ``name`` (a Box policy; a Discrete one stays categorical)."""
+    from rlpomcp.registry import choose
+    from rlpomcp.rl.distributions import ACTION_DISTRIBUTIONS
+
+    choose("model_config action_dist", name, tuple(ACTION_DISTRIBUTIONS))
+    if isinstance(module.action_space, gym.spaces.Box):
+        module.action_dist_cls = ACTION_DISTRIBUTIONS[name]
+    elif name != "gaussian":
+        raise UsageError(
+            f"model_config action_dist={name!r} applies to Box actions only (the planner's parameters)"
+        )
 
 
 def config_from_model_config(cls: type[C], model_config: dict[str, Any] | None) -> C:
@@ -93,9 +120,13 @@ class EmbeddingHeadsModule(TorchRLModule, ValueFunctionAPI):
         raise NotImplementedError
 
     def _policy_inputs(self, emb: torch.Tensor, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        """The policy head's output: masked logits, or a Box's mean and log-std (clamped when bounded)."""
+        """The policy head's output: masked logits, or a Box's mean and log-std (clamped when bounded;
+        a Beta's two logits per coordinate are never clamped)."""
         out = self._pi(emb)
-        if self._log_std_max is not None and isinstance(self.action_space, gym.spaces.Box):
+        gaussian = (
+            getattr(self, "action_dist_cls", None) is None or self.action_dist_cls.__name__ != "TorchBeta"
+        )
+        if self._log_std_max is not None and gaussian and isinstance(self.action_space, gym.spaces.Box):
             mean, log_std = out.chunk(2, dim=-1)
             out = torch.cat([mean, log_std.clamp(max=self._log_std_max)], dim=-1)
         return mask_logits(out, obs)

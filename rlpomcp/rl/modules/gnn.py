@@ -31,8 +31,10 @@ from torch_geometric.nn import global_add_pool
 from rlpomcp.rl.encoders import POS_SCALE
 from rlpomcp.rl.modules.common import (
     EmbeddingHeadsModule,
+    PolicyHeadConfig,
     config_from_model_config,
     policy_output_dim,
+    set_action_dist,
 )
 from rlpomcp.rl.modules.gmm import DenseGMMConv
 
@@ -45,8 +47,8 @@ KNN_COLUMN = "gnn_knn"
 
 
 @dataclass(frozen=True)
-class GNNConfig:
-    """GNN sizes (the paper's by default).
+class GNNConfig(PolicyHeadConfig):
+    """GNN sizes (the paper's by default), and the action distribution (:class:`PolicyHeadConfig`).
 
     Attributes:
         k: nearest neighbours per node.
@@ -162,6 +164,7 @@ class GNNModule(EmbeddingHeadsModule):
         cfg = config_from_model_config(GNNConfig, self.model_config)
         self._k = cfg.k
         self._log_std_max = cfg.log_std_max
+        set_action_dist(self, cfg.action_dist)
         width = 1
         self._convs = nn.ModuleList()
         for _ in range(cfg.conv_layers):

@@ -19,16 +19,18 @@ from ray.rllib.utils.annotations import override
 from torch import nn
 
 from rlpomcp.rl.modules.common import (
+    PolicyHeadConfig,
     config_from_model_config,
     flat_inputs,
     input_dim,
     mask_logits,
     policy_output_dim,
+    set_action_dist,
 )
 
 
 @dataclass(frozen=True)
-class LSTMConfig:
+class LSTMConfig(PolicyHeadConfig):
     """LSTM sizes (the paper's by default).
 
     Attributes:
@@ -52,6 +54,7 @@ class LSTMModule(TorchRLModule, ValueFunctionAPI):
     @override(TorchRLModule)
     def setup(self) -> None:
         cfg = config_from_model_config(LSTMConfig, self.model_config)
+        set_action_dist(self, cfg.action_dist)
         self._cell = cfg.cell_size
         layers: list[nn.Module] = []
         width = input_dim(self.observation_space)

@@ -13,15 +13,17 @@ from torch import nn
 
 from rlpomcp.rl.modules.common import (
     EmbeddingHeadsModule,
+    PolicyHeadConfig,
     config_from_model_config,
     flat_inputs,
     input_dim,
     policy_output_dim,
+    set_action_dist,
 )
 
 
 @dataclass(frozen=True)
-class MLPConfig:
+class MLPConfig(PolicyHeadConfig):
     """MLP sizes.
 
     Attributes:
@@ -40,6 +42,7 @@ class MLPModule(EmbeddingHeadsModule):
     @override(TorchRLModule)
     def setup(self) -> None:
         cfg = config_from_model_config(MLPConfig, self.model_config)
+        set_action_dist(self, cfg.action_dist)
         layers: list[nn.Module] = []
         width = input_dim(self.observation_space)
         for out in cfg.hiddens:

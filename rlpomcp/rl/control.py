@@ -1,0 +1,227 @@
+"""Control episodes of the paired-control reward: a fixed-parameter planner on a training episode's own
+(world, objective, seed), computed once and cached in memory and on disk.
+
+The paired-control reward (:func:`rlpomcp.rl.reward.paired_reward`) scores each RL step against what the
+control earned over the same move indices, so that an episode's return is the learned episode's objective
+gain over the control's -- the evaluation's paired difference -- instead of a figure dominated by which
+window and objective the episode drew. A control episode depends only on its :class:`ControlSpec` and its
+:class:`ControlKey` (same seed, same episode), so it is computed once per key: :class:`ControlCache` keeps
+them in memory and appends each new one to its own process's file in the cache directory, where every
+later run with the same spec (another seed, a resumed trial, another env runner) finds it.
+
+Each entry also holds the ``random`` method's return on the same key: the per-objective **scale** of the
+reward is the mean of ``control - random`` over the training pool, so a return of ``+1`` means "one
+percent of the control's own gain over random moves".
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from rlpomcp.errors import UsageError
+
+#: Bumped when what a control episode is changes (so old cache files are not read for new episodes).
+CONTROL_FORMAT = 1
+
+
+class ControlKey(NamedTuple):
+    """One training episode: world index of the split, objective, episode seed."""
+
+    world: int
+    objective: str
+    seed: int
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """Everything a control episode depends on besides its key.
+
+    Attributes:
+        method: the fixed-parameter control (a classical method: ``naive-pomcp``, ``tuned-pomcp``,
+            ``searched-pomcp``, ...).
+        scenario: scenario spec of the worlds.
+        split: split the world indices refer to.
+        steps: moves per episode.
+        seed_samples: random samples that seed the belief.
+        rollout_budget: planner rollouts per episode.
+        zscore: z-score convention of EI and PI.
+    """
+
+    method: str
+    scenario: str
+    split: str
+    steps: int
+    seed_samples: int
+    rollout_budget: int
+    zscore: str
+
+    def __post_init__(self) -> None:
+        from rlpomcp.methods import METHODS
+
+        spec = METHODS.get(self.method.partition("@")[0])
+        if spec.kind == "learned":
+            raise UsageError(
+                f"reward.control={self.method!r} is a learned method; the control must be a fixed-parameter "
+                "method (e.g. naive-pomcp)"
+            )
+
+    def digest(self) -> str:
+        """Short hash of the spec and :data:`CONTROL_FORMAT` (the cache file's folder name)."""
+        text = json.dumps(asdict(self) | {"format": CONTROL_FORMAT}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class ControlEpisode(NamedTuple):
+    """One control episode.
+
+    Attributes:
+        key: its key.
+        world: the world's name.
+        rewards: the control's per-move environment rewards. Length ``steps``.
+        cumulative: their sum.
+        random_cumulative: the ``random`` method's cumulative reward on the same key.
+    """
+
+    key: ControlKey
+    world: str
+    rewards: tuple[float, ...]
+    cumulative: float
+    random_cumulative: float
+
+
+def play_control(spec: ControlSpec, key: ControlKey) -> ControlEpisode:
+    """Run the control and ``random`` on ``key`` (the one episode loop; same seed, same episode)."""
+    from rlpomcp.base import EpisodeConfig
+    from rlpomcp.ipp import run_episode
+    from rlpomcp.methods import MethodOptions, make_policy
+    from rlpomcp.scenarios import make_world
+
+    world = make_world(spec.scenario, int(key.world), spec.split)
+    config = EpisodeConfig(spec.steps, spec.seed_samples, spec.rollout_budget, key.objective, spec.zscore)
+    trace = run_episode(world, make_policy(spec.method, MethodOptions()), config, int(key.seed))
+    rand = run_episode(world, make_policy("random", MethodOptions()), config, int(key.seed))
+    return ControlEpisode(
+        key, world.name, tuple(float(r) for r in trace.rewards), float(trace.cumulative_reward),
+        float(rand.cumulative_reward),
+    )  # fmt: skip
+
+
+def _as_json(ep: ControlEpisode) -> str:
+    return json.dumps({"key": list(ep.key), **{k: v for k, v in ep._asdict().items() if k != "key"}})
+
+
+def _from_json(raw: dict) -> ControlEpisode:
+    w, o, s = raw["key"]
+    return ControlEpisode(
+        ControlKey(int(w), str(o), int(s)), str(raw["world"]), tuple(float(r) for r in raw["rewards"]),
+        float(raw["cumulative"]), float(raw["random_cumulative"]),
+    )  # fmt: skip
+
+
+class ControlCache:
+    """Control episodes of one spec: in memory, and on disk under ``directory/<spec digest>/``.
+
+    Each process appends to its own ``<pid>.jsonl`` (one line per episode, flushed), so env runners and
+    pool workers never write the same file; reading merges every file of the folder (a line cut short by a
+    kill is skipped). ``directory=None`` keeps episodes in memory only.
+    """
+
+    def __init__(self, spec: ControlSpec, directory: Path | str | None = None):
+        self.spec = spec
+        self.folder = Path(directory) / spec.digest() if directory else None
+        self._episodes: dict[ControlKey, ControlEpisode] = {}
+        self._loaded = False
+        self.computed = 0
+
+    def _load(self) -> None:
+        if self._loaded:
+            return
+        self._loaded = True
+        if self.folder is None or not self.folder.exists():
+            return
+        for path in sorted(self.folder.glob("*.jsonl")):
+            for line in path.read_text().splitlines():
+                try:
+                    ep = _from_json(json.loads(line))
+                except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+                    continue
+                self._episodes.setdefault(ep.key, ep)
+
+    def _write_spec(self) -> None:
+        assert self.folder is not None
+        self.folder.mkdir(parents=True, exist_ok=True)
+        spec_file = self.folder / "spec.json"
+        if not spec_file.exists():
+            spec_file.write_text(json.dumps(asdict(self.spec) | {"format": CONTROL_FORMAT}, indent=2) + "\n")
+
+    def add(self, episodes: Iterable[ControlEpisode]) -> None:
+        """Keep ``episodes`` and append the new ones to this process's file."""
+        self._load()
+        new = [ep for ep in episodes if ep.key not in self._episodes]
+        for ep in new:
+            self._episodes[ep.key] = ep
+        if new and self.folder is not None:
+            self._write_spec()
+            with (self.folder / f"{os.getpid()}.jsonl").open("a") as fh:
+                fh.write("".join(_as_json(ep) + "\n" for ep in new))
+                fh.flush()
+
+    def get(self, key: ControlKey) -> ControlEpisode:
+        """The control episode of ``key``: cached, or played now (and cached)."""
+        key = ControlKey(int(key[0]), str(key[1]), int(key[2]))
+        self._load()
+        if key not in self._episodes:
+            self.add([play_control(self.spec, key)])
+            self.computed += 1
+        return self._episodes[key]
+
+    def missing(self, keys: Sequence[ControlKey]) -> list[ControlKey]:
+        """The keys not cached yet."""
+        self._load()
+        return [ControlKey(*k) for k in keys if ControlKey(*k) not in self._episodes]
+
+    def fill(self, keys: Sequence[ControlKey], workers: int = 0, progress: bool = True) -> int:
+        """Play every missing key (in a pool of ``workers`` processes; 0: one per core). Returns how many
+        were played."""
+        todo = self.missing(keys)
+        if not todo:
+            return 0
+        from tqdm import tqdm
+
+        workers = workers or os.cpu_count() or 1
+        bar = tqdm(total=len(todo), desc=f"control episodes ({self.spec.method})", unit="episode",
+                   disable=not progress)  # fmt: skip
+        from rlpomcp.pool import imap_unordered
+
+        for ep in imap_unordered(play_control, [(self.spec, key) for key in todo], workers):
+            self.add([ep])
+            bar.update()
+        bar.close()
+        self.computed += len(todo)
+        return len(todo)
+
+    def scales(self, keys: Sequence[ControlKey]) -> dict[str, float]:
+        """Per objective, the mean of ``control - random`` over ``keys`` (played where missing): the
+        reward's scale. UsageError if the control does not beat random moves on average."""
+        by_objective: dict[str, list[float]] = {}
+        for key in keys:
+            ep = self.get(ControlKey(*key))
+            by_objective.setdefault(ep.key.objective, []).append(ep.cumulative - ep.random_cumulative)
+        out = {}
+        for objective, gains in sorted(by_objective.items()):
+            scale = float(np.mean(gains))
+            if not np.isfinite(scale) or scale <= 0:
+                raise UsageError(
+                    f"the control {self.spec.method} does not beat random moves on {objective} over the "
+                    f"{len(gains)} training episodes (mean gain {scale:.4g}): choose another control"
+                )
+            out[objective] = scale
+        return out
