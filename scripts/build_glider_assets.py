@@ -2,9 +2,13 @@
 
 Run by a developer, never at run or test time::
 
-    python scripts/build_glider_assets.py /work/shared/data/glider
+    python scripts/build_glider_assets.py /work/shared/data/glider [--new-only]
 
-For each of the 13 deployments it runs the package's own reader on the original files and writes the
+``--new-only`` rebuilds only the generation-2 deployments and the raw-format fixtures, leaving the first
+13's parquet files (and so their hashes) as they are.
+
+For each of the 21 deployments (the first 13, then the 8 of ``more2/`` in the raw formats gliders write,
+generation 2) it runs the package's own reader on the original files and writes the
 reader's table as ``<id>.parquet`` (zstd), its units / cleaning / attributes into ``index.json`` and the
 source's PROVENANCE beside it. It also writes trimmed copies of one real file per format into
 ``tests/data/real/`` (the first rows of each file's sample dimension, every attribute kept) with the
@@ -60,6 +64,27 @@ DEPLOYMENTS: dict[str, tuple[tuple[str, ...], str | None, str]] = {
                              "IOOS NGDAC v2 profile netCDF"),
 }  # fmt: skip
 
+#: The deployments shipped second (generation 2; their windows come after the first 13's in every pool):
+#: dataset id -> (folder under more2/, files under it (glob), reader format, format description).
+RAW_DEPLOYMENTS: dict[str, tuple[str, str, str, str]] = {
+    "cproof_rosie713_20190620": ("cproof_rosie713_20190620", "realtime_raw/*.[st]bd", "slocum-binary",
+                                 "Slocum realtime binaries .sbd/.tbd + cac/ (dbdreader)"),
+    "rutgers_ru28_20170424": ("rutgers_ru28_20170424", "*_dbd.dat", "slocum-ascii",
+                              "Slocum DBD_ASC ascii (dbd2asc), lat/lon DDMM.mmmm"),
+    "osu684_20250208": ("osu684_20250208", "*.[de]cd", "slocum-binary",
+                        "Slocum compressed binaries .dcd/.ecd + cache/ (dbdreader; defective files skipped)"),
+    "usf_bass_20160909": ("usf_bass_20160909", "rt_binary/*.[st]bd", "slocum-binary",
+                          "Slocum realtime binaries .sbd/.tbd + cac/ (dbdreader)"),
+    "usf_sam_20190909": ("usf_sam_20190909", "rt_binary/*.[st]bd", "slocum-binary",
+                         "Slocum realtime binaries .sbd/.tbd + cac/ (dbdreader)"),
+    "skio_modena_20150624": ("skio_modena_20150624", "delayed_binary/*.[de]bd", "slocum-binary",
+                             "Slocum delayed-mode binaries .dbd/.ebd + cac/ (dbdreader)"),
+    "unc_ramses_20170905": ("unc_ramses_20170905", "profiles_nc/*.nc", "netcdf",
+                            "434 IOOS NGDAC v3 profile netCDF files"),
+    "sea019_20180726": ("sea019_20180726", "raw/*.gz", "seaexplorer",
+                        "SeaExplorer raw navigation + payload logs (gzip, ';'-separated, DDMM.mmm)"),
+}  # fmt: skip
+
 #: Today's three deployments: their attribution (the shared README's table).
 EARLIER_PROVENANCE = {
     "whoi_406-20160902T1700": "IOOS Glider DAC ERDDAP (https://gliders.ioos.us/erddap, tabledap .csvp) reply "
@@ -91,17 +116,48 @@ def read_source(glider: Path, rels: tuple[str, ...]):  # noqa: ANN201
     return read_trajectory(paths[0])
 
 
-def build_corpus(glider: Path) -> None:
+def read_raw_deployment(glider: Path, ds: str):  # noqa: ANN201
+    """One generation-2 deployment read by the package's own reader; prints each defective file."""
+    from rlpomcp.data.readers import read_raw
+
+    folder, pattern, fmt, _ = RAW_DEPLOYMENTS[ds]
+    files = sorted((glider / "more2" / folder).glob(pattern))
+    if fmt == "netcdf":
+        traj = read_netcdf(files)
+        return type(traj)(ds, traj.table, traj.units, f"more2/{folder}/{pattern}", traj.cleaning, traj.attrs)
+    read = read_raw(fmt, files, dataset_id=ds)
+    for p in read.problems:
+        print(f"  {ds}: {'skipped' if p.skipped else 'partly read'} {Path(p.path).name}: {p.problem}")
+    return read.trajectory
+
+
+def build_corpus(glider: Path, *, new_only: bool = False) -> None:
+    """Write the shipped corpus; ``new_only`` keeps the first 13's files and index entries untouched."""
     OUT.mkdir(parents=True, exist_ok=True)
     index = {}
-    for ds, (rels, prov, fmt) in DEPLOYMENTS.items():
-        traj = read_source(glider, rels)
+    todo = [(ds, rels, prov, fmt, 1) for ds, (rels, prov, fmt) in DEPLOYMENTS.items()]
+    if new_only:
+        old = json.loads((OUT / "index.json").read_text(encoding="utf-8"))
+        index = {ds: {**old[ds], "generation": 1} for ds in DEPLOYMENTS}
+        todo = []
+    todo += [(ds, (f"more2/{f}/{pat}",), f"more2/{f}/PROVENANCE.txt", desc, 2)
+             for ds, (f, pat, _, desc) in RAW_DEPLOYMENTS.items()]  # fmt: skip
+    for ds, rels, prov, fmt, generation in todo:
+        traj = read_source(glider, rels) if generation == 1 else read_raw_deployment(glider, ds)
         out = OUT / f"{ds}.parquet"
         table = traj.table.copy()
         for c in ("depth", "temperature", "salinity", "conductivity", "chlorophyll"):
             if c in table:  # float32 keeps 7 significant digits, more than any glider sensor resolves
                 table[c] = table[c].astype(np.float32)
-        table.to_parquet(out, index=False, compression="zstd", compression_level=19)
+        if generation == 1:
+            table.to_parquet(out, index=False, compression="zstd", compression_level=19)
+        else:  # positions as float32 (< 1 m), times to the ms, floats byte-stream-split: ~1/3 the size
+            floats = [c for c in table.columns if c != "time"]
+            for c in ("latitude", "longitude"):
+                table[c] = table[c].astype(np.float32)
+            table["time"] = table["time"].dt.round("ms")
+            table.to_parquet(out, index=False, compression="zstd", compression_level=19,
+                             use_dictionary=False, use_byte_stream_split=floats)  # fmt: skip
         prov_name = f"{ds}.PROVENANCE.txt"
         if prov is not None:
             shutil.copyfile(glider / prov, OUT / prov_name)
@@ -110,7 +166,7 @@ def build_corpus(glider: Path) -> None:
         index[ds] = {
             "file": out.name, "sha256": sha256(out), "rows": len(traj.table), "units": traj.units,
             "cleaning": asdict(traj.cleaning), "attrs": traj.attrs, "format": fmt,
-            "source": ", ".join(rels), "provenance": prov_name,
+            "source": ", ".join(rels), "provenance": prov_name, "generation": generation,
         }  # fmt: skip
         print(f"{ds}: {len(traj.table)} rows, {out.stat().st_size} bytes, {traj.variables}")
     (OUT / "index.json").write_text(json.dumps(index, indent=1, default=str) + "\n", encoding="utf-8")
@@ -210,8 +266,69 @@ def fixtures_readme(trims: dict[str, int]) -> str:
     )
 
 
+#: Raw-format reader fixtures: folder -> (files copied whole, {file: what trimming keeps}).
+RAW_FIXTURES = {
+    "cproof_rosie713_20190620": ([f"realtime_raw/rosie_713-2019-166-0-{n}.{x}" for n in (157, 158, 159)
+                                  for x in ("sbd", "tbd")] + ["cac/426bd56d.cac", "cac/6b016a2e.cac"], {}),
+    "osu684_20250208": (["01330012.ecd", "cache/91a09fa4.cac", "cache/e699db92.cac"],
+                        {"01330000.dcd": 4, "01330000.ecd": 3}),
+    "rutgers_ru28_20170424": ([], {"ru28_2017_113_3_0_dbd.dat": 300}),
+    "sea019_20180726": (["raw/sea019.54.gli.sub.100.gz", "raw/sea019.54.pld1.raw.100.gz",
+                         "raw/sea019.54.gli.sub.101.gz", "raw/sea019.54.pld1.raw.101.gz"], {}),
+}  # fmt: skip
+
+
+def _lz4_blocks(data: bytes) -> list[bytes]:
+    """The blocks of a compressed Slocum file (2-byte big-endian size, then an LZ4 block)."""
+    out, i = [], 0
+    while i < len(data):
+        n = int.from_bytes(data[i : i + 2], "big")
+        out.append(data[i : i + 2 + n])
+        i += 2 + n
+    return out
+
+
+def build_raw_fixtures(glider: Path) -> None:
+    """Copy (or trim) one real deployment per raw format into ``tests/data/real/<folder>/`` with a
+    PROVENANCE.txt: the source's own PROVENANCE followed by what was copied and trimmed, with the
+    sha256 of each original."""
+    for folder, (whole, trims) in RAW_FIXTURES.items():
+        src, dst = glider / "more2" / folder, FIXTURES / folder
+        shutil.rmtree(dst, ignore_errors=True)
+        lines = [
+            "",
+            "# copied into tests/data/real/ by scripts/build_glider_assets.py",
+            "sha256 of the original, what was kept:",
+        ]
+        for rel in whole:
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src / rel, dst / rel)
+            lines.append(f"  {sha256(src / rel)}  {rel}: copied unchanged")
+        for rel, keep in trims.items():
+            (dst / rel).parent.mkdir(parents=True, exist_ok=True)
+            data = (src / rel).read_bytes()
+            if rel.endswith(".dat"):
+                text = data.decode("ascii").splitlines(keepends=True)
+                n_tags = int(next(ln.split(":")[1] for ln in text if ln.startswith("num_ascii_tags")))
+                (dst / rel).write_text("".join(text[: n_tags + 3 + keep]), encoding="ascii")
+                what = f"the header and the first {keep} data rows"
+            else:
+                (dst / rel).write_bytes(b"".join(_lz4_blocks(data)[:keep]))
+                what = (f"the first {keep} LZ4 blocks (of {len(_lz4_blocks(data))}); the record cut by "
+                        "the trim reads as garbage (one corrupt timestamp)")  # fmt: skip
+            lines.append(f"  {sha256(src / rel)}  {rel}: {what}")
+        text = (src / "PROVENANCE.txt").read_text(encoding="utf-8")
+        (dst / "PROVENANCE.txt").write_text(
+            text.rstrip("\n") + "\n" + "\n".join(lines) + "\n", encoding="utf-8"
+        )
+        print(f"fixture {folder}: {sum(p.stat().st_size for p in dst.rglob('*') if p.is_file())} bytes")
+
+
 if __name__ == "__main__":
     warnings.simplefilter("ignore")
-    source = Path(sys.argv[1] if len(sys.argv) > 1 else "../shared/data/glider").resolve()
-    build_corpus(source)
-    build_fixtures(source)
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    source = Path(args[0] if args else "../shared/data/glider").resolve()
+    build_corpus(source, new_only="--new-only" in sys.argv)
+    if "--new-only" not in sys.argv:
+        build_fixtures(source)
+    build_raw_fixtures(source)

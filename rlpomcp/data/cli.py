@@ -53,11 +53,35 @@ def register(sub: argparse._SubParsersAction) -> None:
     _store_arg(p)
     p.set_defaults(func=cmd_fetch)
 
-    p = dsub.add_parser("ingest", help="add local glider files (any netCDF layout, ERDDAP .csvp/.csv, CSV)")
-    p.add_argument("paths", nargs="+", type=Path, help="files, or folders of one glider's dives")
+    p = dsub.add_parser(
+        "ingest",
+        help="add local glider files (any netCDF layout, ERDDAP .csvp/.csv, CSV, Slocum .sbd/.tbd/.dbd/.ebd/"
+        ".dcd/.ecd or DBD_ASC, SeaExplorer logs)",
+    )
+    p.add_argument(
+        "paths",
+        nargs="+",
+        type=Path,
+        help="files, or folders of one deployment's files (sub-folders included; its Slocum or SeaExplorer "
+        "logs are read together as one deployment)",
+    )
+    p.add_argument(
+        "--cache",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="folder of the Slocum sensor-list cache files (.cac); default: the files' folder, or a cac/ "
+        "or cache/ folder in it or beside it",
+    )
     p.add_argument("--replace", action="store_true", help="overwrite a dataset whose id already exists")
     p.add_argument("--append", action="store_true", help="merge into the existing dataset (more dives)")
-    p.add_argument("--as", dest="as_id", default=None, metavar="NEW_ID", help="land under this dataset id")
+    p.add_argument(
+        "--as",
+        dest="as_id",
+        default=None,
+        metavar="NEW_ID",
+        help="land under this dataset id (letters, digits, '_', '-', '.'; not starting with '.'; at most 64)",
+    )
     p.add_argument(
         "--columns",
         default=None,
@@ -87,7 +111,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         _store_arg(p)
         p.set_defaults(func=func)
 
-    p = dsub.add_parser("verify", help="re-hash the files against the manifest (exit 1 if any differ)")
+    p = dsub.add_parser(
+        "verify",
+        help="re-hash the files against the manifest and name leftovers of unfinished writes (exit 1 if any)",
+    )
+    p.add_argument(
+        "--repair",
+        action="store_true",
+        help="delete the leftovers of unfinished writes (a parquet no manifest entry names, files left in "
+        ".tmp/ by a process that is gone); a file that differs from the manifest is only reported",
+    )
     _store_arg(p)
     p.set_defaults(func=cmd_verify)
 
@@ -193,6 +226,7 @@ def cmd_ingest(args: argparse.Namespace) -> int:
         append=args.append,
         columns=columns,
         held_out=held,
+        cache_dir=args.cache,
     )
     for r in results:
         e, q = r.entry, r.entry.quality
@@ -210,12 +244,15 @@ def cmd_ingest(args: argparse.Namespace) -> int:
             else "nothing was ingested: no data files given"
         )
     for f in failures:
-        print(f"  {'skipped' if f.skipped else 'not ingested'} {f.source}: {f.reason}", file=sys.stderr)
+        what = "partly read" if f.partial else "skipped" if f.skipped else "not ingested"
+        print(f"  {what} {f.source}: {f.reason}", file=sys.stderr)
     if not results:
+        if errors:
+            raise UsageError(f"nothing was ingested: {errors[0].reason}")
+        first = failures[0]
         raise UsageError(
-            f"nothing was ingested: {(errors or failures)[0].reason}"
-            if failures
-            else "nothing was ingested: no data files given"
+            f"nothing was ingested: no readable glider data among {len(failures)} files "
+            f"(first: {first.source}: {first.reason})"
         )
     return 1 if errors else 0
 
@@ -321,13 +358,18 @@ def cmd_verify(args: argparse.Namespace) -> int:
     store = CorpusStore(args.store or default_store_path())
     if not store.exists():
         raise UsageError(f"{store.root} has no manifest.json; nothing to verify")
+    if args.repair:
+        for path, why in store.repair():
+            print(f"removed {path.relative_to(store.root)}: {why}")
     problems = store.verify()
     for p in problems:
         print(f"{p.dataset_id}: {p.problem}")
     n = len(store.load_manifest().datasets)
     if problems:
+        hint = "" if args.repair else "; `--repair` removes leftovers of unfinished writes"
         print(
-            f"{len(problems)} of {n} datasets do not match the manifest; re-fetch or re-ingest them",
+            f"{len(problems)} problems in {store.root} ({n} datasets): re-fetch or re-ingest a dataset "
+            f"that differs from the manifest{hint}",
             file=sys.stderr,
         )
         return 1

@@ -95,8 +95,17 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
     """Build the shipped datasets the store lacks, holds damaged, or holds as landed by other landing rules
     (an older rlpomcp) into it; returns the ids (re)built."""
     manifest = store.load_manifest()
-    if "pinned" not in manifest.split:
-        store.update_manifest(lambda m: m.split.setdefault("pinned", dict(PINNED)))
+
+    def pin(m: Manifest) -> None:  # a shipped pin applies to a shipped dataset not yet in the store
+        pinned = m.split.setdefault("pinned", {})
+        for ds, p in PINNED.items():
+            if ds not in pinned and ds not in m.datasets:
+                pinned[ds] = dict(p)
+
+    if any(ds not in manifest.split.get("pinned", {}) and ds not in manifest.datasets for ds in PINNED) or (
+        "pinned" not in manifest.split
+    ):
+        manifest = store.update_manifest(pin)
     rules = rules_fingerprint()
 
     def needs_landing(entry: ManifestEntry | None) -> bool:
@@ -105,9 +114,13 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
         return entry.server == EMBEDDED_SERVER and entry.landed_with != rules
 
     missing = [ds for ds in embedded_ids() if needs_landing(manifest.datasets.get(ds))]
-    for ds in missing:
+    for ds in list(missing):
         traj = read_embedded(ds)
-        land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
+        try:
+            land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
+        except DataError as err:  # its rows are already in the store under a person's own id
+            log.warning("shipped dataset %s not landed: %s", ds, err)
+            missing.remove(ds)
     if missing or any(e.held_out is None for e in manifest.datasets.values()):
         record_split(store)
     return missing
@@ -131,7 +144,10 @@ class IngestFailure:
     source: str
     reason: str
     skipped: bool = False
-    """True for a file of a folder that is not a data file (a README, a PROVENANCE): not an error."""
+    """True for a file of a folder that is not a data file (a README, a PROVENANCE), or a defective
+    file of a deployment whose other files landed: reported, not an error."""
+    partial: bool = False
+    """True when the file was read but some of its records were dropped (e.g. corrupt timestamps)."""
 
 
 def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
@@ -160,38 +176,89 @@ def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
     )
 
 
-def _expand(paths: Sequence[Path]) -> tuple[list[Path], list[IngestFailure]]:
-    """Files of ``paths`` (a folder: its files, sorted); files of folders that are not data are skipped."""
-    from rlpomcp.data.readers import detect_format
+def _walk(folder: Path) -> list[Path]:
+    """Files under ``folder`` (sub-folders too), sorted, hidden ones left out."""
+    out = []
+    for p in sorted(folder.iterdir()):
+        if p.name.startswith("."):
+            continue
+        if p.is_dir():
+            out.extend(_walk(p))
+        elif p.is_file():
+            out.append(p)
+    return out
 
-    files, skipped = [], []
+
+def _expand(paths: Sequence[Path]) -> tuple[list[tuple[Path, str]], list[IngestFailure]]:
+    """``(file, format)`` of ``paths`` (a folder: every file under it, sorted); files of folders that are
+    not data, sensor-list caches and byte-for-byte copies of an earlier file (``x (1).sbd``) are left
+    out, the first two silently or as skipped, the copies as skipped."""
+    from rlpomcp.data.readers import detect_format
+    from rlpomcp.data.store import file_sha256
+
+    files, skipped, seen = [], [], {}
     for p in paths:
         if not p.exists():
             raise UsageError(f"{p}: no such file or folder")
-        if not p.is_dir():
-            files.append(p)
-            continue
-        for f in sorted(q for q in p.iterdir() if q.is_file() and not q.name.startswith(".")):
+        given = not p.is_dir()
+        for f in [p] if given else _walk(p):
             try:
-                detect_format(f)
-                files.append(f)
-            except DataError:
-                skipped.append(IngestFailure(str(f), "not a glider data file", skipped=True))
+                fmt = detect_format(f)
+            except DataError as err:
+                if given:
+                    fmt = "unknown"
+                else:
+                    why = str(err).removeprefix(f"{f}: ")
+                    ok = why.startswith("unknown format")
+                    skipped.append(
+                        IngestFailure(str(f), "not a glider data file" if ok else why, skipped=True)
+                    )
+                    continue
+            if fmt == "slocum-cache":
+                continue
+            digest = file_sha256(f)
+            if digest in seen:
+                skipped.append(
+                    IngestFailure(str(f), f"the same bytes as {seen[digest]} (a duplicate copy)", True)
+                )
+                continue
+            seen[digest] = f.name
+            files.append((f, fmt))
     return files, skipped
 
 
 def _read_groups(
-    paths: Sequence[Path], columns: dict[str, str] | None
+    paths: Sequence[Path], columns: dict[str, str] | None, cache_dir: Path | None = None
 ) -> tuple[dict[str, list[Trajectory]], list[IngestFailure]]:
+    """Trajectories by reader id. Raw logs (Slocum, SeaExplorer) of one given path are read together,
+    as one deployment; each other file is read alone."""
+    from rlpomcp.data.readers import RAW_FORMATS, read_raw
+
     groups: dict[str, list[Trajectory]] = OrderedDict()
-    files, failures = _expand(paths)
-    for p in files:
-        try:
-            traj = read_trajectory(p, columns=columns)
-        except (DataError, UsageError) as err:
-            failures.append(IngestFailure(str(p), str(err)))
-            continue
-        groups.setdefault(traj.id, []).append(traj)
+    failures: list[IngestFailure] = []
+    for given in paths:
+        files, skipped = _expand([given])
+        failures.extend(skipped)
+        raw: dict[str, list[Path]] = OrderedDict()
+        for f, fmt in files:
+            if fmt in RAW_FORMATS and not columns:
+                raw.setdefault(fmt, []).append(f)
+                continue
+            try:
+                traj = read_trajectory(f, columns=columns)
+            except (DataError, UsageError) as err:
+                failures.append(IngestFailure(str(f), str(err)))
+                continue
+            groups.setdefault(traj.id, []).append(traj)
+        for fmt, group in raw.items():
+            try:
+                read = read_raw(fmt, group, cache_dir=cache_dir)
+            except (DataError, UsageError) as err:
+                failures.append(IngestFailure(str(given), str(err)))
+                continue
+            for p in read.problems:
+                failures.append(IngestFailure(p.path, p.problem, skipped=True, partial=not p.skipped))
+            groups.setdefault(read.trajectory.id, []).append(read.trajectory)
     return groups, failures
 
 
@@ -205,21 +272,35 @@ def ingest_paths(
     append: bool = False,
     columns: dict[str, str] | None = None,
     held_out: bool | None = None,
+    cache_dir: Path | None = None,
 ) -> tuple[list[IngestResult], list[IngestFailure]]:
-    """Read local files (folders: every data file in them), merge those of one platform (same reader
-    id: Seaglider dives, NGDAC profiles), judge and land them (module docstring's rules).
+    """Read local files (folders: every data file under them), merge those of one platform (same reader
+    id: Seaglider dives, NGDAC profiles; a folder's Slocum or SeaExplorer logs are one deployment),
+    judge and land them (module docstring's rules).
 
-    ``held_out`` pins the landed dataset's side of the split (None: the hash rule decides).
+    ``held_out`` pins the landed dataset's side of the split (None: the hash rule decides);
+    ``cache_dir`` is the Slocum sensor-list cache folder (default: found beside the files).
     """
+    from rlpomcp.data.store import check_dataset_id
+
     if replace and append:
         raise UsageError("give --replace (overwrite) or --append (merge), not both")
-    groups, failures = _read_groups([Path(p) for p in paths], columns)
+    if as_id is not None:
+        check_dataset_id(as_id, "--as")
+    groups, failures = _read_groups([Path(p) for p in paths], columns, cache_dir)
     if as_id is not None and len(groups) > 1:
         raise UsageError(f"--as names one dataset, but the files hold {len(groups)}: {', '.join(groups)}")
     results = []
     existing = store.load_manifest().datasets
     for ident, parts in groups.items():
-        ds = as_id or ident
+        ds = as_id if as_id is not None else ident
+        try:
+            check_dataset_id(ds, "the files' own dataset id")
+        except UsageError as err:
+            failures.append(
+                IngestFailure(";".join(p.source for p in parts), f"{err}; name it with --as NEW_ID")
+            )
+            continue
         traj = _merge(parts, ds)
         action = "added"
         if ds in existing:
@@ -250,10 +331,13 @@ def ingest_paths(
                     )
                 )
                 continue
+            pinned_before = store.load_manifest().split.get("pinned", {}).get(ds)
             store.update_manifest(lambda m, ds=ds: _pin(m, ds, bool(held_out)))
         try:
             entry = land_trajectory(store, traj, server=server, source=traj.source, dataset_id=ds)
         except DataError as err:
+            if held_out is not None:  # nothing landed: the pin made for it goes too
+                store.update_manifest(lambda m, ds=ds, p=pinned_before: _unpin(m, ds, p))
             failures.append(IngestFailure(traj.source, str(err)))
             continue
         line = f"held out: {'yes' if entry.held_out else 'no'} ({entry.held_out_why})"
@@ -268,6 +352,25 @@ def _pin(manifest: Manifest, dataset_id: str, held_out: bool) -> None:
         "held_out": held_out,
         "why": "by data ingest --held-out",
     }
+
+
+def _unpin(manifest: Manifest, dataset_id: str, before: dict[str, Any] | None) -> None:
+    pinned = manifest.split.setdefault("pinned", {})
+    if before is None:
+        pinned.pop(dataset_id, None)
+    else:
+        pinned[dataset_id] = before
+
+
+def corpus_order(dataset_id: str) -> tuple[int, str]:
+    """Sort key of a deployment in the window pools: ``(generation, id)``.
+
+    The first shipped corpus (generation 1) and every dataset a person adds sort by id, as before;
+    deployments shipped later (generation 2, ...) come after them, so that adding shipped deployments
+    appends windows to each split and never renumbers an existing one.
+    """
+    meta = embedded_index().get(dataset_id)
+    return (int(meta.get("generation", 1)) if meta else 1, dataset_id)
 
 
 def record_split(store: CorpusStore) -> dict[str, Any]:

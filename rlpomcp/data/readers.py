@@ -10,6 +10,10 @@ Formats, recognised by content (:func:`detect_format`), never by folder:
   given as a path (``.gz`` or not), raw bytes (gzipped or not) or text (a server reply body).
 * **plain CSV** whose column names are known (``time``, ``latitude``, ``depth_m``, ``temperature_C``...)
   or mapped with ``columns={"time": "my_time", ...}`` (``data ingest --columns``).
+* **raw glider logs**, read a deployment's files at once (:func:`read_raw`): Slocum binaries
+  ``.sbd/.tbd``, ``.dbd/.ebd``, ``.dcd/.ecd`` and DBD_ASC text (:mod:`rlpomcp.data.slocum`), SeaExplorer
+  navigation + payload logs (:mod:`rlpomcp.data.seaexplorer`). A defective file among them is skipped
+  and named in a :class:`FileProblem`, never fatal for the rest.
 
 Every reader renames variables to the canonical ``temperature, salinity, conductivity, chlorophyll``,
 turns pressure into depth with ``gsw.z_from_p`` when the file has no depth, normalises units and
@@ -27,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import gsw
 import numpy as np
@@ -96,6 +100,22 @@ class Trajectory:
         return tuple(v for v in VARIABLES if v in self.table.columns and self.table[v].notna().any())
 
 
+class FileProblem(NamedTuple):
+    """A file of a deployment that was skipped, or only partly read, and why (one line)."""
+
+    path: str
+    problem: str
+    skipped: bool
+    """True: nothing of the file was used; False: some of its records were dropped."""
+
+
+class RawRead(NamedTuple):
+    """A deployment read from its raw logs, and the problems met in its files."""
+
+    trajectory: Trajectory
+    problems: tuple[FileProblem, ...]
+
+
 def _canonical_units(units: str | bytes | None, column: str) -> str:
     if isinstance(units, bytes | np.bytes_):
         units = bytes(units).decode("utf-8", "replace")
@@ -139,6 +159,16 @@ def _finish(ident: str, columns: dict, units: dict, source: str, attrs: dict | N
     table, report = clean_table(table, source)
     units = {c: units[c] for c in table.columns}
     return Trajectory(ident, table, units, source, report, dict(attrs or {}))
+
+
+def finish_columns(
+    ident: str, columns: dict, units: dict, source: str, attrs: dict | None = None
+) -> Trajectory:
+    """A cleaned trajectory from canonical-named arrays (``time`` as epoch seconds or datetimes).
+
+    Shapes: every column ``(n,)``.
+    """
+    return _finish(ident, columns, units, source, attrs)
 
 
 def _text_of(source: str | Path | bytes) -> tuple[str, str]:
@@ -302,27 +332,46 @@ def read_netcdf4(path: str | Path) -> Trajectory:
 
 
 #: Format names :func:`detect_format` returns.
-FORMATS = ("netcdf", "erddap-csv", "csv")
+FORMATS = ("netcdf", "erddap-csv", "csv", "slocum-binary", "slocum-ascii", "seaexplorer", "slocum-cache")
+#: Formats whose files are read a deployment at a time (:func:`read_raw`).
+RAW_FORMATS = ("slocum-binary", "slocum-ascii", "seaexplorer")
+_UNKNOWN = ("unknown format; give a netCDF, ERDDAP .csvp/.csv, CSV, Slocum (.sbd/.tbd/.dbd/.ebd/.dcd/.ecd, "
+            "DBD_ASC) or SeaExplorer log file")  # fmt: skip
 
 
 def detect_format(path: Path) -> str:
-    """``netcdf``, ``erddap-csv`` (``.csvp`` or ``.csv`` with a units row) or ``csv`` from the bytes."""
+    """The format of a file from its bytes: one of :data:`FORMATS` (``slocum-cache``: a sensor-list
+    ``.cac`` file, read with the binaries it describes). DataError for anything else."""
+    from rlpomcp.data.seaexplorer import seaexplorer_kind
+    from rlpomcp.data.slocum import slocum_kind
+
     with path.open("rb") as f:
         head = f.read(4096)
+    if not head:
+        raise DataError(f"{path}: an empty file")
     if head[:3] == b"CDF" or head[:8] == b"\x89HDF\r\n\x1a\n":
         return "netcdf"
+    kind = slocum_kind(head, path)
+    if kind is not None:
+        return "slocum-ascii" if kind == "ascii" else "slocum-binary"
     if head[:2] == b"\x1f\x8b":
         try:
             with gzip.open(path, "rb") as g:
                 head = g.read(4096)
         except (OSError, EOFError, zlib.error) as exc:
             raise DataError(f"{path}: damaged gzip file ({exc})") from exc
+    if seaexplorer_kind(head) is not None:
+        return "seaexplorer"
+    if re.fullmatch(r"\.[a-z][bc]d", path.suffix.lower()):
+        raise DataError(f"{path}: named like a Slocum file but not a valid DBD file (no dbd_label header)")
+    if head.startswith(b"s: T ") or head.startswith(b"s: F "):
+        return "slocum-cache"
     try:
         lines = head.decode("utf-8").splitlines()
     except UnicodeDecodeError:
-        raise DataError(f"{path}: unknown format; give a netCDF, ERDDAP .csvp/.csv or CSV file") from None
+        raise DataError(f"{path}: {_UNKNOWN}") from None
     if not lines or "," not in lines[0]:
-        raise DataError(f"{path}: unknown format; give a netCDF, ERDDAP .csvp/.csv or CSV file")
+        raise DataError(f"{path}: {_UNKNOWN}")
     if _HEADER.match(lines[0].split(",")[0]) or (len(lines) > 1 and "UTC" in lines[1].split(",")):
         return "erddap-csv"
     return "csv"
@@ -332,6 +381,24 @@ def _is_netcdf(path: Path) -> bool:
     with path.open("rb") as f:
         head = f.read(8)
     return head[:3] == b"CDF" or head == b"\x89HDF\r\n\x1a\n"
+
+
+def read_raw(
+    fmt: str, paths: Sequence[Path], *, cache_dir: Path | None = None, dataset_id: str | None = None
+) -> RawRead:
+    """A deployment's raw logs of one format of :data:`RAW_FORMATS` read together (flight and science
+    files joined, navigation and payload joined); ``cache_dir`` is the Slocum sensor-list cache folder
+    (default: found beside the files, :func:`rlpomcp.data.slocum.find_cache_dir`)."""
+    from rlpomcp.data.seaexplorer import read_seaexplorer
+    from rlpomcp.data.slocum import read_dbd_ascii, read_slocum_binary
+
+    if fmt == "slocum-binary":
+        return read_slocum_binary(paths, cache_dir, dataset_id)
+    if fmt == "slocum-ascii":
+        return read_dbd_ascii(paths, dataset_id)
+    if fmt == "seaexplorer":
+        return read_seaexplorer(paths, dataset_id)
+    raise UsageError(f"read_raw: format {fmt!r} is not one of {', '.join(RAW_FORMATS)}")
 
 
 def read_trajectory(path: str | Path, columns: dict[str, str] | None = None) -> Trajectory:
@@ -350,4 +417,10 @@ def read_trajectory(path: str | Path, columns: dict[str, str] | None = None) -> 
     fmt = detect_format(path)
     if fmt == "netcdf":
         return read_netcdf(path)
+    if fmt in RAW_FORMATS:
+        return read_raw(fmt, [path]).trajectory
+    if fmt == "slocum-cache":
+        raise DataError(
+            f"{path}: a Slocum sensor-list cache file; ingest the .sbd/.tbd/... files it describes"
+        )
     return read_erddap_csv(path)

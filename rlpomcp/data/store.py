@@ -42,6 +42,59 @@ except ImportError:  # pragma: no cover - not POSIX
 
 MANIFEST_VERSION = 1
 ENV_STORE = "RLPOMCP_STORE"
+#: What a dataset id may be: letters, digits, ``_ - .``, not starting with ``.``, 1 to 64 characters.
+DATASET_ID_PATTERN = r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,63}"
+_DATASET_ID = re.compile(DATASET_ID_PATTERN)
+
+
+def check_dataset_id(dataset_id: str, what: str = "dataset id") -> str:
+    """``dataset_id`` if it matches :data:`DATASET_ID_PATTERN`, else a one-line UsageError saying why.
+
+    Ids name files and appear in window ids (``<dataset>/<variable>/<index>``): a ``/``, a leading
+    ``.`` or a name longer than a file system allows would corrupt the store or those ids.
+    """
+    from rlpomcp.errors import UsageError
+
+    if _DATASET_ID.fullmatch(dataset_id or ""):
+        return dataset_id
+    shown = dataset_id if len(dataset_id) <= 40 else dataset_id[:37] + "..."
+    if not dataset_id:
+        why = "it is empty"
+    elif len(dataset_id) > 64:
+        why = f"it has {len(dataset_id)} characters (at most 64)"
+    elif dataset_id.startswith("."):
+        why = "it starts with '.'"
+    else:
+        bad = sorted({c for c in dataset_id if not (c.isascii() and (c.isalnum() or c in "_-."))})
+        why = "it holds " + " ".join(repr(c) for c in bad)
+    raise UsageError(
+        f"{what} {shown!r} is not allowed: {why}; use letters, digits, '_', '-' and '.', "
+        "not starting with '.', at most 64 characters"
+    )
+
+
+def content_sha256(table: pd.DataFrame) -> str:
+    """A hash of a table's rows: time (ms), position, depth and variables as float32, in canonical order.
+
+    float32 is what the shipped corpus stores, so the same samples hash alike whether they came from
+    the shipped parquet or from the original files read again. Shapes: ``table`` ``(rows, k)``.
+    """
+    import numpy as np
+
+    from rlpomcp.data.clean import COORDS, VARIABLES
+
+    h = hashlib.sha256()
+    for c in (*COORDS, *VARIABLES):
+        if c not in table.columns or (c in VARIABLES and not table[c].notna().any()):
+            continue
+        h.update(c.encode() + b"\0")
+        if c == "time":
+            t = pd.to_datetime(table[c], utc=True)
+            ms = ((t - pd.Timestamp(0, tz="UTC")) // pd.Timedelta(1, "ms")).to_numpy(np.int64)
+            h.update(ms.tobytes())
+        else:
+            h.update(table[c].to_numpy(np.float64).astype(np.float32).tobytes())
+    return h.hexdigest()
 
 
 def default_store_path() -> Path:
@@ -115,6 +168,9 @@ class ManifestEntry:
     """Why it is on that side (the pin or the hash fraction)."""
     rows_dropped: dict[str, int] = field(default_factory=dict)
     """Rows the quality row rules dropped when it landed, per rule."""
+    content_sha256: str = ""
+    """Hash of its rows (:func:`content_sha256`): a dataset with the same rows under another id is
+    refused (empty: landed before it was recorded; computed when first needed)."""
     landed_with: str = ""
     """Fingerprint of the landing rules it went through (:func:`rlpomcp.data.quality.rules_fingerprint`;
     empty: landed before fingerprints were recorded). A shipped dataset landed by other rules is landed again
@@ -125,6 +181,10 @@ class ManifestEntry:
     def from_dict(cls, d: dict[str, Any]) -> ManifestEntry:
         """Build from a manifest dict; a key this version does not know is a UsageError, not dropped."""
         return load_dataclass(cls, d, f"manifest entry {d.get('dataset_id', '?')}")
+
+
+class DuplicateError(Exception):
+    """Raised by :meth:`CorpusStore.put` for rows that another dataset of the store already holds."""
 
 
 class VerifyProblem(NamedTuple):
@@ -163,6 +223,24 @@ class Manifest:
             quality_config=dict(d.get("quality_config", {})),
             version=int(d.get("version", MANIFEST_VERSION)),
         )
+
+
+def _writer_alive(name: str) -> bool:
+    """True when the process in a ``.tmp`` file name (``<id>.<pid>.<thread>[.suffix].part``,
+    ``manifest.<pid>.<thread>.json``) still runs; this process counts as running."""
+    found = re.findall(r"\.(\d+)\.(\d+)(?=\.|$)", name)
+    if not found:
+        return False
+    pid = int(found[-1][0])
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
 
 
 def _fsync_write(path: Path, data: bytes) -> None:
@@ -277,8 +355,10 @@ class CorpusStore:
         Shapes:
             table: ``(rows, k)`` with ``time`` (UTC), ``latitude``, ``longitude`` and variable columns.
         """
+        check_dataset_id(dataset_id)
         self._ensure_dirs()
         rel = f"datasets/{safe_name(dataset_id)}.parquet"
+        content = content_sha256(table)
         tmp = self.tmp_path(dataset_id, ".parquet")
         table.reset_index(drop=True).to_parquet(tmp, index=False)
         with tmp.open("rb") as f:
@@ -308,12 +388,17 @@ class CorpusStore:
             cleaning=dict(cleaning or {}),
             attrs=dict(attrs or {}),
             rows_dropped=dict(rows_dropped or {}),
+            content_sha256=content,
             landed_with=landed_with,
         )
 
         def add(manifest: Manifest) -> None:
             from rlpomcp.data.split import decide, overlapping
 
+            same = self._same_rows(manifest, content, dataset_id)
+            if same is not None:
+                tmp.unlink(missing_ok=True)
+                raise DuplicateError(same)
             old = manifest.datasets.get(dataset_id)
             pinned = manifest.split.get("pinned") or {}
             twin = overlapping(entry, manifest.datasets)
@@ -330,6 +415,23 @@ class CorpusStore:
         self.update_manifest(add)
         return entry
 
+    def _same_rows(self, manifest: Manifest, content: str, dataset_id: str) -> str | None:
+        """The id of another dataset of ``manifest`` whose rows hash to ``content`` (None if none).
+
+        Entries landed before the hash was recorded get it computed from their file, and kept.
+        """
+        for e in manifest.datasets.values():
+            if not e.content_sha256 and self.entry_problem(e, rehash=False) is None:
+                e.content_sha256 = content_sha256(pd.read_parquet(self.root / e.file))
+        return next(
+            (
+                ds
+                for ds, e in sorted(manifest.datasets.items())
+                if ds != dataset_id and e.content_sha256 == content
+            ),
+            None,
+        )
+
     def entries(self) -> list[ManifestEntry]:
         """Every dataset of the manifest, sorted by id."""
         return [e for _, e in sorted(self.load_manifest().datasets.items())]
@@ -340,20 +442,41 @@ class CorpusStore:
         return pd.read_parquet(self.root / entry.file)
 
     def verify(self) -> list[VerifyProblem]:
-        """Re-hash every file against the manifest; also name parquet files the manifest does not list."""
+        """Re-hash every file against the manifest; also name the orphans of unfinished writes
+        (:meth:`orphans`)."""
         manifest = self.load_manifest()
         problems = [
             VerifyProblem(ds, why)
             for ds, e in sorted(manifest.datasets.items())
             if (why := self.entry_problem(e)) is not None
         ]
+        for path, why in self.orphans(manifest):
+            problems.append(VerifyProblem(path.stem if path.parent == self.data_dir else path.name, why))
+        return problems
+
+    def orphans(self, manifest: Manifest | None = None) -> list[tuple[Path, str]]:
+        """Leftovers of writes that never finished: parquet files no manifest entry names, and files
+        under ``.tmp/`` (a manifest or parquet being written) whose writing process is gone."""
+        manifest = manifest or self.load_manifest()
         listed = {e.file for e in manifest.datasets.values()}
+        out = []
         if self.data_dir.is_dir():
             for p in sorted(self.data_dir.glob("*.parquet")):
-                rel = f"datasets/{p.name}"
-                if rel not in listed:
-                    problems.append(VerifyProblem(p.stem, "file not in the manifest (an unfinished write?)"))
-        return problems
+                if f"datasets/{p.name}" not in listed:
+                    out.append((p, "file not in the manifest (an unfinished write?)"))
+        if self.tmp_dir.is_dir():
+            for p in sorted(self.tmp_dir.iterdir()):
+                if p.is_file() and not _writer_alive(p.name):
+                    out.append((p, "left in .tmp/ by a write that never finished"))
+        return out
+
+    def repair(self) -> list[tuple[Path, str]]:
+        """Delete the orphans of :meth:`orphans` (under the lock); returns what went."""
+        with self.locked():
+            gone = self.orphans()
+            for p, _ in gone:
+                p.unlink(missing_ok=True)
+        return gone
 
     def read(self, dataset_id: str) -> Trajectory:
         """The stored dataset as a :class:`~rlpomcp.data.readers.Trajectory` (KeyError if unknown)."""
@@ -385,6 +508,8 @@ def land_trajectory(
 
     Without ``config`` the thresholds are those recorded in the manifest by ``data review`` (else defaults).
     Its side of the split is decided on first landing and kept on a replace (:mod:`rlpomcp.data.split`).
+    Rows that another dataset already holds are refused (DataError naming it): the same samples under
+    two ids could land on both sides of the split.
     """
     from rlpomcp.errors import DataError
 
@@ -398,15 +523,21 @@ def land_trajectory(
             f"{config.min_salinity:g} ({dropped}); is the glider in the water?"
         )
     verdict = assess(table, config, dataset_id=ds, reject_list=read_reject_list(store.reject_path))
-    return store.put(
-        ds,
-        table,
-        server=server,
-        source=source or traj.source,
-        units=traj.units,
-        quality=verdict.to_dict(),
-        cleaning=asdict(traj.cleaning),
-        attrs=dict(traj.attrs),
-        rows_dropped=dropped,
-        landed_with=rules_fingerprint(),
-    )
+    try:
+        return store.put(
+            ds,
+            table,
+            server=server,
+            source=source or traj.source,
+            units=traj.units,
+            quality=verdict.to_dict(),
+            cleaning=asdict(traj.cleaning),
+            attrs=dict(traj.attrs),
+            rows_dropped=dropped,
+            landed_with=rules_fingerprint(),
+        )
+    except DuplicateError as dup:
+        raise DataError(
+            f"{ds}: its rows are those of dataset {dup.args[0]!r}, already in the store (same content "
+            f"hash); nothing was written: the same samples under two ids could sit on both sides of the split"
+        ) from None

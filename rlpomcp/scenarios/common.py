@@ -5,14 +5,18 @@ else a hash of its id) for every variable, recorded in the store's manifest. A v
 windows come from the training deployments that carry it, its held-out windows from the held-out ones;
 no deployment is on both sides, and adding a dataset moves nobody. :func:`describe_split` prints it.
 
-**Windows of a split** are enumerable (:func:`list_windows`): per variable, deployments in id order,
-each deployment's windows in along-track order, cut with a fixed phase (split seed 0). Each has a stable
-id ``<dataset>/<variable>/<index>`` (``index`` counts that deployment's windows of that variable). When
-the variable is drawn, the pool is the variables' lists interleaved round-robin (one of each in turn),
-so that consecutive seeds visit every sensor. **Seeds pick windows without replacement**: seed ``k``
-builds window ``k mod n`` of the pool of ``n`` windows, so seeds ``0 .. n-1`` give ``n`` distinct
-worlds, and seed ``k >= n`` wraps around (``info["pass"] = k // n`` says how many times). A dataset
-and window can also be named (``make_world(spec, seed, split, dataset=..., window=...)``).
+**Windows of a split** are enumerable (:func:`list_windows`): per variable, deployments in corpus order
+(:func:`~rlpomcp.data.corpus.corpus_order`: the first shipped corpus and every added dataset by id, then
+the deployments shipped later, by generation and id), each deployment's windows in along-track order,
+cut with a fixed phase (split seed 0). Each has a stable id ``<dataset>/<variable>/<index>`` (``index``
+counts that deployment's windows of that variable). When the variable is drawn, the pool is the
+variables' lists interleaved round-robin (one of each in turn), so that consecutive seeds visit every
+sensor, one generation after another: a later generation's windows come after every earlier one's, so
+shipping more deployments never renumbers an existing window. **Seeds pick windows without
+replacement**: seed ``k`` builds window ``k mod n`` of the pool of ``n`` windows, so seeds
+``0 .. n-1`` give ``n`` distinct worlds, and seed ``k >= n`` wraps around (``info["pass"] = k // n``
+says how many times). A dataset and window can also be named
+(``make_world(spec, seed, split, dataset=..., window=...)``).
 
 **A world from a window** (:func:`world_from_window`):
 
@@ -40,7 +44,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from rlpomcp.data.corpus import DEFAULT_SPLIT_SEED, corpus_entries, corpus_trajectories
+from rlpomcp.data.corpus import DEFAULT_SPLIT_SEED, corpus_entries, corpus_order, corpus_trajectories
 from rlpomcp.data.quality import QualityConfig
 from rlpomcp.data.store import ManifestEntry
 from rlpomcp.data.windows import Window, WindowConfig, cut_windows
@@ -105,7 +109,9 @@ class SplitPlan:
 
 
 def _carriers(variable: str) -> list[ManifestEntry]:
-    return sorted((e for e in corpus_entries() if variable in e.variables), key=lambda e: e.dataset_id)
+    return sorted(
+        (e for e in corpus_entries() if variable in e.variables), key=lambda e: corpus_order(e.dataset_id)
+    )
 
 
 def plan_split(scenario: GliderScenario, variable: str, split_seed: int = DEFAULT_SPLIT_SEED) -> SplitPlan:
@@ -141,7 +147,7 @@ def quality_config() -> QualityConfig:
 def window_pool(
     scenario: GliderScenario, variable: str, split: str, split_seed: int = DEFAULT_SPLIT_SEED
 ) -> tuple[Window, ...]:
-    """All windows of ``variable`` on one side of the split, deployments in id order.
+    """All windows of ``variable`` on one side of the split, deployments in corpus order.
 
     Cached per process and per corpus content (ids, sides and file hashes), so a corpus that changes
     (a new ingest) is cut again.
@@ -205,8 +211,11 @@ def seed_pool(
         return list(window_pool(scenario, variant, split, split_seed))
     lists = [window_pool(scenario, v, split, split_seed) for v in _drawable(scenario, split, split_seed)]
     out: list[Window] = []
-    for i in range(max((len(x) for x in lists), default=0)):
-        out.extend(x[i] for x in lists if i < len(x))
+    generations = sorted({corpus_order(w.trajectory_id)[0] for x in lists for w in x})
+    for g in generations:
+        part = [[w for w in x if corpus_order(w.trajectory_id)[0] == g] for x in lists]
+        for i in range(max((len(x) for x in part), default=0)):
+            out.extend(x[i] for x in part if i < len(x))
     return out
 
 
