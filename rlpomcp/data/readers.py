@@ -55,7 +55,8 @@ ALIASES = {
 }  # fmt: skip
 #: Unit spellings -> the one this package records.
 UNIT_ALIASES = {
-    "celsius": "degC", "degrees_celsius": "degC", "degc": "degC", "deg_c": "degC",
+    "celsius": "degC", "degrees_celsius": "degC", "degree_celsius": "degC", "degc": "degC", "deg_c": "degC",
+    "s.m-1": "S/m",
     "1": "PSU", "1e-3": "PSU", "psu": "PSU", "pss-78": "PSU",
     "s/m": "S/m", "s m-1": "S/m", "s m^-1": "S/m", "dbar": "dbar", "decibar": "dbar",
     "m": "m", "meters": "m", "metres": "m", "degrees_north": "degrees_north", "degrees_east": "degrees_east",

@@ -154,6 +154,50 @@ def _rotate(xy: np.ndarray, angle: float) -> np.ndarray:
     return xy @ np.array([[c, -s], [s, c]])
 
 
+@dataclass(frozen=True)
+class CutReport:
+    """What cutting one variable of one trajectory gave, and what it rejected.
+
+    Attributes:
+        windows: the windows kept.
+        valid_rows: rows with a valid reading (and within ``max_depth``).
+        rejected: blocks rejected per rule: ``points`` (too few samples), ``span`` (long side under
+            ``min_span``), ``constant``, ``range`` (value range under ``min_range``).
+        positions: distinct horizontal positions among the valid rows (rounded to 1 m).
+        spacing_m: median distance between consecutive distinct positions, metres (0 with fewer than 2).
+    """
+
+    windows: tuple[Window, ...]
+    valid_rows: int
+    rejected: dict[str, int]
+    positions: int = 0
+    spacing_m: float = 0.0
+
+    def why_none(self, config: WindowConfig) -> str:
+        """One phrase saying why no window came out (empty when some did)."""
+        if self.windows:
+            return ""
+        depth = f" above {config.max_depth:g} m" if config.max_depth is not None else ""
+        if self.valid_rows < config.min_points:
+            return f"only {self.valid_rows} valid samples{depth}; a window needs {config.min_points}"
+        names = {
+            "points": f"fewer than {config.min_points} samples",
+            "span": f"a long side under {config.min_span:g} m",
+            "constant": "a constant value",
+            "range": f"a value range under {config.min_range:g}",
+        }
+        total = sum(self.rejected.values())
+        parts = [f"{n} with {names[k]}" for k, n in self.rejected.items() if n]
+        text = f"all {total} blocks of up to {config.extent:g} m rejected: {', '.join(parts)}"
+        if self.rejected.get("span") and self.spacing_m > config.extent:
+            text += (
+                f"; its {self.valid_rows} samples sit at only {self.positions} distinct positions a median "
+                f"{self.spacing_m:.0f} m apart (profiles stamped with one position each, e.g. bin-averaged), "
+                f"farther apart than the {config.extent:g} m window, so a block holds one vertical profile"
+            )
+        return text
+
+
 def cut_windows(
     trajectory: Trajectory,
     variable: str,
@@ -165,6 +209,17 @@ def cut_windows(
 
     Deterministic per ``seed`` (it sets the phase of the window boundaries); see the module docstring.
     """
+    return list(cut_report(trajectory, variable, config, seed, rows).windows)
+
+
+def cut_report(
+    trajectory: Trajectory,
+    variable: str,
+    config: WindowConfig = WindowConfig(),  # noqa: B008 (frozen, immutable)
+    seed: int = 0,
+    rows: tuple[int, int] | None = None,
+) -> CutReport:
+    """:func:`cut_windows` with what it rejected and why (:class:`CutReport`)."""
     table = trajectory.table
     if variable not in table.columns:
         raise UsageError(
@@ -177,7 +232,7 @@ def cut_windows(
         ok &= part["depth"].to_numpy() <= config.max_depth
     valid = np.flatnonzero(ok)
     if len(valid) < config.min_points:
-        return []
+        return CutReport((), len(valid), {})
     row_ids = start + valid
     sub = part.iloc[valid]
     lat, lon = sub["latitude"].to_numpy(), sub["longitude"].to_numpy()
@@ -240,4 +295,8 @@ def cut_windows(
         "%s/%s rows %d-%d: %d windows of %.0f m, rejected %s",
         trajectory.id, variable, start, stop, len(windows), config.extent, rejected,
     )  # fmt: skip
-    return windows
+    distinct = np.unique(np.round(xy), axis=0, return_index=True)[1]
+    places = xy[np.sort(distinct)]
+    gaps = np.hypot(*np.diff(places, axis=0).T) if len(places) > 1 else np.zeros(0)
+    spacing = float(np.median(gaps)) if len(gaps) else 0.0
+    return CutReport(tuple(windows), len(valid), rejected, len(places), spacing)

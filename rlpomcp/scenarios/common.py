@@ -255,16 +255,50 @@ def describe_split(scenario: GliderScenario, split_seed: int = DEFAULT_SPLIT_SEE
         for side, pieces in (("train", plan.train), ("test", plan.test)):
             pool = window_pool(scenario, variable, side, split_seed)
             distinct += len(pool) if side == "test" else 0
-            lines.append(f"    {side}: {len(pool)} windows")
+            lines.append(f"    {side}: {len(pool)} windows from {len(pieces)} deployments")
+            by_units: dict[str, list[tuple[str, int]]] = {}
             for p in pieces:
                 e = entries[p.trajectory_id]
                 n = sum(w.trajectory_id == p.trajectory_id for w in pool)
+                units = e.units.get(variable, "?")
+                by_units.setdefault(units, []).append((p.trajectory_id, n))
+                why = f"; 0 windows: {_why_no_windows(scenario, variable, p)}" if n == 0 else ""
                 lines.append(
-                    f"      {p.trajectory_id}: {n} windows, {e.units.get(variable, '?')}, "
-                    f"{e.time_start[:16]} to {e.time_end[:16]} UTC ({e.held_out_why})"
+                    f"      {p.trajectory_id}: {n} windows, {units}, "
+                    f"{e.time_start[:16]} to {e.time_end[:16]} UTC ({e.held_out_why}){why}"
                 )
+            if len(by_units) > 1 or variable == "chlorophyll":
+                lines.append("      " + _units_line(by_units))
     lines.append(f"  held-out windows in all: {distinct} distinct")
     return "\n".join(lines)
+
+
+#: What a unit of a glider variable means, where it needs saying.
+UNIT_NOTES = {
+    "counts": "raw fluorometer counts, no calibration applied",
+    "mg m-3": "calibrated chlorophyll-a",
+}
+
+
+def _units_line(by_units: dict[str, list[tuple[str, int]]]) -> str:
+    """Which units the windows of one side were rescaled to [0, 1] from, with their windows."""
+    parts = []
+    for units, items in sorted(by_units.items()):
+        note = f" ({UNIT_NOTES[units]})" if units in UNIT_NOTES else ""
+        n = sum(k for _, k in items)
+        parts.append(f"{units}{note}: {n} windows of {', '.join(ds for ds, _ in items)}")
+    return "each window rescaled to [0, 1] from its own range, in " + "; ".join(parts)
+
+
+def _why_no_windows(scenario: GliderScenario, variable: str, piece: Piece) -> str:
+    """Why a deployment gave no window of ``variable`` (:meth:`~rlpomcp.data.windows.CutReport.why_none`)."""
+    from rlpomcp.data.windows import cut_report
+
+    config = window_config(scenario, variable)
+    trajectory = corpus_trajectories().get(piece.trajectory_id)
+    return cut_report(trajectory, variable, config, DEFAULT_SPLIT_SEED, (piece.start, piece.stop)).why_none(
+        config
+    )
 
 
 def _axis(length: float, spacing: float, n_max: int, n_min: int, cover: bool = False) -> tuple[float, int]:
