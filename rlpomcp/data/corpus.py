@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import tempfile
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
@@ -176,6 +177,10 @@ def _merge(parts: Sequence[Trajectory], ident: str) -> Trajectory:
     )
 
 
+#: A copy's name as browsers and file managers make it: ``x (1).sbd``.
+_COPY = re.compile(r" \(\d+\)(\.[^.]*)*$")
+
+
 def _walk(folder: Path) -> list[Path]:
     """Files under ``folder`` (sub-folders too), sorted, hidden ones left out."""
     out = []
@@ -201,7 +206,7 @@ def _expand(paths: Sequence[Path]) -> tuple[list[tuple[Path, str]], list[IngestF
         if not p.exists():
             raise UsageError(f"{p}: no such file or folder")
         given = not p.is_dir()
-        for f in [p] if given else _walk(p):
+        for f in [p] if given else sorted(_walk(p), key=lambda q: (bool(_COPY.search(q.name)), q)):
             try:
                 fmt = detect_format(f)
             except DataError as err:

@@ -371,11 +371,19 @@ def detect_format(path: Path) -> str:
         lines = head.decode("utf-8").splitlines()
     except UnicodeDecodeError:
         raise DataError(f"{path}: {_UNKNOWN}") from None
-    if not lines or "," not in lines[0]:
+    if not lines or "," not in lines[0] or (len(lines) > 2 and not _same_width(lines[0], lines[1])):
         raise DataError(f"{path}: {_UNKNOWN}")
     if _HEADER.match(lines[0].split(",")[0]) or (len(lines) > 1 and "UTC" in lines[1].split(",")):
         return "erddap-csv"
     return "csv"
+
+
+def _same_width(header: str, row: str) -> bool:
+    """True when a CSV header and its next line have as many fields (prose with a comma has not)."""
+    import csv
+
+    a, b = (next(csv.reader([line]), []) for line in (header, row))
+    return len(a) == len(b)
 
 
 def _is_netcdf(path: Path) -> bool:

@@ -1,13 +1,13 @@
-"""The corpus seam: the 13 shipped deployments, read lazily and cached by content."""
+"""The corpus seam: the 21 shipped deployments, read lazily and cached by content."""
 
 from __future__ import annotations
 
 from rlpomcp.data.corpus import CACHE_SIZE, corpus_trajectories, embedded_ids
 
 
-def test_corpus_holds_the_thirteen_shipped_deployments_and_caches_them():
+def test_corpus_holds_the_twenty_one_shipped_deployments_and_caches_them():
     first = corpus_trajectories()
-    assert len(first) == 13 and sorted(first.ids) == sorted(embedded_ids())
+    assert len(first) == 21 and sorted(first.ids) == sorted(embedded_ids())
     a, b = first.get("SG542"), corpus_trajectories().get("SG542")
     assert a is b and a.id == "SG542"
 
@@ -17,7 +17,7 @@ def test_corpus_is_read_lazily_holding_at_most_the_cache_size():
 
     view = corpus_trajectories()
     corpus._loaded.clear()
-    assert len(view) == 13 and len(corpus._loaded) == 0
+    assert len(view) == 21 and len(corpus._loaded) == 0
     for _ in view:
         assert len(corpus._loaded) <= CACHE_SIZE
 

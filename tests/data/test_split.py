@@ -70,11 +70,13 @@ def test_adding_datasets_in_any_order_leaves_every_membership_unchanged(tmp_path
     assert np.isfinite(hash_fraction(order[0]))
 
 
-def test_the_same_data_under_another_id_takes_the_side_of_its_twin(tmp_path: Path):
+def test_overlapping_data_under_another_id_takes_the_side_of_its_twin(tmp_path: Path):
     store = CorpusStore(tmp_path / "store")
     held = next(ds for ds in (f"a_{i}" for i in range(100)) if decide(ds)[0])
     trained = next(ds for ds in (f"b_{i}" for i in range(100)) if not decide(ds)[0])
     land_trajectory(store, _traj("glider_0"), server="test", dataset_id=held)
-    land_trajectory(store, _traj("glider_0"), server="test", dataset_id=trained)
+    twin = _traj("glider_0")
+    twin = Trajectory(twin.id, twin.table.iloc[10:].reset_index(drop=True), twin.units, "test", twin.cleaning)
+    land_trajectory(store, twin, server="test", dataset_id=trained)
     entry = store.load_manifest().datasets[trained]
     assert entry.held_out is True and f"overlaps {held}" in entry.held_out_why

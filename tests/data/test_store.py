@@ -22,6 +22,11 @@ def whoi() -> Trajectory:
     return read_erddap_csv(WHOI_GZ)
 
 
+def _other_rows(traj: Trajectory) -> Trajectory:
+    """The same deployment less its last row: other content, so the store takes it under another id."""
+    return Trajectory(traj.id, traj.table.iloc[:-1].copy(), traj.units, traj.source, traj.cleaning)
+
+
 def test_a_landed_trajectory_reads_back_whole(whoi: Trajectory, tmp_path: Path) -> None:
     store = CorpusStore(tmp_path)
     entry = land_trajectory(store, whoi, server="local")
@@ -65,13 +70,13 @@ def test_a_write_killed_midway_leaves_nothing_counted_as_whole(
 
     monkeypatch.setattr(pd.DataFrame, "to_parquet", half_then_die)
     with pytest.raises(KeyboardInterrupt):
-        land_trajectory(store, whoi, server="local", dataset_id="second")
+        land_trajectory(store, _other_rows(whoi), server="local", dataset_id="second")
     monkeypatch.undo()
     assert store.manifest_path.read_bytes() == before
     assert not store.is_whole("second")
     assert sorted(p.name for p in store.data_dir.iterdir()) == ["first.parquet"]
     assert store.clean_tmp() == 1 and not list(store.tmp_dir.iterdir())
-    land_trajectory(store, whoi, server="local", dataset_id="second")
+    land_trajectory(store, _other_rows(whoi), server="local", dataset_id="second")
     assert store.is_whole("second") and store.verify() == []
 
 
@@ -90,7 +95,7 @@ def test_a_manifest_save_that_dies_keeps_the_old_manifest(
 
     monkeypatch.setattr(os, "replace", die_on_manifest)
     with pytest.raises(KeyboardInterrupt):
-        land_trajectory(store, whoi, server="local", dataset_id="second")
+        land_trajectory(store, _other_rows(whoi), server="local", dataset_id="second")
     monkeypatch.undo()
     assert store.manifest_path.read_bytes() == before
     assert not store.is_whole("second")
