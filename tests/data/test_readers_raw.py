@@ -98,7 +98,7 @@ def test_compressed_dcd_ecd_read_and_defective_files_are_reported_not_fatal():
     read = read_raw("slocum-binary", _data_files(OSU))
     t = read.trajectory.table
     assert read.trajectory.id == "osu684-20250208T0615" and len(t) > 1000
-    assert 20.276 <= t.latitude.min() <= t.latitude.max() <= 20.357 and 129.83 <= t.longitude.min()
+    assert 20.276 <= t.latitude.min() <= t.latitude.max() <= 20.357 and t.longitude.min() >= 129.83
     assert set(read.trajectory.variables) == {"temperature", "salinity", "conductivity"}
     problems = {Path(p.path).name: p for p in read.problems}
     assert problems["01330012.ecd"].skipped and "no record" in problems["01330012.ecd"].problem
@@ -138,8 +138,8 @@ def test_seaexplorer_navigation_and_payload_join_with_duplicates_dropped(tmp_pat
         "conductivity",
         "chlorophyll",
     )
-    assert 44.126 <= t.latitude.min() and t.latitude.max() <= 44.149 + 1e-9
-    assert -63.221 <= t.longitude.min() and t.longitude.max() <= -63.211
+    assert 44.126 <= t.latitude.min() <= t.latitude.max() <= 44.149
+    assert -63.221 <= t.longitude.min() <= t.longitude.max() <= -63.211
     dive = t[(t.depth > 50)]
     assert dive.latitude.nunique() > 10, "under water the position is interpolated between fixes, not held"
     assert 100 < t.depth.max() < 160
