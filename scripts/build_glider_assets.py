@@ -219,16 +219,20 @@ def trim_netcdf(src: Path, dst: Path, n: int) -> None:
                     v.attrs[k] = a
 
 
+#: netCDF fixtures trimmed to their first rows: file under more/ -> rows kept.
+NETCDF_TRIMS = {
+    "ooi_ga538_2016/ga_538-20151124T1730-delayed.nc": 1500,
+    "sg015_labsea_2004/sg015_20050213T230253_delayed.nc": 1200,
+    "voto_sea067_m37_2022/nrt_SEA067_M37.nc": 1200,
+    "spray_sp028_cugn_2023/sp028_20230202T1637_R.nc": 600,
+    "sg637_oban_2018/637_timeseries.nc": 900,
+}
+
+
 def build_fixtures(glider: Path) -> None:
     FIXTURES.mkdir(parents=True, exist_ok=True)
     more = glider / "more"
-    trims = {
-        "ooi_ga538_2016/ga_538-20151124T1730-delayed.nc": 1500,
-        "sg015_labsea_2004/sg015_20050213T230253_delayed.nc": 1200,
-        "voto_sea067_m37_2022/nrt_SEA067_M37.nc": 1200,
-        "spray_sp028_cugn_2023/sp028_20230202T1637_R.nc": 600,
-        "sg637_oban_2018/637_timeseries.nc": 900,
-    }
+    trims = NETCDF_TRIMS
     for rel, n in trims.items():
         trim_netcdf(more / rel, FIXTURES / rel, n)
     whole = ["sg005_isr_2008/p0050001_20080606.nc", "sg005_isr_2008/p0050002_20080606.nc",
@@ -244,7 +248,6 @@ def build_fixtures(glider: Path) -> None:
     dst.write_text("".join(lines), encoding="utf-8")
     for folder in {Path(r).parts[0] for r in [*trims, *whole, "sg249_nanoos_2024/x"]}:
         shutil.copyfile(more / folder / "PROVENANCE.txt", FIXTURES / folder / "PROVENANCE.txt")
-    (FIXTURES / "README.md").write_text(fixtures_readme(trims), encoding="utf-8")
 
 
 def fixtures_readme(trims: dict[str, int]) -> str:
@@ -262,7 +265,13 @@ def fixtures_readme(trims: dict[str, int]) -> str:
         "`rlpomcp/assets/glider/corpus/<id>.PROVENANCE.txt`): `whoi_406-20160902T1700.csvp.gz` (IOOS Glider "
         "DAC ERDDAP reply; ioos/gliderpy @ c6a050b8), `voto_nrt.nc` (VOTO Smilla; GliderTools @ 9e4c287b "
         ": tests/data/voto_nrt.nc), `sg542/p54203NN.nc` (Seaglider SG542; GliderTools @ 9e4c287b : "
-        "tests/data/p5420304.nc ... p5420309.nc).\n"
+        "tests/data/p5420304.nc ... p5420309.nc).\n\n"
+        "Raw glider logs, from `../shared/data/glider/more2/<folder>/` (each PROVENANCE.txt is the source's, "
+        "followed by the sha256 of every original and what was kept): `cproof_rosie713_20190620/` (Slocum "
+        "`.sbd/.tbd` segments 157-159 and their `cac/`, unchanged), `osu684_20250208/` (Slocum compressed "
+        "`.dcd/.ecd`: segment 0 cut to its first LZ4 blocks, the empty `01330012.ecd`, the `cache/`), "
+        "`rutgers_ru28_20170424/` (DBD_ASC: the header and first 300 rows of one segment), "
+        "`sea019_20180726/` (SeaExplorer navigation + payload logs of yos 100-101, unchanged).\n"
     )
 
 
@@ -332,3 +341,4 @@ if __name__ == "__main__":
     if "--new-only" not in sys.argv:
         build_fixtures(source)
     build_raw_fixtures(source)
+    (FIXTURES / "README.md").write_text(fixtures_readme(NETCDF_TRIMS), encoding="utf-8")

@@ -173,7 +173,7 @@ def _keep_records(names: Sequence[str], got: Sequence[tuple], opened: float | No
             _add(into, name, t[ok], v[ok])
     if n_ok == 0:
         raise DataError("holds no record of a wanted sensor (an empty or surface-only segment?)")
-    return f"{n_bad} records with corrupt timestamps dropped" if n_bad else ""
+    return f"{n_bad} record{'s' if n_bad > 1 else ''} with corrupt timestamps dropped" if n_bad else ""
 
 
 def read_slocum_binary(

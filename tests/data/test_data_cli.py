@@ -395,3 +395,22 @@ def test_verify_names_the_orphans_of_a_killed_write_and_repair_removes_them(
     assert "removed datasets/orphan.parquet" in out and "removed .tmp/manifest." in out
     assert not (store / "datasets" / "orphan.parquet").exists() and not list((store / ".tmp").iterdir())
     assert main(["data", "verify", "--store", str(store)]) == 0
+
+
+def test_the_readme_ingest_examples_run_as_written(
+    store: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(root)
+    text = (root / "README.md").read_text(encoding="utf-8")
+    commands = [
+        line.split("#")[0].split()[1:]
+        for line in text.splitlines()
+        if line.startswith(".venv/bin/rlpomcp data ingest tests/data/real/")
+    ]
+    assert len(commands) == 4
+    codes = [main([*argv, "--store", str(store)]) for argv in commands]
+    assert codes == [0, 0, 0, 2]
+    landed = set(CorpusStore(store).load_manifest().datasets)
+    assert {"rosie_713-20190620T0623", "sea019-M54", "osu684-20250208T0615"} <= landed
+    assert "rosie-again" not in landed
