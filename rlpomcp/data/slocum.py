@@ -47,7 +47,6 @@ from rlpomcp.errors import DataError, UsageError
 
 log = logging.getLogger(__name__)
 
-BINARY_LABEL = b"dbd_label:    DBD(dinkum_binary_data)file"
 ASCII_LABEL = b"dbd_label: DBD_ASC(dinkum_binary_data_ascii)file"
 #: Chlorophyll sensors of the Slocum science bay, in the order they are preferred.
 CHLOROPHYLL_SENSORS = ("sci_flbbcd_chlor_units", "sci_bbfl2s_chlor_scaled", "sci_flbb_chlor_units",
@@ -136,7 +135,7 @@ def _read_binary_file(path: Path, cache: Path | None, flight: Records, science: 
     try:
         dbd = dbdreader.DBD(str(path), cacheDir=str(cache) if cache is not None else None)
     except dbdreader.DbdError as err:
-        text = " ".join(str(err).split())
+        text = " ".join(str(err).split()).replace(str(path), path.name)
         if "Cache file" in text:
             where = cache if cache is not None else "beside the files"
             text = f"its sensor-list cache file is not in {where}; give the .cac files' folder with --cache"
