@@ -91,8 +91,14 @@ def check_env_and_module(exp: ExperimentConfig) -> None:
 
     for name in exp.methods:
         method = METHODS.get(name)
+        config = env_config_for(exp, method)
+        reward = config["reward"]
+        if reward["control"] and not reward["scales"]:
+            # the scales are measured on the whole training pool before training; checking the settings
+            # plays one control episode (the reset below), not the pool
+            config["reward"] = reward | {"scales": dict.fromkeys(config["objectives"], 1.0)}
         try:
-            env = ENVS[str(method.env)](env_config_for(exp, method))
+            env = ENVS[str(method.env)](config)
             env.reset(seed=0)
         except RlpomcpError as err:
             raise UsageError(f"env ({name}): {err}") from None

@@ -1,0 +1,1 @@
+"""Benchmarks and diagnostics of rlpomcp: measurements about the product, kept out of the library."""
