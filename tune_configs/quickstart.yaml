@@ -7,7 +7,12 @@ methods: [gnn-rl-pomcp]
 seeds: [0]
 env:                         # rlpomcp.rl.envs.EnvConfig overrides
   scenario: ocean-ctd
-  world_pool: 16             # training windows drawn per episode
+  world_pool: 16             # training windows drawn per episode ...
+  world_sampling: balanced   # ... taken in turn from each training deployment
+  seeds_per_world: 1         # a finite episode pool (each control episode is played once and cached)
+  reward: {control: naive-pomcp}   # the paired difference against naive-pomcp on the same episode
+model:
+  gnn-rl-pomcp: {action_dist: beta}  # a Beta on the action box: no sampled action is clipped
 scale:
   num_env_runners: 2
   num_cpus_per_env_runner: 0.5
@@ -22,6 +27,7 @@ run:
   max_failures: 1
   # storage: s3://bucket/rlpomcp   # Tune's storage_path (checkpoints, eval/); default runs/; RLPOMCP_STORAGE
   #                                # and --storage override it (README "On a cluster")
+validation: {every: 5, windows: 4, seeds: 1}   # the validation curve (MLflow validation/...), picks the checkpoint
 evaluation:                  # rlpomcp.evaluation.protocol.EvalConfig (see `rlpomcp evaluate --help`)
   size: quick                # named size: quick (3 held-out ocean windows ...) or paper (30 ...)
   environments: [ocean-ctd]  # the quickstart evaluates on held-out ocean windows only

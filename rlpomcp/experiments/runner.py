@@ -87,6 +87,11 @@ def run_experiment(
     finally:
         if started:
             ray.shutdown()
+    curves = {f"{o.method} seed {o.seed}": list(o.validation) for o in outcomes}
+    if any(curves.values()):
+        from rlpomcp.experiments.validation import validation_figure
+
+        validation_figure(curves, exp_dir / "validation.png")
     result = None
     if exp.evaluation.enabled:
         from rlpomcp.evaluation.pipeline import evaluate

@@ -353,6 +353,8 @@ class TrialOutcome(NamedTuple):
         error: the error text if the trial failed.
         checkpoint_uri: the durable location of that checkpoint in the storage root (a path or URI; what
             MLflow's ``checkpoint`` tag records).
+        validation: the trial's validation curve, ``(iteration, env steps, point)`` per validation
+            (:mod:`rlpomcp.experiments.validation`); with a curve, ``checkpoint`` is its best point's.
     """
 
     method: str
@@ -362,6 +364,7 @@ class TrialOutcome(NamedTuple):
     metrics: dict[str, float]
     error: str | None = None
     checkpoint_uri: str | None = None
+    validation: tuple = ()
 
 
 def default_tracking_uri(root: Path) -> str:
@@ -628,9 +631,18 @@ def train(
                 metrics=headline(metrics),
                 error=trial_error_line(result.error, result.path) if result.error is not None else None,
                 checkpoint_uri=ckpt_uri,
+                validation=tuple(_curve(result)),
             )
         )
     return outcomes, exp_dir
+
+
+def _curve(result: Any) -> list:
+    """A Tune result's validation curve (empty without one)."""
+    from rlpomcp.experiments.validation import validation_curve
+
+    frame = getattr(result, "metrics_dataframe", None)
+    return [] if frame is None else validation_curve(frame.to_dict("records"))
 
 
 #: Tune's loggers that repeat a trial failure (with Ray's traceback) which the outcome reports in one line.

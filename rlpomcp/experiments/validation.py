@@ -156,7 +156,8 @@ def validation_curve(rows: Sequence[dict[str, Any]]) -> list[tuple[int, int, Val
     out = []
     for row in rows:
         flat = _flat(row)
-        if "validation/paired_change" in flat:
+        value = flat.get("validation/paired_change")
+        if isinstance(value, (int, float)) and math.isfinite(value):
             point = ValidationPoint(*(float(flat[f"validation/{k}"]) for k in ValidationPoint._fields))
             out.append(
                 (
