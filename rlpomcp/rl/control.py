@@ -9,9 +9,10 @@ window and objective the episode drew. A control episode depends only on its :cl
 them in memory and appends each new one to its own process's file in the cache directory, where every
 later run with the same spec (another seed, a resumed trial, another env runner) finds it.
 
-Each entry also holds the ``random`` method's return on the same key: the per-objective **scale** of the
-reward is the mean of ``control - random`` over the training pool, so a return of ``+1`` means "one
-percent of the control's own gain over random moves".
+The per-objective **scale** of the reward is the mean of ``control - random`` over (at most
+:data:`SCALE_EPISODES` per objective of) the training pool, so a return of ``+1`` means "one percent of the
+control's own gain over random moves"; the entries of those keys also hold the ``random`` method's return
+on the same key.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ from rlpomcp.errors import UsageError
 
 #: Bumped when what a control episode is changes (so old cache files are not read for new episodes).
 CONTROL_FORMAT = 1
+#: Keys per objective whose ``random`` episode the scale is the mean over (evenly spread over the pool).
+SCALE_EPISODES = 100
 
 
 class ControlKey(NamedTuple):
@@ -87,18 +90,22 @@ class ControlEpisode(NamedTuple):
         world: the world's name.
         rewards: the control's per-move environment rewards. Length ``steps``.
         cumulative: their sum.
-        random_cumulative: the ``random`` method's cumulative reward on the same key.
+        random_cumulative: the ``random`` method's cumulative reward on the same key (None unless the key
+            is one the scale is measured on).
     """
 
     key: ControlKey
     world: str
     rewards: tuple[float, ...]
     cumulative: float
-    random_cumulative: float
+    random_cumulative: float | None = None
 
 
-def play_control(spec: ControlSpec, key: ControlKey) -> ControlEpisode:
-    """Run the control and ``random`` on ``key`` (the one episode loop; same seed, same episode)."""
+def play_control(
+    spec: ControlSpec, key: ControlKey, with_random: bool = False, known: ControlEpisode | None = None
+) -> ControlEpisode:
+    """Run the control on ``key`` (the one episode loop; same seed, same episode), and ``random`` too with
+    ``with_random``; a ``known`` control episode of the key is reused rather than played again."""
     from rlpomcp.base import EpisodeConfig
     from rlpomcp.ipp import run_episode
     from rlpomcp.methods import MethodOptions, make_policy
@@ -106,12 +113,27 @@ def play_control(spec: ControlSpec, key: ControlKey) -> ControlEpisode:
 
     world = make_world(spec.scenario, int(key.world), spec.split)
     config = EpisodeConfig(spec.steps, spec.seed_samples, spec.rollout_budget, key.objective, spec.zscore)
-    trace = run_episode(world, make_policy(spec.method, MethodOptions()), config, int(key.seed))
-    rand = run_episode(world, make_policy("random", MethodOptions()), config, int(key.seed))
-    return ControlEpisode(
-        key, world.name, tuple(float(r) for r in trace.rewards), float(trace.cumulative_reward),
-        float(rand.cumulative_reward),
-    )  # fmt: skip
+    if known is None:
+        trace = run_episode(world, make_policy(spec.method, MethodOptions()), config, int(key.seed))
+        known = ControlEpisode(
+            key, world.name, tuple(float(r) for r in trace.rewards), float(trace.cumulative_reward)
+        )
+    if with_random and known.random_cumulative is None:
+        rand = run_episode(world, make_policy("random", MethodOptions()), config, int(key.seed))
+        known = known._replace(random_cumulative=float(rand.cumulative_reward))
+    return known
+
+
+def scale_keys(keys: Sequence[ControlKey], per_objective: int = SCALE_EPISODES) -> list[ControlKey]:
+    """The keys the scale is measured on: at most ``per_objective`` per objective, evenly spread."""
+    out: list[ControlKey] = []
+    by_objective: dict[str, list[ControlKey]] = {}
+    for key in keys:
+        by_objective.setdefault(key[1], []).append(ControlKey(*key))
+    for group in by_objective.values():
+        step = max(len(group) / per_objective, 1.0)
+        out.extend(group[int(i * step)] for i in range(min(per_objective, len(group))))
+    return out
 
 
 def _as_json(ep: ControlEpisode) -> str:
@@ -120,9 +142,10 @@ def _as_json(ep: ControlEpisode) -> str:
 
 def _from_json(raw: dict) -> ControlEpisode:
     w, o, s = raw["key"]
+    rand = raw.get("random_cumulative")
     return ControlEpisode(
         ControlKey(int(w), str(o), int(s)), str(raw["world"]), tuple(float(r) for r in raw["rewards"]),
-        float(raw["cumulative"]), float(raw["random_cumulative"]),
+        float(raw["cumulative"]), None if rand is None else float(rand),
     )  # fmt: skip
 
 
@@ -153,7 +176,9 @@ class ControlCache:
                     ep = _from_json(json.loads(line))
                 except (json.JSONDecodeError, KeyError, TypeError, ValueError):
                     continue
-                self._episodes.setdefault(ep.key, ep)
+                old = self._episodes.get(ep.key)
+                if old is None or (old.random_cumulative is None and ep.random_cumulative is not None):
+                    self._episodes[ep.key] = ep
 
     def _write_spec(self) -> None:
         assert self.folder is not None
@@ -165,7 +190,7 @@ class ControlCache:
     def add(self, episodes: Iterable[ControlEpisode]) -> None:
         """Keep ``episodes`` and append the new ones to this process's file."""
         self._load()
-        new = [ep for ep in episodes if ep.key not in self._episodes]
+        new = [ep for ep in episodes if self._episodes.get(ep.key) != ep]
         for ep in new:
             self._episodes[ep.key] = ep
         if new and self.folder is not None:
@@ -174,34 +199,43 @@ class ControlCache:
                 fh.write("".join(_as_json(ep) + "\n" for ep in new))
                 fh.flush()
 
-    def get(self, key: ControlKey) -> ControlEpisode:
-        """The control episode of ``key``: cached, or played now (and cached)."""
+    def get(self, key: ControlKey, with_random: bool = False) -> ControlEpisode:
+        """The control episode of ``key`` (with its ``random`` return if asked): cached, or played now (and
+        cached)."""
         key = ControlKey(int(key[0]), str(key[1]), int(key[2]))
         self._load()
-        if key not in self._episodes:
-            self.add([play_control(self.spec, key)])
+        known = self._episodes.get(key)
+        if known is None or (with_random and known.random_cumulative is None):
+            self.add([play_control(self.spec, key, with_random, known)])
             self.computed += 1
         return self._episodes[key]
 
-    def missing(self, keys: Sequence[ControlKey]) -> list[ControlKey]:
-        """The keys not cached yet."""
+    def missing(self, keys: Sequence[ControlKey], with_random: bool = False) -> list[ControlKey]:
+        """The keys not cached yet (or cached without their ``random`` return, with ``with_random``)."""
         self._load()
-        return [ControlKey(*k) for k in keys if ControlKey(*k) not in self._episodes]
+        out = []
+        for k in (ControlKey(*key) for key in keys):
+            ep = self._episodes.get(k)
+            if ep is None or (with_random and ep.random_cumulative is None):
+                out.append(k)
+        return out
 
     def fill(self, keys: Sequence[ControlKey], workers: int = 0, progress: bool = True) -> int:
-        """Play every missing key (in a pool of ``workers`` processes; 0: one per core). Returns how many
-        were played."""
-        todo = self.missing(keys)
+        """Play every missing key, and the ``random`` episodes of its :func:`scale_keys`, in a pool of
+        ``workers`` processes (0: one per core). Returns how many episodes were played."""
+        scaled = set(self.missing(scale_keys(keys), with_random=True))
+        todo = list(dict.fromkeys([*self.missing(keys), *scaled]))
         if not todo:
             return 0
         from tqdm import tqdm
 
+        from rlpomcp.pool import imap_unordered
+
         workers = workers or os.cpu_count() or 1
         bar = tqdm(total=len(todo), desc=f"control episodes ({self.spec.method})", unit="episode",
                    disable=not progress)  # fmt: skip
-        from rlpomcp.pool import imap_unordered
-
-        for ep in imap_unordered(play_control, [(self.spec, key) for key in todo], workers):
+        tasks = [(self.spec, k, k in scaled, self._episodes.get(k)) for k in todo]
+        for ep in imap_unordered(play_control, tasks, workers):
             self.add([ep])
             bar.update()
         bar.close()
@@ -209,11 +243,11 @@ class ControlCache:
         return len(todo)
 
     def scales(self, keys: Sequence[ControlKey]) -> dict[str, float]:
-        """Per objective, the mean of ``control - random`` over ``keys`` (played where missing): the
-        reward's scale. UsageError if the control does not beat random moves on average."""
+        """Per objective, the mean of ``control - random`` over the :func:`scale_keys` of ``keys`` (played
+        where missing): the reward's scale. UsageError if the control does not beat random on average."""
         by_objective: dict[str, list[float]] = {}
-        for key in keys:
-            ep = self.get(ControlKey(*key))
+        for key in scale_keys(keys):
+            ep = self.get(key, with_random=True)
             by_objective.setdefault(ep.key.objective, []).append(ep.cumulative - ep.random_cumulative)
         out = {}
         for objective, gains in sorted(by_objective.items()):
