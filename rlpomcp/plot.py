@@ -14,6 +14,7 @@ Layer 9 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the lay
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -73,14 +74,35 @@ def _draw_slice(
     """
     a, b = axes
     ga, gb = _axis_range(world, a), _axis_range(world, b)
+    values = _slice_values(world, a, b, tuple(sorted(fixed.items())))
+    image = ax.pcolormesh(ga, gb, values.T, shading="auto", cmap="viridis", norm=norm)
+    ax.pcolormesh(_edges(world, a), _edges(world, b), mask.T.astype(float), cmap=_MASK_CMAP, vmin=0, vmax=1)
+    _draw_path(ax, path)
+    ax.set_xlim(_edges(world, a)[[0, -1]])
+    ax.set_ylim(_edges(world, b)[[0, -1]])
+    return image
+
+
+@lru_cache(maxsize=16)
+def _slice_values(world: World, a: int, b: int, fixed: tuple[tuple[int, float], ...]) -> np.ndarray:
+    """The true field on the drawn grid of axes ``a``, ``b`` (cached: panels of one world share it).
+
+    Shapes: returns ``(RESOLUTION, RESOLUTION)``.
+    """
+    ga, gb = _axis_range(world, a), _axis_range(world, b)
     mesh_a, mesh_b = np.meshgrid(ga, gb, indexing="ij")
     pts = np.zeros((mesh_a.size, world.ndim))
     pts[:, a], pts[:, b] = mesh_a.ravel(), mesh_b.ravel()
-    for axis, value in fixed.items():
+    for axis, value in fixed:
         pts[:, axis] = value
-    values = world.sense(pts).reshape(mesh_a.shape)
-    image = ax.pcolormesh(ga, gb, values.T, shading="auto", cmap="viridis", norm=norm)
-    ax.pcolormesh(_edges(world, a), _edges(world, b), mask.T.astype(float), cmap=_MASK_CMAP, vmin=0, vmax=1)
+    return world.sense(pts).reshape(mesh_a.shape)
+
+
+def _draw_path(ax: Axes, path: np.ndarray) -> None:
+    """The path with direction arrows, its start (white circle) and end (white square).
+
+    Shapes: ``path`` ``(T, 2)`` in the two drawn axes.
+    """
     if len(path) > 1:
         ax.plot(path[:, 0], path[:, 1], color="white", lw=2.6, alpha=0.9)
         ax.plot(path[:, 0], path[:, 1], color="crimson", lw=1.4)
@@ -107,9 +129,6 @@ def _draw_slice(
         )
     ax.plot(*path[0], "o", ms=10, mfc="white", mec="black", zorder=4, label="start")
     ax.plot(*path[-1], "s", ms=9, mfc="white", mec="crimson", mew=2, zorder=4, label="end")
-    ax.set_xlim(_edges(world, a)[[0, -1]])
-    ax.set_ylim(_edges(world, b)[[0, -1]])
-    return image
 
 
 def _path(world: World, trace: EpisodeTrace) -> np.ndarray:
@@ -172,15 +191,55 @@ def draw_plan_view(ax: Axes, world: World, start_pose: int, poses: list[int]) ->
     route = world.lattice.positions(np.asarray([start_pose, *poses], dtype=np.int64)).reshape(-1, world.ndim)
     norm = colour_norm(world)
     free = world.lattice.free
-    if world.ndim == 2:
+    zi = _plan_slice(world, route)
+    if zi is None:
         image = _draw_slice(ax, world, (0, 1), {}, free, route, norm)
     else:
         lat = world.lattice
-        zi = int(
-            np.clip(np.rint((np.median(route[:, 2]) - lat.origin[2]) / lat.spacing[2]), 0, lat.shape[2] - 1)
-        )
         z = float(lat.origin[2] + zi * lat.spacing[2])
         image = _draw_slice(ax, world, (0, 1), {2: z}, free[:, :, zi], route[:, [0, 1]], norm)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    return image
+
+
+def _plan_slice(world: World, route: np.ndarray) -> int | None:
+    """The depth level of a 3-D plan view (the path's median depth); None for a 2-D world."""
+    if world.ndim == 2:
+        return None
+    lat = world.lattice
+    level = np.rint((np.median(route[:, 2]) - lat.origin[2]) / lat.spacing[2])
+    return int(np.clip(level, 0, lat.shape[2] - 1))
+
+
+def draw_pose_map(
+    ax: Axes,
+    world: World,
+    values: np.ndarray,
+    start_pose: int,
+    poses: list[int],
+    cmap: str = "viridis",
+    norm: Normalize | None = None,
+) -> QuadMesh:
+    """Draw values given at the free poses (a posterior mean or standard deviation) as a map of lattice
+    cells, with the path on top; a 3-D world shows the plan-view level of :func:`draw_plan_view`.
+
+    Shapes: ``values`` ``(n_free,)`` in :meth:`~rlpomcp.world.lattice.Lattice.free_indices` order.
+    """
+    lat = world.lattice
+    route = lat.positions(np.asarray([start_pose, *poses], dtype=np.int64)).reshape(-1, world.ndim)
+    grid = np.full(lat.n_poses, np.nan)
+    grid[lat.free_indices()] = np.asarray(values, dtype=np.float64)
+    grid = grid.reshape(lat.shape)
+    level = _plan_slice(world, route)
+    if level is not None:
+        grid = grid[:, :, level]
+    image = ax.pcolormesh(_edges(world, 0), _edges(world, 1), grid.T, cmap=cmap, norm=norm)
+    ax.set_facecolor((0.55, 0.55, 0.55))
+    _draw_path(ax, route[:, :2])
+    ax.set_xlim(_edges(world, 0)[[0, -1]])
+    ax.set_ylim(_edges(world, 1)[[0, -1]])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal")

@@ -9,6 +9,7 @@ above.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, NamedTuple
 
@@ -107,6 +108,12 @@ class EvalEpisode(NamedTuple):
         poses: poses visited, in order.
         start_pose: the start pose.
         checkpoint: the checkpoint evaluated ("" for classical methods).
+        deployment: the cluster the world belongs to, the unit the evaluation's bootstrap resamples: the
+            glider deployment a window was cut from, the raster a camera world was cut from, the room of a
+            light-field world ("" in rows written before it was recorded: each world is then its own).
+        rmse_moves: move indices at which the map RMSE was measured (every few moves and the last).
+        rmse_curve: the map RMSE after those moves, over the free lattice poses. Same length as
+            ``rmse_moves``; empty without ground truth.
     """
 
     method: str
@@ -134,6 +141,9 @@ class EvalEpisode(NamedTuple):
     poses: list[int]
     start_pose: int
     checkpoint: str = ""
+    deployment: str = ""
+    rmse_moves: Sequence[int] = ()
+    rmse_curve: Sequence[float] = ()
 
     @property
     def key(self) -> tuple[str, str, int, str, int]:

@@ -60,6 +60,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--experiment", default=None, help="also evaluate every trial of experiment NAME (from its storage)"
     )
+    p.add_argument(
+        "--dataset",
+        default=None,
+        help="run the protocol on the windows of this ingested deployment (see `rlpomcp data list`) "
+        "instead of the size's environments",
+    )
+    p.add_argument(
+        "--world",
+        type=Path,
+        default=None,
+        help="run the protocol on your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world",
+    )
+    p.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
     _add_protocol_flags(p, "quick")
     p.set_defaults(func=cmd_evaluate)
 
@@ -111,10 +124,12 @@ def _finish(result, args: argparse.Namespace) -> int:
         json.dump(out, sys.stdout, indent=2, default=float)
         sys.stdout.write("\n")
         return 0
+    from rlpomcp.evaluation.report import headline_line
+
     print(result.table)
     print()
     for h in result.headlines:
-        print(f"{h.name}: {h.change_pct:+.2f} % over {h.cells} cells (paper {h.paper_pct})")
+        print(headline_line(h))
     print(f"report:      {result.out_dir / 'report.md'}")
     print(f"episodes:    {len(result.rows)} in {result.wall_s:.0f} s")
     if result.mlflow_run:
@@ -149,7 +164,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     root = Path(args.root or Path.cwd()).resolve()
     methods = _csv(args.methods)
     classical = () if methods == ("none",) else (methods or CLASSICAL_METHODS)
-    cfg = protocol_config(EvalConfig(methods=classical), args)
+    sources = {
+        "dataset": args.dataset or "",
+        "world": str(Path(args.world).resolve()) if args.world is not None else "",
+        "mask": args.mask or "",
+    }
+    cfg = protocol_config(EvalConfig(methods=classical, **sources), args)
     checkpoints = list(args.checkpoint)
     for c in checkpoints:
         if not Path(c).exists():
@@ -157,14 +177,19 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.experiment:
         checkpoints += trained_checkpoints(args.experiment, root)[1]
     entries = method_entries(cfg.methods, checkpoints)
-    out = args.out or root / "runs" / "eval" / (args.experiment or cfg.size)
+    folder = args.experiment or cfg.size
+    if cfg.dataset:
+        folder = f"dataset-{cfg.dataset}-{cfg.size}"
+    elif cfg.world:
+        folder = f"raster-{Path(cfg.world).stem}-{cfg.size}"
+    out = args.out or root / "runs" / "eval" / folder
     uri = _tracking(args, root)
     experiment = f"rlpomcp/{args.experiment}" if args.experiment else "rlpomcp/evaluate"
     result = evaluate(
         cfg,
         entries,
         out,
-        title=f"rlpomcp evaluate ({cfg.size})",
+        title=f"rlpomcp evaluate ({cfg.size}{f', {folder}' if cfg.dataset or cfg.world else ''})",
         tracking_uri=uri,
         mlflow_experiment=experiment,
         artifact_root=artifact_root(uri, root) if uri else None,

@@ -4,23 +4,34 @@
   point) with its 95 % CI as error bars;
 * ``parameters.png`` (Fig. 5): each of the four planner parameters over the episode for each learned
   method (median and inter-quartile band over episodes), per objective;
-* ``curves_<env>.png`` (Fig. 6): mean cumulative reward against the move index, per objective;
-* ``paths_<env>.png``: each method's path on the first held-out world of the environment.
+* ``curves_<env>.png`` (Fig. 6): mean cumulative reward against the move index, per objective, and below
+  it the mean map RMSE against the move (measured every few moves, :data:`~.run.RMSE_EVERY`);
+* ``paths_<env>.png``: each method's path on the environment's example episode (:func:`~.run.example_keys`)
+  over the true field, beside the final GP posterior mean and standard deviation it ended with.
+
+The PNGs are small (palette-quantised, 80 dpi) so that a report ships with its figures. :func:`all_figures`
+shows a progress bar while it draws.
 """
 
 from __future__ import annotations
 
 import re
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from rlpomcp.evaluation.stats import MethodSummary
 from rlpomcp.records import EvalEpisode
+
+if TYPE_CHECKING:
+    from rlpomcp.evaluation.protocol import EpisodeKey
+    from rlpomcp.world.base import World
 
 PARAMETERS = ("rollouts", "gamma", "ttest_p", "max_depth")
 _PARAM_LABELS = {
@@ -35,9 +46,23 @@ def _slug(env: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", env.lower()).strip("-")
 
 
+#: Resolution of the figures.
+DPI = 80
+
+
 def _save(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as a palette PNG (a few times smaller than full colour, the same to the eye)."""
+    from io import BytesIO
+
+    from PIL import Image
+
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
+    buffer = BytesIO()
+    fig.savefig(buffer, dpi=DPI, format="png")
+    buffer.seek(0)
+    with Image.open(buffer) as image:
+        small = image.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+        small.save(path, optimize=True)
     return path
 
 
@@ -75,21 +100,48 @@ def reward_bars(summary: Sequence[MethodSummary], env: str, methods: Sequence[st
 
 
 def reward_curves(rows: Sequence[EvalEpisode], env: str, methods: Sequence[str], out: Path) -> Path:
-    """Mean cumulative reward against the move index, per objective, for one environment."""
+    """Mean cumulative reward against the move index, per objective, for one environment; below it the
+    mean map RMSE against the move (rows that recorded it)."""
     cells = [r for r in rows if r.env == env]
-    fig, panels = _per_objective(cells, 3.8, 3.4)
-    for ax, objective in panels:
+    objectives = list(dict.fromkeys(r.objective for r in cells))
+    with_rmse = any(r.rmse_curve for r in cells)
+    nrows = 2 if with_rmse else 1
+    fig = Figure(figsize=(3.8 * len(objectives), 3.1 * nrows), layout="constrained")
+    grid = fig.subplots(nrows, len(objectives), squeeze=False)
+    for j, objective in enumerate(objectives):
+        ax = grid[0, j]
         for method in _order({r.method for r in cells}, methods):
-            curves = [np.cumsum(r.rewards) for r in cells if r.objective == objective and r.method == method]
+            mine = [r for r in cells if r.objective == objective and r.method == method]
+            curves = [np.cumsum(r.rewards) for r in mine]
+            if not curves:
+                continue
             n = min(len(c) for c in curves)
             mean = np.mean([c[:n] for c in curves], axis=0)
             ax.plot(np.arange(1, n + 1), mean, label=method, lw=1.4)
+            if with_rmse:
+                _rmse_curve(grid[1, j], [r for r in mine if r.rmse_curve], method)
         ax.set_title(objective, fontsize=9)
         ax.set_xlabel("move")
         ax.set_ylabel("cumulative reward")
-    panels[-1][0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{env}: mean cumulative reward over the episode", fontsize=10)
+        if with_rmse:
+            grid[1, j].set_xlabel("move")
+            grid[1, j].set_ylabel("map RMSE (field units)")
+    grid[0, -1].legend(fontsize=7, loc="best")
+    title = "mean cumulative reward" + (" and map RMSE" if with_rmse else "") + " over the episode"
+    fig.suptitle(f"{env}: {title}", fontsize=10)
     return _save(fig, out / f"curves_{_slug(env)}.png")
+
+
+def _rmse_curve(ax, rows: Sequence[EvalEpisode], method: str) -> None:  # noqa: ANN001 - matplotlib Axes
+    """The mean map RMSE of ``rows`` at each move index they share."""
+    if not rows:
+        return
+    by_move: dict[int, list[float]] = defaultdict(list)
+    for r in rows:
+        for move, value in zip(r.rmse_moves, r.rmse_curve, strict=True):
+            by_move[int(move)].append(float(value))
+    moves = sorted(m for m, v in by_move.items() if len(v) == len(rows))
+    ax.plot(moves, [np.mean(by_move[m]) for m in moves], label=method, lw=1.4)
 
 
 def parameter_traces(rows: Sequence[EvalEpisode], learned: Sequence[str], out: Path) -> Path | None:
@@ -127,43 +179,71 @@ def parameter_traces(rows: Sequence[EvalEpisode], learned: Sequence[str], out: P
     return _save(fig, out / "parameters.png")
 
 
-def example_paths(rows: Sequence[EvalEpisode], env: str, methods: Sequence[str], out: Path) -> Path | None:
-    """Each method's path on the environment's first world (first objective and seed run there)."""
-    from rlpomcp.evaluation.run import _world
-    from rlpomcp.plot import draw_plan_view
+def example_paths(
+    rows: Sequence[EvalEpisode],
+    env: str,
+    methods: Sequence[str],
+    out: Path,
+    world: World,
+    example: EpisodeKey,
+    eval_dir: Path | None = None,
+) -> Path | None:
+    """Each method's path on ``world`` in its example episode ``example``: over the true field, and beside
+    it the final GP posterior mean and standard deviation (when evaluation folder ``eval_dir`` kept them:
+    :func:`~rlpomcp.evaluation.run.map_file`)."""
+    from rlpomcp.evaluation.run import map_file
+    from rlpomcp.plot import colour_norm, draw_plan_view, draw_pose_map
 
-    cells = [r for r in rows if r.env == env]
-    if not cells:
-        return None
-    first = min(cells, key=lambda r: (r.world_index, r.seed))
-    objective = "ei" if any(r.objective == "ei" for r in cells) else first.objective
     picks = {
         r.method: r
-        for r in cells
-        if r.world_index == first.world_index and r.seed == first.seed and r.objective == objective
+        for r in rows
+        if r.env == env
+        and (r.world_index, r.objective, r.seed) == (example.world, example.objective, example.seed)
     }
     names = _order(list(picks), methods)
-    world = _world(env, first.world_index)
+    if not names:
+        return None
+    maps = {}
+    for name in names:
+        path = map_file(eval_dir, env, name) if eval_dir is not None else None
+        if path is not None and path.is_file():
+            with np.load(path) as data:
+                maps[name] = (data["mean"], data["std"])
+    cols = 3 if maps else 1
     extent = np.asarray(world.lattice.shape[:2]) * world.lattice.spacing[:2]
     aspect = float(extent[0] / max(extent[1], 1e-9))
-    if aspect > 2.5:  # a long glider window: one wide panel per row
-        cols, nrows = 1, len(names)
-        fig = Figure(figsize=(10.0, nrows * max(1.6, 9.0 / aspect + 1.0)), layout="constrained")
-    else:
-        cols = min(4, len(names))
-        nrows = int(np.ceil(len(names) / cols))
-        fig = Figure(figsize=(4.2 * cols, 3.8 * nrows), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(nrows, cols, squeeze=False)).ravel()
-    image = None
-    for ax, name in zip(axes, names, strict=False):
+    width = 13.0 if cols == 3 else 9.0
+    panel_h = max(1.2, width / cols / aspect + 0.7) if aspect > 1.0 else 3.2
+    fig = Figure(figsize=(width, panel_h * len(names) + 0.6), layout="constrained")
+    axes = fig.subplots(len(names), cols, squeeze=False)
+    norm = colour_norm(world)
+    std_top = max((float(np.max(v[1])) for v in maps.values()), default=1.0) or 1.0
+    truth = std_image = None
+    for row_axes, name in zip(axes, names, strict=True):
         r = picks[name]
-        image = draw_plan_view(ax, world, r.start_pose, r.poses)
-        ax.set_title(f"{name}: reward {r.cumulative_reward:.3g}", fontsize=8)
-    for ax in axes[len(names) :]:
-        ax.set_axis_off()
-    if image is not None:
-        fig.colorbar(image, ax=list(axes[: len(names)]), label="field (rescaled to [0, 1])", shrink=0.7)
-    fig.suptitle(f"{first.world} ({objective}, seed {first.seed})", fontsize=9)
+        truth = draw_plan_view(row_axes[0], world, r.start_pose, r.poses)
+        row_axes[0].set_title(f"{name}: path on the truth, reward {r.cumulative_reward:.3g}", fontsize=8)
+        if cols == 1:
+            continue
+        if name not in maps:
+            for ax in row_axes[1:]:
+                ax.set_axis_off()
+            continue
+        mean, std = maps[name]
+        draw_pose_map(row_axes[1], world, mean, r.start_pose, r.poses, norm=norm)
+        rmse = "n/a" if r.rmse is None else f"{r.rmse:.3f}"
+        row_axes[1].set_title(f"{name}: final GP mean (RMSE {rmse})", fontsize=8)
+        std_image = draw_pose_map(
+            row_axes[2], world, std, r.start_pose, r.poses, cmap="magma", norm=Normalize(0.0, std_top)
+        )
+        row_axes[2].set_title(f"{name}: final GP standard deviation", fontsize=8)
+    if truth is not None:
+        shared = list(axes[:, : min(cols, 2)].ravel())
+        fig.colorbar(truth, ax=shared, label="field / GP mean ([0, 1])", shrink=0.6)
+    if std_image is not None:
+        fig.colorbar(std_image, ax=list(axes[:, 2]), label="GP standard deviation", shrink=0.6)
+    first = picks[names[0]]
+    fig.suptitle(f"{first.world} ({example.objective}, seed {example.seed})", fontsize=9)
     return _save(fig, out / f"paths_{_slug(env)}.png")
 
 
@@ -173,15 +253,40 @@ def all_figures(
     methods: Sequence[str],
     learned: Sequence[str],
     out: Path,
+    worlds: Mapping[str, Callable[[int], World]] | None = None,
+    progress: bool = False,
 ) -> list[Path]:
-    """Every figure of the report; returns their paths."""
+    """Every figure of the report, with a progress bar when ``progress``; returns their paths.
+
+    ``worlds`` builds an environment's world from its index (the example-path figure needs it; without
+    it, or for an environment it lacks, that figure is left out).
+    """
+    from tqdm import tqdm
+
+    from rlpomcp.evaluation.protocol import EpisodeKey
+    from rlpomcp.evaluation.run import example_keys
+
     out.mkdir(parents=True, exist_ok=True)
-    paths: list[Path] = []
+    keys = list(dict.fromkeys(EpisodeKey(r.env, r.world_index, r.objective, r.seed) for r in rows))
+    examples = example_keys(keys) if keys else {}
+    jobs: list[tuple[str, Callable[[], Path | None]]] = []
     for env in dict.fromkeys(r.env for r in rows):
-        paths.append(reward_bars(summary, env, methods, out))
-        paths.append(reward_curves(rows, env, methods, out))
-        if (p := example_paths(rows, env, methods, out)) is not None:
-            paths.append(p)
-    if (p := parameter_traces(rows, learned, out)) is not None:
-        paths.append(p)
-    return paths
+        jobs.append((f"rewards_{_slug(env)}", lambda env=env: reward_bars(summary, env, methods, out)))
+        jobs.append((f"curves_{_slug(env)}", lambda env=env: reward_curves(rows, env, methods, out)))
+        if worlds is not None and env in worlds:
+            key = examples[env]
+
+            def paths(env: str = env, key: EpisodeKey = key) -> Path | None:
+                world = worlds[env](key.world)
+                return example_paths(rows, env, methods, out, world, key, out)
+
+            jobs.append((f"paths_{_slug(env)}", paths))
+    jobs.append(("parameters", lambda: parameter_traces(rows, learned, out)))
+    paths_out: list[Path] = []
+    bar = tqdm(jobs, desc="figures", unit="figure", disable=not progress)
+    for name, draw in bar:
+        bar.set_postfix_str(name)
+        if (p := draw()) is not None:
+            paths_out.append(p)
+    bar.close()
+    return paths_out

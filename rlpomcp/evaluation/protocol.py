@@ -5,8 +5,20 @@ x 3 seeds; Bay-Camera as 2 images x 3 seeds (each variant); the field trial (lig
 x 3 seeds. The **world** (a held-out window or raster, ``make_world(spec, world, "test")``) is separate from
 the **episode seed** (belief seeding, policy sampling): seed ``s`` of world ``w`` is ``1000 * w + s``.
 
+How the world index is read differs by family: glider families (``ocean-ctd``, ``lake-chlorophyll``) build
+held-out window ``w`` of the split's pool (distinct for ``w`` below the pool's size); ``bay-camera:srtm``
+draws one of its held-out tile windows and a start pose from ``w``; ``bay-camera:topobathy`` is one image,
+``w`` draws the start pose; ``light-field`` draws a room (light positions) and a start pose from ``w``.
+
 Every method runs exactly the list :func:`episode_keys` returns, so any two methods are paired episode by
-episode. :data:`SIZES` names the sizes: ``quick`` (tests, the quickstart) and ``paper``.
+episode. :data:`SIZES` names the sizes: ``quick`` (tests, the quickstart), ``paper`` and ``full`` (every
+held-out glider window, more worlds and seeds elsewhere: an evaluation with the power to see a few percent).
+A size's glider worlds of :data:`ALL_WORLDS` are counted at run time from the split, so a corpus that grows
+is evaluated whole. Every size plays the protocol's 50 moves.
+
+Besides the named environments, an evaluation can run on a user's own data: ``dataset`` (an ingested
+deployment of the store; its windows are the worlds, on whichever side of the split it lies) or ``world``
+with ``mask`` (a raster, as ``simulate --world`` takes it; the world index draws the start pose).
 """
 
 from __future__ import annotations
@@ -23,14 +35,43 @@ from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
 CLASSICAL_METHODS = classical_methods()
 #: Baselines the paired differences are taken against.
 BASELINES = ("naive-pomcp", "tuned-pomcp", "searched-pomcp")
+#: A size's world count meaning "every held-out window of the split" (glider families; counted at run time).
+ALL_WORLDS = 0
+#: The protocol's move budget.
+PROTOCOL_MOVES = 50
+#: Glider families: their worlds are windows of the corpus split.
+GLIDER_FAMILIES = ("ocean-ctd", "lake-chlorophyll")
+#: Environment label of a user raster (``--world``).
+RASTER_SPEC = "bay-camera"
 
 
 class EnvironmentSize(NamedTuple):
-    """How many held-out worlds and seeds per world one environment gets."""
+    """How many worlds and seeds per world one environment gets, and where its worlds come from.
+
+    Attributes:
+        spec: the scenario spec (``bay-camera:srtm``).
+        worlds: worlds run (:data:`ALL_WORLDS`: every held-out window of a glider family).
+        seeds: episode seeds per world.
+        dataset: an ingested deployment whose windows are the worlds ("" for the held-out split's).
+        raster: a user raster file the worlds are built over ("" for none).
+        mask: the raster's mask rule (``land:>0``).
+    """
 
     spec: str
     worlds: int
     seeds: int
+    dataset: str = ""
+    raster: str = ""
+    mask: str = ""
+
+    @property
+    def label(self) -> str:
+        """The environment's name in tables, rows and figures."""
+        if self.raster:
+            return f"raster[{Path(self.raster).name}]"
+        if self.dataset:
+            return f"{self.spec}[{self.dataset}]"
+        return self.spec
 
 
 #: Named evaluation sizes (``--size``): environments with their worlds and seeds, and the move budget.
@@ -38,12 +79,12 @@ SIZES: dict[str, tuple[tuple[EnvironmentSize, ...], int]] = {
     "quick": (
         (
             EnvironmentSize("ocean-ctd", 3, 1),
-            EnvironmentSize("lake-chlorophyll", 2, 1),
+            EnvironmentSize("lake-chlorophyll", 1, 1),
             EnvironmentSize("bay-camera:srtm", 1, 1),
             EnvironmentSize("bay-camera:topobathy", 1, 1),
-            EnvironmentSize("light-field", 1, 2),
+            EnvironmentSize("light-field", 1, 1),
         ),
-        20,
+        PROTOCOL_MOVES,
     ),
     "paper": (
         (
@@ -53,9 +94,45 @@ SIZES: dict[str, tuple[tuple[EnvironmentSize, ...], int]] = {
             EnvironmentSize("bay-camera:topobathy", 2, 3),
             EnvironmentSize("light-field", 1, 3),
         ),
-        50,
+        PROTOCOL_MOVES,
+    ),
+    "full": (
+        (
+            EnvironmentSize("ocean-ctd", ALL_WORLDS, 2),
+            EnvironmentSize("lake-chlorophyll", ALL_WORLDS, 3),
+            EnvironmentSize("bay-camera:srtm", 10, 2),
+            EnvironmentSize("bay-camera:topobathy", 10, 2),
+            EnvironmentSize("light-field", 10, 2),
+        ),
+        PROTOCOL_MOVES,
     ),
 }
+
+
+def held_out_windows(spec: str) -> int:
+    """How many distinct held-out windows glider family ``spec`` has in the corpus now."""
+    from rlpomcp.scenarios import list_windows
+
+    return len(list_windows(spec, "test"))
+
+
+def dataset_split(dataset: str) -> str:
+    """The side of the split (``train`` or ``test``) that ingested deployment ``dataset`` lies on."""
+    from rlpomcp.data.corpus import corpus_entries
+
+    for entry in corpus_entries():
+        if entry.dataset_id == dataset:
+            return "test" if entry.held_out else "train"
+    raise UsageError(f"--dataset {dataset!r} is not a kept dataset of the store; see `rlpomcp data list`")
+
+
+def dataset_windows(dataset: str) -> dict[str, int]:
+    """Per glider family, how many windows ``dataset`` has (families without any are left out)."""
+    from rlpomcp.scenarios import list_windows
+
+    split = dataset_split(dataset)
+    counts = {spec: sum(r.dataset == dataset for r in list_windows(spec, split)) for spec in GLIDER_FAMILIES}
+    return {spec: n for spec, n in counts.items() if n}
 
 
 @dataclass(frozen=True)
@@ -63,7 +140,7 @@ class EvalConfig:
     """The evaluation protocol's settings (the ``evaluation:`` section of an experiment file).
 
     Attributes:
-        size: a named size of :data:`SIZES` (``quick`` or ``paper``).
+        size: a named size of :data:`SIZES` (``quick``, ``paper`` or ``full``).
         environments: restrict to these environment specs of the size (empty: all of them).
         objectives: objectives run on every (world, seed).
         methods: classical methods evaluated beside the trained checkpoints; ``searched-pomcp@SOURCE``
@@ -73,6 +150,9 @@ class EvalConfig:
         seeds: override the seeds per world (0: the size's).
         workers: processes running episodes (0: one per CPU core).
         enabled: run the evaluation after training at all.
+        dataset: evaluate on this ingested deployment's windows instead of the size's environments.
+        world: evaluate on this raster file (a bay-camera world over it) instead of the size's environments.
+        mask: the mask rule of ``world`` (``land:>0``), as ``simulate --world`` takes it.
     """
 
     size: str = "quick"
@@ -84,6 +164,9 @@ class EvalConfig:
     seeds: int = 0
     workers: int = 0
     enabled: bool = True
+    dataset: str = ""
+    world: str = ""
+    mask: str = ""
 
     def __post_init__(self) -> None:
         for key in ("environments", "objectives", "methods"):
@@ -120,6 +203,24 @@ class EvalConfig:
                 raise UsageError(f"evaluation.{key}={value!r} must be an integer >= 0 (0: the default)")
         if self.steps > 10_000:
             raise UsageError(f"evaluation.steps={self.steps} is beyond the 10,000-move limit")
+        self._check_sources()
+
+    def _check_sources(self) -> None:
+        """The user-data sources: one at a time, not with ``environments``, a raster with a mask."""
+        if self.dataset and self.world:
+            raise UsageError("give --dataset or --world, not both")
+        if (self.dataset or self.world) and self.environments:
+            raise UsageError("--dataset / --world replace the size's environments; drop --environments")
+        if self.mask and not self.world:
+            raise UsageError("--mask applies to --world only")
+        if self.world:
+            if not self.mask:
+                raise UsageError("--world needs --mask, e.g. --mask 'land:>0' (values above 0 are masked)")
+            if not Path(self.world).is_file():
+                raise UsageError(f"--world {self.world}: no such file; give a .npy, GeoTIFF or netCDF grid")
+            from rlpomcp.scenarios.user_raster import parse_mask
+
+            parse_mask(self.mask)
 
     @property
     def move_budget(self) -> int:
@@ -127,9 +228,45 @@ class EvalConfig:
         return self.steps or SIZES[self.size][1]
 
     def environment_sizes(self) -> tuple[EnvironmentSize, ...]:
-        """The environments run, with the overrides applied."""
-        chosen = [e for e in SIZES[self.size][0] if not self.environments or e.spec in self.environments]
-        return tuple(EnvironmentSize(e.spec, self.worlds or e.worlds, self.seeds or e.seeds) for e in chosen)
+        """The environments run, with the overrides applied and every count resolved (the corpus is read
+        for :data:`ALL_WORLDS` and for ``dataset``)."""
+        sized = {e.spec: e for e in SIZES[self.size][0]}
+        if self.world:
+            like = sized["bay-camera:srtm"]
+            return (
+                EnvironmentSize(
+                    RASTER_SPEC,
+                    self.worlds or like.worlds,
+                    self.seeds or like.seeds,
+                    raster=str(Path(self.world).resolve()),
+                    mask=self.mask,
+                ),
+            )
+        if self.dataset:
+            found = dataset_windows(self.dataset)
+            if not found:
+                raise UsageError(
+                    f"--dataset {self.dataset!r} has no windows of {' or '.join(GLIDER_FAMILIES)} "
+                    "(too short, or no variable they use); see `rlpomcp windows --scenario ocean-ctd`"
+                )
+            out = []
+            for spec, n in found.items():
+                e = sized[spec]
+                want = self.worlds or (e.worlds if e.worlds != ALL_WORLDS else n)
+                out.append(EnvironmentSize(spec, min(want, n), self.seeds or e.seeds, dataset=self.dataset))
+            return tuple(out)
+        chosen = [e for e in sized.values() if not self.environments or e.spec in self.environments]
+        out = []
+        for e in chosen:
+            worlds = self.worlds or e.worlds
+            if worlds == ALL_WORLDS:
+                worlds = held_out_windows(e.spec)
+            out.append(EnvironmentSize(e.spec, worlds, self.seeds or e.seeds))
+        return tuple(out)
+
+    def sources(self) -> dict[str, EnvironmentSize]:
+        """The environments run, by their label (what rows and keys name them by)."""
+        return {e.label: e for e in self.environment_sizes()}
 
 
 class EpisodeKey(NamedTuple):
@@ -141,16 +278,31 @@ class EpisodeKey(NamedTuple):
     seed: int
 
 
+def build_world(source: EnvironmentSize, world: int):
+    """World ``world`` of an environment: a held-out one, a window of ``source.dataset``, or the user's
+    raster with start pose ``world``."""
+    from rlpomcp.scenarios import make_world
+
+    if source.raster:
+        from rlpomcp.scenarios.user_raster import build_user_raster_world
+
+        return build_user_raster_world(source.raster, source.mask, world)
+    if source.dataset:
+        return make_world(source.spec, world, dataset_split(source.dataset), dataset=source.dataset)
+    return make_world(source.spec, world, "test")
+
+
 def episode_seed(world: int, seed: int) -> int:
     """The episode seed of seed index ``seed`` on world ``world``."""
     return 1000 * int(world) + int(seed)
 
 
-def episode_keys(cfg: EvalConfig) -> list[EpisodeKey]:
-    """Every (environment, world, objective, seed) of ``cfg``, in a fixed order."""
+def episode_keys(cfg: EvalConfig, sizes: tuple[EnvironmentSize, ...] | None = None) -> list[EpisodeKey]:
+    """Every (environment, world, objective, seed) of ``cfg`` (of ``sizes`` if given: the resolved
+    :meth:`EvalConfig.environment_sizes`), in a fixed order."""
     return [
-        EpisodeKey(e.spec, w, objective, episode_seed(w, s))
-        for e in cfg.environment_sizes()
+        EpisodeKey(e.label, w, objective, episode_seed(w, s))
+        for e in (cfg.environment_sizes() if sizes is None else sizes)
         for w in range(e.worlds)
         for objective in cfg.objectives
         for s in range(e.seeds)

@@ -8,12 +8,21 @@ resuming into a folder that holds another evaluation is refused.
 
 Episodes run in a pool of spawned processes (``workers``; one per core by default), each limited to one
 BLAS / torch thread, each caching its worlds and policies. ``workers=1`` runs in this process.
+
+Besides the protocol's figures each row records the **deployment** its world belongs to
+(:func:`deployment_of`, the cluster the bootstrap resamples) and the **map RMSE every**
+:data:`RMSE_EVERY` **moves** (the belief's posterior mean against the truth at the free lattice poses, as
+the belief stood before the next move; the last entry is the row's final ``rmse``). It costs one
+posterior-mean prediction per entry, a few per cent of an episode's time. For each environment's example
+episode (:func:`example_keys`) the final posterior mean and standard deviation at the free poses are kept
+in ``maps/`` for the example-path figure.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -23,16 +32,32 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
-from rlpomcp.evaluation.protocol import EpisodeKey, EvalConfig, MethodEntry, episode_keys
+from rlpomcp.evaluation.protocol import (
+    EnvironmentSize,
+    EpisodeKey,
+    EvalConfig,
+    MethodEntry,
+    build_world,
+    episode_keys,
+)
+from rlpomcp.ipp import Episode
 from rlpomcp.records import Decision, EvalEpisode
 
 ROWS_FILE = "episodes.jsonl"
 TABLE_FILE = "episodes.parquet"
 SETTINGS_FILE = "evaluation.json"
+#: Folder (in the output folder) of the example episodes' final posterior maps.
+MAPS_DIR = "maps"
 #: Row fields that measure time: they differ between runs of the same episode.
 TIMING_FIELDS = ("plan_wall_s",)
+#: Moves between two map-RMSE measurements of an episode.
+RMSE_EVERY = 5
+#: The objective an environment's example episode plays, when it is evaluated.
+EXAMPLE_OBJECTIVE = "ei"
 
 
 class _TimedPolicy:
@@ -80,7 +105,9 @@ def episode_base(entries: list[MethodEntry]) -> dict[str, Any]:
     return dict(seen[1]) if seen else base
 
 
-def check_held_out(entries: list[MethodEntry], keys: list[EpisodeKey]) -> None:
+def check_held_out(
+    entries: list[MethodEntry], keys: list[EpisodeKey], sources: dict[str, EnvironmentSize]
+) -> None:
     """UsageError (one line) if any evaluation world comes from a deployment a checkpoint was trained on."""
     from rlpomcp.rl.settings import read_settings
 
@@ -89,14 +116,12 @@ def check_held_out(entries: list[MethodEntry], keys: list[EpisodeKey]) -> None:
         if entry.checkpoint is not None:
             settings = read_settings(entry.checkpoint)
             for env, world in worlds:
-                settings.check_world(_world(env, world))
+                settings.check_world(_world(sources[env], world))
 
 
 @lru_cache(maxsize=16)
-def _world(env: str, world: int):
-    from rlpomcp.scenarios import make_world
-
-    return make_world(env, world, "test")
+def _world(source: EnvironmentSize, world: int):
+    return build_world(source, world)
 
 
 @lru_cache(maxsize=32)
@@ -106,14 +131,108 @@ def _policy(method: str, checkpoint: str):
     return make_policy(method, MethodOptions(checkpoint=Path(checkpoint) if checkpoint else None))
 
 
-def run_one(entry: MethodEntry, key: EpisodeKey, steps: int, base: dict[str, Any]) -> EvalEpisode:
-    """Run one protocol episode of one method (the one episode loop) and return its row."""
-    from rlpomcp.ipp import EpisodeConfig, run_episode
+def deployment_of(world: Any) -> str:
+    """The cluster of ``world``: what its episodes share beyond the world itself.
 
-    world = _world(key.env, key.world)
+    A glider window's deployment (``info["source_id"]``); ``srtm:N17E073`` for every window of the SRTM
+    tile (its windows overlap); ``topobathy`` for the one topobathy image; the file of a user raster;
+    and for any other world (a light-field room, drawn independently) the world itself.
+    """
+    info = world.info
+    if info.get("source_id"):
+        return str(info["source_id"])
+    variant = info.get("variant")
+    if variant == "srtm":
+        return "srtm:N17E073"
+    if variant == "topobathy":
+        return "topobathy"
+    if variant == "user-raster":
+        return f"raster:{Path(str(info['source'])).name}"
+    return str(world.name)
+
+
+def example_keys(keys: list[EpisodeKey]) -> dict[str, EpisodeKey]:
+    """Per environment, the episode its example-path figure shows: the first world and seed run there,
+    with :data:`EXAMPLE_OBJECTIVE` when it was evaluated (else the first objective)."""
+    out: dict[str, EpisodeKey] = {}
+    for env in dict.fromkeys(k.env for k in keys):
+        mine = [k for k in keys if k.env == env]
+        first = min(mine, key=lambda k: (k.world, k.seed))
+        objectives = [k.objective for k in mine]
+        objective = EXAMPLE_OBJECTIVE if EXAMPLE_OBJECTIVE in objectives else objectives[0]
+        out[env] = EpisodeKey(env, first.world, objective, first.seed)
+    return out
+
+
+def map_file(out_dir: Path, env: str, method: str) -> Path:
+    """Where the final posterior map of ``method``'s example episode on ``env`` is kept."""
+    import re
+
+    slug = "__".join(re.sub(r"[^A-Za-z0-9.-]+", "-", x).strip("-") for x in (env, method))
+    return Path(out_dir) / MAPS_DIR / f"{slug}.npz"
+
+
+class _ProbedEpisode(Episode):
+    """The episode loop's :class:`~rlpomcp.ipp.Episode`, measuring the map RMSE every :data:`RMSE_EVERY`
+    moves as the belief stands before the next move (after the previous decision's refit, if any).
+
+    ``score`` is called once per executed move, before that move's samples join the belief, so it sees
+    the belief after every earlier move; the probe only reads the belief.
+    """
+
+    def __init__(self, world: Any, config: Any, seed: int):
+        super().__init__(world, config, seed)
+        self.rmse_moves: list[int] = []
+        self.rmse_curve: list[float] = []
+
+    def measure(self) -> None:
+        """Record the map RMSE after the moves made so far (once per move index)."""
+        if not self.world.has_truth or (self.rmse_moves and self.rmse_moves[-1] == self.step_index):
+            return
+        points, truth = self.world.evaluation_points()
+        mean = self.belief.predict_mean(points)
+        self.rmse_moves.append(self.step_index)
+        self.rmse_curve.append(round(float(np.sqrt(np.mean((mean - truth) ** 2))), 10))
+
+    def score(self, locations: np.ndarray, values: np.ndarray) -> float:
+        if self.step_index % RMSE_EVERY == 0:
+            self.measure()
+        return super().score(locations, values)
+
+
+def _save_map(episode: Episode, path: Path) -> None:
+    """The final posterior mean and standard deviation at the free poses, written atomically."""
+    points, _ = episode.world.evaluation_points()
+    mean, var = episode.belief.predict(points)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez_compressed(tmp, mean=mean.astype(np.float32), std=np.sqrt(var).astype(np.float32))
+    os.replace(tmp, path)
+
+
+def run_one(
+    entry: MethodEntry,
+    key: EpisodeKey,
+    steps: int,
+    base: dict[str, Any],
+    source: EnvironmentSize | None = None,
+    map_path: Path | None = None,
+) -> EvalEpisode:
+    """Run one protocol episode of one method (the episode loop of :func:`rlpomcp.ipp.run_episode`, with
+    the RMSE probe) and return its row; with ``map_path`` also keep its final posterior map there."""
+    from rlpomcp.ipp import EpisodeConfig
+
+    world = _world(source or EnvironmentSize(key.env, 1, 1), key.world)
     policy = _TimedPolicy(_policy(entry.method, str(entry.checkpoint or "")))
     config = EpisodeConfig(steps=steps, objective=key.objective, **base)
-    trace = run_episode(world, policy, config, key.seed)
+    episode = _ProbedEpisode(world, config, key.seed)
+    policy.reset(episode)
+    while not episode.done:
+        episode.execute(policy.act(episode))
+    episode.measure()
+    trace = episode.trace(policy.name)
+    if map_path is not None:
+        _save_map(episode, map_path)
     params = {
         name: [float(p[name]) for p in trace.params] for name in ("rollouts", "gamma", "ttest_p", "max_depth")
     }
@@ -130,6 +249,9 @@ def run_one(entry: MethodEntry, key: EpisodeKey, steps: int, base: dict[str, Any
         plan_steps=list(policy.plan_steps) if trace.params else [],
         poses=list(trace.poses),
         checkpoint=str(entry.checkpoint or ""),
+        deployment=deployment_of(world),
+        rmse_moves=list(episode.rmse_moves),
+        rmse_curve=list(episode.rmse_curve),
         **{name: getattr(trace, name) for name in same},
         **params,
     )
@@ -159,7 +281,10 @@ def _init_worker() -> None:
 
 
 def _row_from_json(raw: dict[str, Any]) -> EvalEpisode:
-    return EvalEpisode(**{k: raw[k] for k in EvalEpisode._fields})
+    """A row from its JSON; fields added to :class:`EvalEpisode` since a row was written take their
+    defaults."""
+    known = EvalEpisode._field_defaults
+    return EvalEpisode(**{k: raw.get(k, known[k]) if k in known else raw[k] for k in EvalEpisode._fields})
 
 
 def read_rows(path: Path) -> list[EvalEpisode]:
@@ -178,9 +303,14 @@ def read_rows(path: Path) -> list[EvalEpisode]:
     return rows
 
 
-def _settings_record(cfg: EvalConfig, entries: list[MethodEntry], base: dict[str, Any]) -> dict[str, Any]:
+def _settings_record(
+    cfg: EvalConfig, entries: list[MethodEntry], base: dict[str, Any], sizes: tuple[EnvironmentSize, ...]
+) -> dict[str, Any]:
+    """What a resumed evaluation must match: the settings, the methods, the episode settings and the
+    environments as resolved (a corpus whose held-out windows changed is another evaluation)."""
     return {
         "config": asdict(cfg) | {"workers": None},
+        "environments": [list(e) for e in sizes],
         "methods": [[e.label, e.method, str(e.checkpoint or "")] for e in entries],
         "episode": base | {"steps": cfg.move_budget},
     }
@@ -193,6 +323,7 @@ def _prepare(out_dir: Path, record: dict[str, Any], fresh: bool) -> list[EvalEpi
     if fresh:
         rows_path.unlink(missing_ok=True)
         settings.unlink(missing_ok=True)
+        shutil.rmtree(out_dir / MAPS_DIR, ignore_errors=True)
     if settings.exists():
         old = json.loads(settings.read_text())
         if old != json.loads(json.dumps(record)):
@@ -229,10 +360,18 @@ def run_evaluation(
     if not entries:
         raise UsageError("nothing to evaluate: give --methods or --checkpoint")
     base = episode_base(entries)
-    keys = episode_keys(cfg)
-    check_held_out(entries, keys)
-    done = {r.key: r for r in _prepare(Path(out_dir), _settings_record(cfg, entries, base), fresh)}
-    tasks = [(e, k) for k in keys for e in entries if (e.label, *k) not in done]
+    sizes = cfg.environment_sizes()
+    sources = {e.label: e for e in sizes}
+    keys = episode_keys(cfg, sizes)
+    check_held_out(entries, keys, sources)
+    done = {r.key: r for r in _prepare(Path(out_dir), _settings_record(cfg, entries, base, sizes), fresh)}
+    examples = set(example_keys(keys).values())
+    tasks = [
+        (e, k, sources[k.env], map_file(out_dir, k.env, e.label) if k in examples else None)
+        for k in keys
+        for e in entries
+        if (e.label, *k) not in done
+    ]
     workers = cfg.workers or os.cpu_count() or 1
     bar = tqdm(
         total=len(keys) * len(entries),
@@ -252,20 +391,19 @@ def run_evaluation(
     return rows
 
 
-def _execute(
-    tasks: list[tuple[MethodEntry, EpisodeKey]], steps: int, base: dict[str, Any], workers: int
-) -> Iterable[EvalEpisode]:
-    """Yield rows as episodes finish (in this process for one worker, else in a spawned pool)."""
+def _execute(tasks: list[tuple], steps: int, base: dict[str, Any], workers: int) -> Iterable[EvalEpisode]:
+    """Yield rows as episodes finish (in this process for one worker, else in a spawned pool); a task is
+    (entry, key, source, map path)."""
     if workers <= 1 or len(tasks) <= 1:
-        for entry, key in tasks:
-            yield run_one(entry, key, steps, base)
+        for entry, key, source, path in tasks:
+            yield run_one(entry, key, steps, base, source, path)
         return
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_init_worker)
     try:
         pending: set[Future] = set()
         queue = iter(tasks)
-        for entry, key in queue:
-            pending.add(pool.submit(run_one, entry, key, steps, base))
+        for entry, key, source, path in queue:
+            pending.add(pool.submit(run_one, entry, key, steps, base, source, path))
             if len(pending) >= 2 * workers:
                 break
         while pending:
@@ -274,7 +412,7 @@ def _execute(
                 yield future.result()
                 nxt = next(queue, None)
                 if nxt is not None:
-                    pending.add(pool.submit(run_one, nxt[0], nxt[1], steps, base))
+                    pending.add(pool.submit(run_one, *nxt[:2], steps, base, *nxt[2:]))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 

@@ -1,14 +1,25 @@
-"""Statistics of an evaluation: means with 95 % CIs, paired differences, Wilcoxon tests, win rates, and a
-percentage that does not depend on an additive constant of the objective.
+"""Statistics of an evaluation: means with 95 % CIs from a bootstrap by deployment, paired differences,
+Wilcoxon tests, win rates, and a percentage that does not depend on an additive constant of the objective.
 
-**Resampling unit.** Episodes on the same world are not independent, so CIs are a bootstrap over
-*worlds* (each world's episodes averaged first) when an environment has two or more worlds, and over
-episodes (seeds) when it has one (the field trial). The bootstrap is scipy's percentile bootstrap with
-10,000 resamples and a fixed seed; with fewer than two units a CI is undefined (NaN).
+**Resampling units and clusters.** Episodes on the same world are not independent, so a world's episodes
+(its seeds) are averaged first and the world is the *unit*; in a cell with one world (the field trial at
+the paper's size) each episode is a unit. Worlds cut from one deployment are not independent either (one
+glider, one day), so units are grouped into *clusters*: a world's ``deployment``
+(:func:`rlpomcp.evaluation.run.deployment_of`: the glider deployment of a window, the raster of a camera
+world, the room of a light-field world; rows without one count each world as its own cluster).
+
+**The bootstrap by deployment** (a two-stage cluster bootstrap): each of :data:`RESAMPLES` resamples draws
+as many clusters as there are, with replacement, then within each drawn cluster as many of its units as it
+has, with replacement; the statistic is recomputed on the units drawn (each unit weighted by how often it
+was drawn) and the 95 % CI is the 2.5 and 97.5 percentiles. With one cluster it is the ordinary bootstrap
+over that cluster's units (the CI is then about those deployments only, which the report's ``deployments``
+column says). The draws are numpy's with a fixed seed (:data:`BOOTSTRAP_SEED`). A cell with fewer than
+:data:`MIN_UNITS` units has no CI (NaN, printed ``n/a``).
 
 **Paired difference** of method A against baseline B: per unit, mean(A - B) over the same episodes; its
 mean, bootstrap CI, and the two-sided Wilcoxon signed-rank p-value over the units (scipy; NaN with fewer
-than two non-zero differences). **Win rate**: the share of episodes where A > B (ties count one half).
+than two non-zero differences; the test treats units as independent, the CI does not). **Win rate**: the
+share of episodes where A > B (ties count one half).
 
 **Normalised change** (``change %``): ``100 * mean(A - B) / mean(best - random)``, where for every episode
 ``best`` is the highest cumulative reward any evaluated method reached on it and ``random`` is the
@@ -16,14 +27,20 @@ than two non-zero differences). **Win rate**: the share of episodes where A > B 
 ``(A - B) / |B|`` changes with that constant; differences do not, and dividing by the spread between random
 moves and the best method on the same episodes makes the figure comparable across objectives and
 environments and invariant to adding a constant to (or positively scaling) one objective's reward.
-Its CI is a paired bootstrap over the same units.
+Its CI is the same bootstrap of the ratio. The CI's **half-width** is about the smallest effect the
+evaluation could tell from zero.
+
+**Headline aggregates** average the change % over the (environment, objective) cells where both methods
+ran. Their CI resamples clusters *jointly* across the cells: the cells of one environment share their
+worlds, and environments whose worlds come from the same deployments share those (they form one stratum,
+drawn once per resample); each resample recomputes every cell's ratio and the mean over cells.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -34,8 +51,12 @@ from rlpomcp.records import EvalEpisode
 CONFIDENCE = 0.95
 RESAMPLES = 10_000
 BOOTSTRAP_SEED = 0
+#: Fewest resampling units (worlds, or episodes of a one-world cell) a CI is given for.
+MIN_UNITS = 5
 #: The method whose reward anchors the normalised change.
 RANDOM = "random"
+
+_NAN3 = (float("nan"), float("nan"))
 
 
 class Interval(NamedTuple):
@@ -44,6 +65,11 @@ class Interval(NamedTuple):
     value: float
     low: float
     high: float
+
+    @property
+    def half_width(self) -> float:
+        """Half the CI's width (NaN without a CI)."""
+        return (self.high - self.low) / 2.0
 
 
 class MethodSummary(NamedTuple):
@@ -59,10 +85,15 @@ class MethodSummary(NamedTuple):
     found_ratio: float
     generator_calls: float
     plan_wall_s: float
+    deployments: int = 0
 
 
 class PairedSummary(NamedTuple):
-    """Method against a baseline on the same episodes of one (environment, objective)."""
+    """Method against a baseline on the same episodes of one (environment, objective).
+
+    ``units`` are the worlds (episodes for a one-world cell) and ``deployments`` the clusters the CIs
+    resample.
+    """
 
     env: str
     objective: str
@@ -73,50 +104,110 @@ class PairedSummary(NamedTuple):
     wilcoxon_p: float
     win_rate: float
     change_pct: Interval
+    units: int = 0
+    deployments: int = 0
 
 
-def _bootstrap(samples: Sequence[np.ndarray], statistic, paired: bool = False) -> tuple[float, float]:
-    """Percentile bootstrap CI of ``statistic`` over the samples (NaN with fewer than two units)."""
-    if len(samples[0]) < 2:
-        return float("nan"), float("nan")
-    if all(np.ptp(s) == 0 for s in samples):  # every unit equal: the CI is the point itself
-        v = float(statistic(*samples))
-        return v, v
-    with warnings.catch_warnings(), np.errstate(divide="ignore", invalid="ignore"):
-        # a resample can be degenerate (every unit the same, a zero spread); its statistic is then NaN
-        warnings.simplefilter("ignore")
-        res = stats.bootstrap(
-            tuple(samples),
-            statistic,
-            paired=paired,
-            vectorized=False,
-            n_resamples=RESAMPLES,
-            confidence_level=CONFIDENCE,
-            method="percentile",
-            rng=np.random.default_rng(BOOTSTRAP_SEED),
-        )
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+class Unit(NamedTuple):
+    """One resampling unit: its key (environment and world, or world and seed) and its cluster."""
+
+    key: tuple
+    cluster: str
 
 
-def mean_ci(values: np.ndarray) -> Interval:
-    """Mean and bootstrap 95 % CI of unit values. Shapes: ``values`` is ``(n_units,)``."""
+def cluster_of(row: EvalEpisode) -> str:
+    """The cluster of a row: its deployment, or its world for rows written without one."""
+    return row.deployment or f"world:{row.world}"
+
+
+def cluster_weights(
+    units: Sequence[Unit], strata: Callable[[Unit], Hashable] | None = None, resamples: int = RESAMPLES
+) -> np.ndarray:
+    """Draw counts of the two-stage cluster bootstrap (module docstring) for ``units``.
+
+    Clusters are drawn within each stratum (``strata(unit)``; one stratum by default), then units within
+    each drawn cluster, separately per ``unit.key[0]`` (an environment keeps its own units' count). The
+    same units give the same draws (fixed seed; cached).
+
+    Shapes: returns ``(resamples, len(units))`` int, row ``b`` the times each unit was drawn in resample b.
+    """
+    labels = tuple(strata(u) if strata else 0 for u in units)
+    return _cluster_weights(tuple(units), labels, resamples)
+
+
+@lru_cache(maxsize=256)
+def _cluster_weights(units: tuple[Unit, ...], labels: tuple[Hashable, ...], resamples: int) -> np.ndarray:
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    weights = np.zeros((resamples, len(units)), dtype=np.int64)
+    by_stratum: dict[Hashable, list[str]] = defaultdict(list)
+    for u, s in zip(units, labels, strict=True):
+        if u.cluster not in by_stratum[s]:
+            by_stratum[s].append(u.cluster)
+    groups: dict[tuple[str, Hashable], list[int]] = defaultdict(list)
+    for i, u in enumerate(units):
+        groups[(u.cluster, u.key[0])].append(i)
+    drawn: dict[str, np.ndarray] = {}
+    for s in sorted(by_stratum, key=str):
+        clusters = sorted(by_stratum[s])
+        counts = rng.multinomial(len(clusters), np.full(len(clusters), 1.0 / len(clusters)), size=resamples)
+        drawn.update({c: counts[:, j] for j, c in enumerate(clusters)})
+    for (cluster, _), idx in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        n = len(idx)
+        weights[:, idx] = rng.multinomial(drawn[cluster] * n, np.full(n, 1.0 / n))
+    weights.setflags(write=False)
+    return weights
+
+
+def _percentiles(values: np.ndarray) -> tuple[float, float]:
+    """The CI of bootstrap statistics (resamples where it is undefined are left out)."""
+    kept = values[np.isfinite(values)]
+    if not len(kept):
+        return _NAN3
+    tail = 100.0 * (1.0 - CONFIDENCE) / 2.0
+    low, high = np.percentile(kept, [tail, 100.0 - tail])
+    return float(low), float(high)
+
+
+def _weighted_mean(weights: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Per resample, the weighted mean of ``x``. Shapes: ``(B, n), (n,) -> (B,)``."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (weights @ x) / weights.sum(axis=1)
+
+
+def _ratio(weights: np.ndarray, d: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Per resample, ``100 * sum(w d) / sum(w s)`` (NaN where the spread is not positive)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = weights @ s
+        return np.where(den > 0, 100.0 * (weights @ d) / den, np.nan)
+
+
+def clustered_mean_ci(values: Sequence[float], clusters: Sequence[str]) -> Interval:
+    """Mean of unit values and its CI from the bootstrap by cluster (NaN CI below :data:`MIN_UNITS`).
+
+    Shapes: ``values`` and ``clusters`` are ``(n_units,)``.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    point = float(np.mean(x))
+    if len(x) < MIN_UNITS:
+        return Interval(point, *_NAN3)
+    if np.ptp(x) == 0:
+        return Interval(point, point, point)
+    w = cluster_weights([Unit(("", i), str(c)) for i, c in enumerate(clusters)])
+    return Interval(point, *_percentiles(_weighted_mean(w, x)))
+
+
+def mean_ci(values: Sequence[float]) -> Interval:
+    """Mean and bootstrap 95 % CI of independent unit values (each its own cluster).
+
+    Shapes: ``values`` is ``(n_units,)``.
+    """
     values = np.asarray(values, dtype=np.float64)
-    low, high = _bootstrap([values], np.mean)
-    return Interval(float(np.mean(values)), low, high)
+    return clustered_mean_ci(values, [str(i) for i in range(len(values))])
 
 
-def _unit(world: int, seed: int, one_world: bool) -> object:
+def _unit_key(env: str, world: int, seed: int, one_world: bool) -> tuple:
     """The resampling unit of an episode: its world, or the episode itself when there is one world."""
-    return (world, seed) if one_world else world
-
-
-def _unit_means(rows: Sequence[EvalEpisode], value) -> dict[object, float]:
-    """Per resampling unit, the mean of ``value(row)``: units are worlds, or episodes for one world."""
-    one_world = len({r.world_index for r in rows}) == 1
-    groups: dict[object, list[float]] = defaultdict(list)
-    for r in rows:
-        groups[_unit(r.world_index, r.seed, one_world)].append(float(value(r)))
-    return {u: float(np.mean(v)) for u, v in sorted(groups.items(), key=lambda kv: str(kv[0]))}
+    return (env, world, seed) if one_world else (env, world)
 
 
 def _cells(rows: Sequence[EvalEpisode]) -> dict[tuple[str, str], dict[str, dict[tuple, EvalEpisode]]]:
@@ -132,13 +223,31 @@ def _nanmean(values: list[float | None]) -> float:
     return float(np.mean(kept)) if kept else float("nan")
 
 
+def _by_unit(
+    env: str, episodes: dict[tuple, EvalEpisode], value: Callable[[tuple], float | None]
+) -> tuple[list[Unit], dict[tuple, list[float]]]:
+    """Units of a cell's episodes (sorted) and, per unit key, the values ``value(episode key)``."""
+    one_world = len({k[0] for k in episodes}) == 1
+    values: dict[tuple, list[float]] = defaultdict(list)
+    clusters: dict[tuple, str] = {}
+    for k, row in episodes.items():
+        u = _unit_key(env, k[0], k[1], one_world)
+        clusters[u] = cluster_of(row)
+        v = value(k)
+        if v is not None:
+            values[u].append(float(v))
+    units = sorted((Unit(u, clusters[u]) for u in clusters), key=lambda u: str(u.key))
+    return units, values
+
+
 def summarise_methods(rows: Sequence[EvalEpisode]) -> list[MethodSummary]:
     """Mean cumulative reward with its CI, and the secondary figures, per (env, objective, method)."""
     out = []
     for (env, objective), methods in _cells(rows).items():
         for method, episodes in methods.items():
             group = list(episodes.values())
-            units = _unit_means(group, lambda r: r.cumulative_reward)
+            units, values = _by_unit(env, episodes, lambda k, e=episodes: e[k].cumulative_reward)
+            means = [float(np.mean(values[u.key])) for u in units]
             ratios = [
                 r.max_found / r.world_max
                 for r in group
@@ -151,61 +260,89 @@ def summarise_methods(rows: Sequence[EvalEpisode]) -> list[MethodSummary]:
                     method,
                     len(group),
                     len(units),
-                    mean_ci(np.array(list(units.values()))),
+                    clustered_mean_ci(means, [u.cluster for u in units]),
                     _nanmean([r.rmse for r in group]),
                     _nanmean(ratios),
                     float(np.mean([r.generator_calls for r in group])),
                     float(np.mean([r.plan_wall_s for r in group])),
+                    len({u.cluster for u in units}),
                 )
             )
     return out
+
+
+class _PairedCell(NamedTuple):
+    """What a paired comparison of one cell rests on: its units and per-unit mean difference and spread
+    (the spread NaN where ``random`` did not run every episode of the unit)."""
+
+    units: list[Unit]
+    d: np.ndarray
+    s: np.ndarray
+    pairs: list[tuple[EvalEpisode, EvalEpisode]]
+
+
+def _paired_cell(
+    cell: dict[str, dict[tuple, EvalEpisode]], env: str, method: str, baseline: str
+) -> _PairedCell | None:
+    a, b = cell.get(method, {}), cell.get(baseline, {})
+    common = sorted(set(a) & set(b))
+    if not common:
+        return None
+    everyone = [m for m in cell.values() if all(k in m for k in common)]
+    rand = cell.get(RANDOM, {})
+    mine = {k: a[k] for k in common}
+    units, d_by = _by_unit(env, mine, lambda k: a[k].cumulative_reward - b[k].cumulative_reward)
+    _, s_by = _by_unit(
+        env,
+        mine,
+        lambda k: (
+            max(m[k].cumulative_reward for m in everyone) - rand[k].cumulative_reward if k in rand else None
+        ),
+    )
+    d = np.array([np.mean(d_by[u.key]) for u in units])
+    s = np.array(
+        [np.mean(s_by[u.key]) if len(s_by.get(u.key, ())) == len(d_by[u.key]) else np.nan for u in units]
+    )
+    return _PairedCell(units, d, s, [(a[k], b[k]) for k in common])
+
+
+def _summarise_pair(pc: _PairedCell, env: str, objective: str, method: str, baseline: str) -> PairedSummary:
+    d, s, units = pc.d, pc.s, pc.units
+    enough = len(units) >= MIN_UNITS
+    w = cluster_weights(units) if enough else None
+    diff = Interval(float(np.mean(d)), *_NAN3)
+    if enough and np.ptp(d) == 0:
+        diff = Interval(diff.value, diff.value, diff.value)
+    elif w is not None:
+        diff = Interval(diff.value, *_percentiles(_weighted_mean(w, d)))
+    nonzero = d[np.abs(d) > 1e-12]
+    p = float(stats.wilcoxon(d).pvalue) if len(nonzero) >= 2 else float("nan")
+    wins = np.mean([np.sign(x.cumulative_reward - y.cumulative_reward) / 2 + 0.5 for x, y in pc.pairs])
+    change = Interval(*(float("nan"),) * 3)
+    if np.all(np.isfinite(s)) and np.mean(s) > 0:
+        point = float(100.0 * np.mean(d) / np.mean(s))
+        change = Interval(point, *(_percentiles(_ratio(w, d, s)) if w is not None else _NAN3))
+    return PairedSummary(
+        env,
+        objective,
+        method,
+        baseline,
+        len(pc.pairs),
+        diff,
+        p,
+        float(wins),
+        change,
+        len(units),
+        len({u.cluster for u in units}),
+    )
 
 
 def paired(
     rows: Sequence[EvalEpisode], method: str, baseline: str, env: str, objective: str
 ) -> PairedSummary | None:
     """``method`` against ``baseline`` on their common episodes of (env, objective); None if none."""
-    cell = _cells(rows).get((env, objective), {})
-    a, b = cell.get(method, {}), cell.get(baseline, {})
-    common = sorted(set(a) & set(b))
-    if not common:
-        return None
-    everyone = [m for m in cell.values() if all(k in m for k in common)]
-    best = {k: max(m[k].cumulative_reward for m in everyone) for k in common}
-    rand = cell.get(RANDOM, {})
-    pairs = [(a[k], b[k]) for k in common]
-    d_by_unit: dict[object, list[float]] = defaultdict(list)
-    s_by_unit: dict[object, list[float]] = defaultdict(list)
-    one_world = len({k[0] for k in common}) == 1
-    for k in common:
-        unit = _unit(k[0], k[1], one_world)
-        d_by_unit[unit].append(a[k].cumulative_reward - b[k].cumulative_reward)
-        if k in rand:
-            s_by_unit[unit].append(best[k] - rand[k].cumulative_reward)
-    units = sorted(d_by_unit, key=str)
-    d = np.array([np.mean(d_by_unit[u]) for u in units])
-    low, high = _bootstrap([d], np.mean)
-    nonzero = d[np.abs(d) > 1e-12]
-    p = float(stats.wilcoxon(d).pvalue) if len(nonzero) >= 2 else float("nan")
-    wins = np.mean([np.sign(x.cumulative_reward - y.cumulative_reward) / 2 + 0.5 for x, y in pairs])
-    change = Interval(float("nan"), float("nan"), float("nan"))
-    if all(s_by_unit.get(u) for u in units):
-        s = np.array([np.mean(s_by_unit[u]) for u in units])
-        if np.mean(s) > 0:
-            ratio = lambda dd, ss: 100.0 * np.mean(dd) / np.mean(ss)  # noqa: E731
-            lo, hi = _bootstrap([d, s], ratio, paired=True)
-            change = Interval(float(ratio(d, s)), lo, hi)
-    return PairedSummary(
-        env,
-        objective,
-        method,
-        baseline,
-        len(common),
-        Interval(float(np.mean(d)), low, high),
-        p,
-        float(wins),
-        change,
-    )
+    pc = _paired_cell(_cells(rows).get((env, objective), {}), env, method, baseline)
+    return None if pc is None else _summarise_pair(pc, env, objective, method, baseline)
 
 
 def paired_table(rows: Sequence[EvalEpisode], baselines: Sequence[str]) -> list[PairedSummary]:
@@ -216,14 +353,18 @@ def paired_table(rows: Sequence[EvalEpisode], baselines: Sequence[str]) -> list[
             if baseline not in methods:
                 continue
             for method in methods:
-                if method != baseline and (s := paired(rows, method, baseline, env, objective)) is not None:
-                    out.append(s)
+                if method != baseline and (pc := _paired_cell(methods, env, method, baseline)) is not None:
+                    out.append(_summarise_pair(pc, env, objective, method, baseline))
     return out
 
 
 class Headline(NamedTuple):
     """One of the paper's aggregates: the mean normalised change of ``method`` against ``baseline`` over every
-    (environment, objective) cell where both ran."""
+    (environment, objective) cell where both ran, with its CI from the joint bootstrap by deployment.
+
+    ``units`` counts the distinct worlds (or one-world episodes) and ``deployments`` the distinct clusters
+    under the cells.
+    """
 
     name: str
     method: str
@@ -231,6 +372,9 @@ class Headline(NamedTuple):
     cells: int
     change_pct: float
     paper_pct: float | None
+    ci: Interval = Interval(float("nan"), float("nan"), float("nan"))
+    units: int = 0
+    deployments: int = 0
 
 
 #: The paper's three headline comparisons (its figures for reference), and two against the searched baseline.
@@ -243,19 +387,62 @@ HEADLINES = (
 )
 
 
+def _strata(units: Sequence[Unit]) -> Callable[[Unit], Hashable]:
+    """Stratum of a unit: environments linked by a shared cluster form one (union-find over envs)."""
+    parent: dict[str, str] = {}
+
+    def find(x: str) -> str:
+        while parent.setdefault(x, x) != x:
+            x = parent[x]
+        return x
+
+    first_env: dict[str, str] = {}
+    for u in units:
+        env = str(u.key[0])
+        other = first_env.setdefault(u.cluster, env)
+        parent[find(env)] = find(other)
+    return lambda u: find(str(u.key[0]))
+
+
+def aggregate_change(cells: Sequence[_PairedCell]) -> tuple[Interval, int, int]:
+    """Mean change % over ``cells`` with its joint-bootstrap CI (module docstring), the number of distinct
+    units and of distinct clusters. The CI is NaN when the cells rest on fewer than :data:`MIN_UNITS`
+    units."""
+    points = [100.0 * np.mean(c.d) / np.mean(c.s) for c in cells]
+    index: dict[tuple, int] = {}
+    units: list[Unit] = []
+    for c in cells:
+        for u in c.units:
+            if u.key not in index:
+                index[u.key] = len(units)
+                units.append(u)
+    value = float(np.mean(points))
+    deployments = len({u.cluster for u in units})
+    if len(units) < MIN_UNITS:
+        return Interval(value, *_NAN3), len(units), deployments
+    w = cluster_weights(units, _strata(units))
+    per_cell = np.column_stack([_ratio(w[:, [index[u.key] for u in c.units]], c.d, c.s) for c in cells])
+    with np.errstate(invalid="ignore"):
+        agg = np.where(np.all(np.isfinite(per_cell), axis=1), per_cell.mean(axis=1), np.nan)
+    return Interval(value, *_percentiles(agg)), len(units), deployments
+
+
 def headlines(
     rows: Sequence[EvalEpisode], extra: Sequence[tuple[str, str, str, float | None]] = ()
 ) -> list[Headline]:
     """The paper's aggregates (and ``extra`` ones) measured the same documented way; cells without the
     normalised change (no ``random`` run) are left out of the mean."""
+    table = _cells(rows)
     out = []
     for name, method, baseline, paper in (*HEADLINES, *extra):
         cells = [
-            s.change_pct.value
-            for (env, objective) in _cells(rows)
-            if (s := paired(rows, method, baseline, env, objective)) is not None
-            and np.isfinite(s.change_pct.value)
+            pc
+            for (env, _), cell in table.items()
+            if (pc := _paired_cell(cell, env, method, baseline)) is not None
+            and np.all(np.isfinite(pc.s))
+            and np.mean(pc.s) > 0
         ]
         if cells:
-            out.append(Headline(name, method, baseline, len(cells), float(np.mean(cells)), paper))
+            ci, n_units, n_clusters = aggregate_change(cells)
+            out.append(Headline(name, method, baseline, len(cells), ci.value, paper, ci, n_units, n_clusters))
     return out

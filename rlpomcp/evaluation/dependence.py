@@ -1,0 +1,225 @@
+"""Does a learned RL-POMCP policy use what it measured? Its parameters' dependence on the move index and on
+the observation.
+
+A policy that sets the planner's parameters from the measurements should change them when the
+measurements change; one that plays a clock sets them from the move index (the metadata's remaining
+steps) alone. Two measures, per parameter, in the parameter's action coordinate (its position in its range
+in ``[-1, 1]``, log scale for rollouts and the t-test threshold: :mod:`rlpomcp.rl.actions`):
+
+* **R² by move index**: the share of the parameter's variance over all planning decisions that the
+  per-move-index means explain (``1 - within / total`` sums of squares). 1: a schedule over the move
+  index; 0: the move index says nothing about it.
+* **Swap change**: for each decision, the policy is asked again with the observation of another episode
+  of the same environment and objective at the same move index (the next such episode in order; recurrent
+  state as it stood); the mean ``|change|`` of the parameter divided by its standard deviation over all
+  decisions. 0: what the robot measured does not matter; around 1 or more: it matters as much as
+  everything else that moves the parameter.
+
+:func:`state_dependence` plays the episodes with the policy, recording (move index, encoded observation,
+action) at every planning step, then acts on the swapped observations. :func:`move_index_r2` gives the
+first measure from an evaluation's rows alone (every held-out episode, no replay).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rlpomcp.records import EvalEpisode
+
+#: The planner parameters, in the action's order.
+PARAMETERS = ("rollouts", "gamma", "ttest_p", "max_depth")
+
+
+class ParameterDependence(NamedTuple):
+    """One parameter's dependence (NaN where the parameter never changes)."""
+
+    parameter: str
+    r2_move: float
+    swap_change: float
+    std: float
+
+
+class StateDependence(NamedTuple):
+    """The state dependence of one policy over a set of episodes."""
+
+    method: str
+    episodes: int
+    decisions: int
+    swaps: int
+    parameters: tuple[ParameterDependence, ...]
+
+
+class _Decision(NamedTuple):
+    group: tuple
+    episode: int
+    move: int
+    obs: dict[str, np.ndarray]
+    state: Any
+    coords: np.ndarray
+
+
+def coordinates(action: np.ndarray) -> np.ndarray:
+    """The parameters an action sets, in their action coordinates (clipped to the box, integers
+    rounded). Shapes: ``(4,) -> (4,)``."""
+    from rlpomcp.rl.actions import action_to_params
+
+    return value_coordinates(action_to_params(action).as_dict())
+
+
+def value_coordinates(values: dict[str, float]) -> np.ndarray:
+    """Planner parameter values in their action coordinates, clipped to ``[-1, 1]``.
+
+    Shapes: returns ``(4,)`` in :data:`PARAMETERS` order.
+    """
+    from rlpomcp.planner.params import PARAM_RANGES
+    from rlpomcp.rl.actions import LOG_SCALED
+
+    out = np.zeros(len(PARAMETERS))
+    for i, name in enumerate(PARAMETERS):
+        lo, hi = PARAM_RANGES[name]
+        v = min(max(float(values[name]), lo), hi)
+        if name in LOG_SCALED:
+            u = (np.log(v) - np.log(lo)) / (np.log(hi) - np.log(lo))
+        else:
+            u = (v - lo) / (hi - lo)
+        out[i] = 2.0 * u - 1.0
+    return out
+
+
+def r2_by_move(moves: Sequence[int], values: Sequence[float]) -> float:
+    """The share of the variance of ``values`` that their per-move-index means explain (NaN when the
+    values do not vary). Shapes: ``moves`` and ``values`` ``(n,)``."""
+    x = np.asarray(values, dtype=np.float64)
+    total = float(np.sum((x - x.mean()) ** 2))
+    if len(x) < 2 or total <= 1e-12 * max(1.0, float(np.sum(x * x))):
+        return float("nan")
+    groups: dict[int, list[float]] = defaultdict(list)
+    for m, v in zip(moves, x, strict=True):
+        groups[int(m)].append(float(v))
+    within = sum(float(np.sum((np.array(v) - np.mean(v)) ** 2)) for v in groups.values())
+    return 1.0 - within / total
+
+
+class _Recorder:
+    """A parameter policy that asks ``actor`` and records every decision it makes."""
+
+    def __init__(self, actor: Any):
+        self.actor = actor
+        self.decisions: list[_Decision] = []
+        self.group: tuple = ()
+        self.episode = -1
+
+    def reset(self, episode: Any) -> None:
+        self.actor.reset()
+        self.episode += 1
+
+    def params(self, episode: Any):  # noqa: ANN201 - PlannerParams
+        from rlpomcp.rl.actions import action_to_params
+
+        obs = self.actor.encoder.encode(episode)
+        state = getattr(self.actor, "state", None)
+        action = np.asarray(self.actor.act(obs))
+        self.decisions.append(
+            _Decision(self.group, self.episode, int(episode.step_index), obs, state, coordinates(action))
+        )
+        return action_to_params(action)
+
+
+def state_dependence(
+    policy: Any, episodes: Sequence[tuple[Any, Any, int]], progress: str = ""
+) -> StateDependence:
+    """Play ``episodes`` (world, :class:`~rlpomcp.ipp.EpisodeConfig`, seed) with ``policy`` and measure
+    its state dependence (module docstring).
+
+    ``policy`` is a :class:`~rlpomcp.planner.policies.PlannerPolicy` whose parameter policy has an
+    ``actor`` (:class:`~rlpomcp.rl.inference.ModuleActor` or anything with ``encoder.encode(episode)``,
+    ``act(obs)``, ``reset()`` and optionally a recurrent ``state``). Swaps pair episodes of one
+    environment (world scenario) and objective. ``progress``: a progress bar with this title.
+    """
+    from tqdm import tqdm
+
+    from rlpomcp.ipp import run_episode
+    from rlpomcp.planner.policies import PlannerPolicy
+
+    recorder = _Recorder(policy.parameter_policy.actor)
+    player = PlannerPolicy(policy.planner, recorder, policy.name)
+    for world, config, seed in tqdm(episodes, desc=progress, unit="episode", disable=not progress):
+        recorder.group = (str(world.info.get("scenario", world.name.split("/")[0])), config.objective)
+        run_episode(world, player, config, seed)
+    decisions = recorder.decisions
+    coords = np.array([d.coords for d in decisions]).reshape(-1, len(PARAMETERS))
+    moves = [d.move for d in decisions]
+    at: dict[tuple, dict[int, _Decision]] = defaultdict(dict)
+    for d in decisions:
+        at[(d.group, d.move)].setdefault(d.episode, d)
+    deltas = []
+    actor = recorder.actor
+    for d in decisions:
+        others = sorted(e for e in at[(d.group, d.move)] if e != d.episode)
+        if not others:
+            continue
+        partner = at[(d.group, d.move)][next((e for e in others if e > d.episode), others[0])]
+        if hasattr(actor, "state"):
+            actor.state = d.state
+        deltas.append(np.abs(coordinates(np.asarray(actor.act(partner.obs))) - d.coords))
+    delta = np.array(deltas).reshape(-1, len(PARAMETERS))
+    out = []
+    for j, name in enumerate(PARAMETERS):
+        std = float(np.std(coords[:, j])) if len(coords) else float("nan")
+        varies = np.isfinite(std) and std > 1e-9
+        swap = float(np.mean(delta[:, j]) / std) if varies and len(delta) else float("nan")
+        r2 = r2_by_move(moves, coords[:, j]) if len(coords) else float("nan")
+        out.append(ParameterDependence(name, r2, swap, std))
+    return StateDependence(policy.name, len(episodes), len(decisions), len(delta), tuple(out))
+
+
+def move_index_r2(rows: Sequence[EvalEpisode], method: str) -> dict[str, float]:
+    """Per parameter, the R² by move index of ``method``'s chosen parameters over every row that recorded
+    them (the evaluation's held-out episodes)."""
+    moves: list[int] = []
+    coords: list[np.ndarray] = []
+    for r in rows:
+        if r.method != method or not r.plan_steps:
+            continue
+        for i, step in enumerate(r.plan_steps):
+            moves.append(int(step))
+            coords.append(value_coordinates({name: getattr(r, name)[i] for name in PARAMETERS}))
+    if not coords:
+        return {}
+    table = np.array(coords)
+    return {name: r2_by_move(moves, table[:, j]) for j, name in enumerate(PARAMETERS)}
+
+
+def dependence_markdown(results: Sequence[StateDependence], all_rows: dict[str, dict[str, float]]) -> str:
+    """Markdown: per learned method and parameter, R² by move index (replayed episodes, and every
+    evaluation episode) and the swap change."""
+    if not results:
+        return ""
+    lines = [
+        "Per parameter (action coordinate in [-1, 1]): **R² by move index** is the share of its variance "
+        "that the per-move-index means explain (1: a schedule over the move number); **swap change** is "
+        "the mean |change| when the observation is swapped for another episode's at the same move index "
+        "(same environment and objective), divided by the parameter's standard deviation (0: what the "
+        "robot measured does not matter).",
+        "",
+        "| method | parameter | std | R² by move (replayed) | R² by move (all episodes) | swap change "
+        "| episodes / decisions / swaps |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for res in results:
+        everyone = all_rows.get(res.method, {})
+        for p in res.parameters:
+            lines.append(
+                f"| {res.method} | {p.parameter} | {_f(p.std)} | {_f(p.r2_move)} | "
+                f"{_f(everyone.get(p.parameter, float('nan')))} | {_f(p.swap_change)} | "
+                f"{res.episodes} / {res.decisions} / {res.swaps} |"
+            )
+    return "\n".join(lines)
+
+
+def _f(x: float) -> str:
+    return "n/a" if not np.isfinite(x) else f"{x:.3f}"
