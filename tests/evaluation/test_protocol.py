@@ -14,8 +14,28 @@ import psutil
 import pytest
 
 from rlpomcp.errors import UsageError
-from rlpomcp.evaluation.protocol import SIZES, EvalConfig, episode_keys, method_entries
-from rlpomcp.evaluation.run import ROWS_FILE, TIMING_FIELDS, read_rows, run_evaluation
+from rlpomcp.evaluation.protocol import (
+    ALL_WORLDS,
+    PROTOCOL_MOVES,
+    SIZES,
+    EnvironmentSize,
+    EpisodeKey,
+    EvalConfig,
+    episode_keys,
+    method_entries,
+)
+from rlpomcp.evaluation.run import (
+    ROWS_FILE,
+    TIMING_FIELDS,
+    deployment_of,
+    example_keys,
+    read_rows,
+    run_evaluation,
+    run_one,
+)
+from rlpomcp.ipp import EpisodeConfig, run_episode
+from rlpomcp.methods import make_policy
+from rlpomcp.scenarios import list_windows, make_world
 
 
 def test_paper_size_is_the_papers_design():
@@ -31,6 +51,25 @@ def test_paper_size_is_the_papers_design():
     assert lake == {(w, 1000 * w + s) for w in range(5) for s in range(3)}
 
 
+def test_full_size_runs_every_held_out_glider_window_counted_from_the_split():
+    sizes = {e.spec: e for e in EvalConfig(size="full").environment_sizes()}
+    assert SIZES["full"][0][0] == EnvironmentSize("ocean-ctd", ALL_WORLDS, 2)
+    for spec in ("ocean-ctd", "lake-chlorophyll"):
+        assert sizes[spec].worlds == len(list_windows(spec, "test")) > 0
+    assert sizes["ocean-ctd"].seeds >= 2 and sizes["lake-chlorophyll"].seeds >= 3
+    for spec in ("bay-camera:srtm", "bay-camera:topobathy", "light-field"):
+        assert sizes[spec].worlds >= 10
+    narrowed = {e.spec: e.worlds for e in EvalConfig(size="full", worlds=3).environment_sizes()}
+    assert set(narrowed.values()) == {3}
+
+
+def test_every_size_plays_the_protocols_50_moves():
+    for size in SIZES:
+        assert EvalConfig(size=size).move_budget == PROTOCOL_MOVES == 50
+    quick = EvalConfig(size="quick")
+    assert sum(e.worlds * e.seeds for e in quick.environment_sizes()) < 10  # small by fewer worlds
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
@@ -39,12 +78,59 @@ def test_paper_size_is_the_papers_design():
         ({"objectives": ("variance",)}, "unknown objective 'variance'"),
         ({"methods": ("nobody",)}, "unknown method 'nobody'"),
         ({"worlds": -1}, "evaluation.worlds=-1"),
+        ({"dataset": "a", "world": "b"}, "--dataset or --world, not both"),
+        ({"mask": "land:>0"}, "--mask applies to --world only"),
+        ({"world": "nowhere.npy", "mask": "land:>0"}, "no such file"),
+        ({"dataset": "x", "environments": ("ocean-ctd",)}, "drop --environments"),
     ],
 )
 def test_bad_protocol_settings_are_one_line_errors(kwargs, message):
     with pytest.raises(UsageError, match=message):
         EvalConfig(**kwargs)
-    assert set(SIZES) == {"quick", "paper"}
+    assert set(SIZES) == {"quick", "paper", "full"}
+
+
+def test_a_dataset_that_is_not_in_the_store_is_a_one_line_error():
+    with pytest.raises(UsageError, match="'nobody' is not a kept dataset"):
+        EvalConfig(dataset="nobody").environment_sizes()
+
+
+def test_rows_record_the_deployment_and_the_rmse_every_few_moves_of_the_one_episode_loop():
+    entry = method_entries(("greedy",), [])[0]
+    key = EpisodeKey("light-field", 2, "ei", 2000)
+    row = run_one(entry, key, 12, {}, EnvironmentSize("light-field", 3, 1))
+    world = make_world("light-field", 2)
+    trace = run_episode(world, make_policy("greedy"), EpisodeConfig(steps=12, objective="ei"), 2000)
+    assert row.cumulative_reward == trace.cumulative_reward and row.poses == trace.poses
+    assert list(row.rmse_moves) == [0, 5, 10, 12] and row.rmse_curve[-1] == pytest.approx(trace.rmse)
+    assert row.deployment == world.name == "light-field/two-lights/s2"
+    assert row.rmse_curve[0] > row.rmse_curve[-1]  # the map improves as the robot measures
+
+
+def test_the_deployment_of_a_world_is_its_glider_deployment_or_its_raster():
+    assert deployment_of(make_world("ocean-ctd", 0)) == make_world("ocean-ctd", 0).info["source_id"]
+    assert deployment_of(make_world("bay-camera:srtm", 0)) == deployment_of(make_world("bay-camera:srtm", 5))
+    assert deployment_of(make_world("bay-camera:topobathy", 1)) == "topobathy"
+    assert deployment_of(make_world("light-field", 0)) != deployment_of(make_world("light-field", 1))
+
+
+def test_rows_written_before_the_deployment_was_recorded_are_still_read(tmp_path):
+    entry = method_entries(("random",), [])[0]
+    row = run_one(entry, EpisodeKey("light-field", 0, "ei", 0), 3, {}, EnvironmentSize("light-field", 1, 1))
+    old = {k: v for k, v in row._asdict().items() if k not in ("deployment", "rmse_moves", "rmse_curve")}
+    (tmp_path / ROWS_FILE).write_text(json.dumps(old) + "\n")
+    (back,) = read_rows(tmp_path / ROWS_FILE)
+    assert back.deployment == "" and tuple(back.rmse_curve) == ()
+    assert back.cumulative_reward == row.cumulative_reward
+
+
+def test_each_environment_has_one_example_episode_with_ei():
+    keys = episode_keys(EvalConfig(size="paper", environments=("lake-chlorophyll", "light-field")))
+    examples = example_keys(keys)
+    assert examples == {
+        "lake-chlorophyll": EpisodeKey("lake-chlorophyll", 0, "ei", 0),
+        "light-field": EpisodeKey("light-field", 0, "ei", 0),
+    }
 
 
 _SIZE = ["--environments", "light-field", "--objectives", "ei,pi", "--seeds", "3", "--steps", "8"]
