@@ -3,7 +3,8 @@
 Copies the newest checkpoint of experiment NAME's trial of METHOD (its RLModule and run settings) into
 ``rlpomcp/assets/policies/METHOD/``, with ``record.json`` (the experiment config, commit, updates, env
 steps, training wall time, the learning curve's summary and the paired evaluation rows of the method) and
-the evaluation's ``report.md``, then writes the ``SHA256SUMS`` manifest that the tests check. The folder is
+the evaluation's ``report.md`` with every figure it links (``evaluation/``), then writes the ``SHA256SUMS``
+manifest that the tests check. The folder is
 built beside the destination and renamed into place, so a failed run leaves the old policy whole.
 """
 
@@ -23,7 +24,9 @@ from rlpomcp.errors import UsageError
 from rlpomcp.evaluation import stats
 from rlpomcp.evaluation.pipeline import experiment_checkpoints
 from rlpomcp.evaluation.protocol import BASELINES
+from rlpomcp.evaluation.report import REPORT_FILE, copy_report
 from rlpomcp.evaluation.run import ROWS_FILE, read_rows
+from rlpomcp.evaluation.run import SETTINGS_FILE as SETTINGS_FILE_EVAL
 from rlpomcp.experiments.config import load_experiment
 from rlpomcp.rl.inference import resolve_module_dir
 from rlpomcp.rl.policies import MODULE_DIRNAME, RECORD, SHIPPED_DIR, write_manifest
@@ -88,9 +91,15 @@ def paired_rows(eval_dir: Path, label: str) -> list[dict[str, Any]]:
     return out
 
 
+def _size(eval_dir: Path) -> str:
+    """The protocol size the evaluation in ``eval_dir`` ran at (its settings file)."""
+    settings = eval_dir / SETTINGS_FILE_EVAL
+    return json.loads(settings.read_text())["config"]["size"] if settings.is_file() else "paper"
+
+
 def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Path:
     """Ship experiment ``name``'s ``method`` policy with the evaluation in ``eval_dir`` (default
-    ``runs/NAME/eval``, what ``make experiment`` writes; ``runs/NAME/report-paper`` is ``make report``'s)."""
+    ``runs/NAME/eval``, what ``make experiment`` writes; ``runs/NAME/report-SIZE`` is ``make report``'s)."""
     exp = load_experiment(name)
     exp_dir = root / "runs" / name
     checkpoints = [c for c in experiment_checkpoints(exp_dir) if read_settings(c).method == method]
@@ -98,15 +107,14 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
         raise UsageError(f"no checkpoint of {method} under {exp_dir}: run `make experiment NAME={name}`")
     checkpoint = checkpoints[-1]
     eval_dir = Path(eval_dir) if eval_dir is not None else exp_dir / "eval"
-    if not (eval_dir / "report.md").exists():
-        raise UsageError(f"{eval_dir} has no report.md: run `make report NAME={name} SIZE=paper`")
+    if not (eval_dir / REPORT_FILE).exists():
+        raise UsageError(f"{eval_dir} has no report.md: run `make report NAME={name} SIZE=full`")
     dest = SHIPPED_DIR / method
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     shutil.copytree(resolve_module_dir(checkpoint), tmp / MODULE_DIRNAME)
     shutil.copy2(checkpoint / SETTINGS_FILE, tmp / MODULE_DIRNAME / SETTINGS_FILE)
-    (tmp / "evaluation").mkdir()
-    shutil.copy2(eval_dir / "report.md", tmp / "evaluation" / "report.md")
+    copy_report(eval_dir, tmp / "evaluation")
     settings = read_settings(checkpoint)
     record = {
         "method": method,
@@ -117,7 +125,7 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
         "trained": settings.created,
         "training": curve_summary(checkpoint.parent / "result.json"),
         "evaluation": {
-            "command": f"make report NAME={name} SIZE=paper",
+            "command": f"make report NAME={name} SIZE={_size(eval_dir)}",
             "folder": str(eval_dir.relative_to(root)) if eval_dir.is_relative_to(root) else str(eval_dir),
             "episodes": int(len(pd.read_parquet(eval_dir / "episodes.parquet"))),
             "paired": paired_rows(eval_dir, method),

@@ -16,14 +16,16 @@ in ``[-1, 1]``, log scale for rollouts and the t-test threshold: :mod:`rlpomcp.r
   everything else that moves the parameter.
 
 :func:`state_dependence` plays the episodes with the policy, recording (move index, encoded observation,
-action) at every planning step, then acts on the swapped observations. :func:`move_index_r2` gives the
-first measure from an evaluation's rows alone (every held-out episode, no replay).
+action) at every planning step (:class:`DecisionRecorder`), then acts on the swapped observations
+(:func:`measure`). The evaluation records the decisions of a few of its own episodes as it plays them
+(no replay), and :func:`move_index_r2` gives the first measure from an evaluation's rows alone (every
+held-out episode).
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -53,9 +55,20 @@ class StateDependence(NamedTuple):
     parameters: tuple[ParameterDependence, ...]
 
 
-class _Decision(NamedTuple):
+class RecordedDecision(NamedTuple):
+    """One planning decision of a learned parameter policy.
+
+    Attributes:
+        group: what swap partners share (environment, objective).
+        episode: the episode's id within the group.
+        move: the move index the decision was made at.
+        obs: the encoded observation the policy acted on.
+        state: the policy's recurrent state before it acted (None for a stateless one).
+        coords: the parameters it chose, in action coordinates. Shape ``(4,)``.
+    """
+
     group: tuple
-    episode: int
+    episode: Hashable
     move: int
     obs: dict[str, np.ndarray]
     state: Any
@@ -104,18 +117,24 @@ def r2_by_move(moves: Sequence[int], values: Sequence[float]) -> float:
     return 1.0 - within / total
 
 
-class _Recorder:
-    """A parameter policy that asks ``actor`` and records every decision it makes."""
+class DecisionRecorder:
+    """A parameter policy that asks ``actor`` exactly as
+    :class:`~rlpomcp.rl.inference.LearnedParameterPolicy` does and records every decision.
+
+    Set :attr:`group` and :attr:`episode` before an episode; each reset without a new :attr:`episode`
+    counts the episodes.
+    """
 
     def __init__(self, actor: Any):
         self.actor = actor
-        self.decisions: list[_Decision] = []
+        self.decisions: list[RecordedDecision] = []
         self.group: tuple = ()
-        self.episode = -1
+        self.episode: Hashable = -1
 
     def reset(self, episode: Any) -> None:
         self.actor.reset()
-        self.episode += 1
+        if isinstance(self.episode, int):
+            self.episode += 1
 
     def params(self, episode: Any):  # noqa: ANN201 - PlannerParams
         from rlpomcp.rl.actions import action_to_params
@@ -123,10 +142,20 @@ class _Recorder:
         obs = self.actor.encoder.encode(episode)
         state = getattr(self.actor, "state", None)
         action = np.asarray(self.actor.act(obs))
-        self.decisions.append(
-            _Decision(self.group, self.episode, int(episode.step_index), obs, state, coordinates(action))
+        record = RecordedDecision(
+            self.group, self.episode, int(episode.step_index), obs, state, coordinates(action)
         )
+        self.decisions.append(record)
         return action_to_params(action)
+
+
+def recording(policy: Any) -> tuple[Any, DecisionRecorder]:
+    """A copy of RL-POMCP move policy ``policy`` (a :class:`~rlpomcp.planner.policies.PlannerPolicy` whose
+    parameter policy has an ``actor``) that records its decisions, and the recorder."""
+    from rlpomcp.planner.policies import PlannerPolicy
+
+    recorder = DecisionRecorder(policy.parameter_policy.actor)
+    return PlannerPolicy(policy.planner, recorder, policy.name), recorder
 
 
 def state_dependence(
@@ -143,26 +172,30 @@ def state_dependence(
     from tqdm import tqdm
 
     from rlpomcp.ipp import run_episode
-    from rlpomcp.planner.policies import PlannerPolicy
 
-    recorder = _Recorder(policy.parameter_policy.actor)
-    player = PlannerPolicy(policy.planner, recorder, policy.name)
+    player, recorder = recording(policy)
     for world, config, seed in tqdm(episodes, desc=progress, unit="episode", disable=not progress):
         recorder.group = (str(world.info.get("scenario", world.name.split("/")[0])), config.objective)
         run_episode(world, player, config, seed)
-    decisions = recorder.decisions
+    return measure(recorder.decisions, recorder.actor, policy.name)
+
+
+def measure(decisions: Sequence[RecordedDecision], actor: Any, method: str) -> StateDependence:
+    """The state dependence of ``actor`` from its recorded ``decisions``: R² by move index over them, and
+    the swap change from asking ``actor`` again on each decision's partner observation."""
     coords = np.array([d.coords for d in decisions]).reshape(-1, len(PARAMETERS))
     moves = [d.move for d in decisions]
-    at: dict[tuple, dict[int, _Decision]] = defaultdict(dict)
+    at: dict[tuple, dict[Hashable, RecordedDecision]] = defaultdict(dict)
     for d in decisions:
         at[(d.group, d.move)].setdefault(d.episode, d)
+    order = {e: i for i, e in enumerate(dict.fromkeys(d.episode for d in decisions))}
     deltas = []
-    actor = recorder.actor
     for d in decisions:
-        others = sorted(e for e in at[(d.group, d.move)] if e != d.episode)
+        others = sorted((e for e in at[(d.group, d.move)] if e != d.episode), key=order.__getitem__)
         if not others:
             continue
-        partner = at[(d.group, d.move)][next((e for e in others if e > d.episode), others[0])]
+        later = [e for e in others if order[e] > order[d.episode]]
+        partner = at[(d.group, d.move)][(later or others)[0]]
         if hasattr(actor, "state"):
             actor.state = d.state
         deltas.append(np.abs(coordinates(np.asarray(actor.act(partner.obs))) - d.coords))
@@ -174,7 +207,8 @@ def state_dependence(
         swap = float(np.mean(delta[:, j]) / std) if varies and len(delta) else float("nan")
         r2 = r2_by_move(moves, coords[:, j]) if len(coords) else float("nan")
         out.append(ParameterDependence(name, r2, swap, std))
-    return StateDependence(policy.name, len(episodes), len(decisions), len(delta), tuple(out))
+    episodes = len({(d.group, d.episode) for d in decisions})
+    return StateDependence(method, episodes, len(decisions), len(delta), tuple(out))
 
 
 def move_index_r2(rows: Sequence[EvalEpisode], method: str) -> dict[str, float]:

@@ -2,9 +2,9 @@
 and the evaluation at the end of ``rlpomcp experiment``.
 
 After the episodes, each learned RL-POMCP method's state dependence is measured
-(:mod:`rlpomcp.evaluation.dependence`) by replaying its first :data:`DEPENDENCE_WORLDS` (world, seed)
-pairs of the first environment (ocean-ctd when evaluated) under every objective; the result is kept in
-``dependence_<method>.json`` so a resumed evaluation does not replay them again.
+(:mod:`rlpomcp.evaluation.dependence`) on the decisions the evaluation recorded on its first few
+(world, seed) pairs of ocean-ctd (:func:`rlpomcp.evaluation.run.dependence_keys`), and written to
+``dependence_<method>.json``.
 """
 
 from __future__ import annotations
@@ -19,11 +19,8 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from rlpomcp.errors import UsageError
-from rlpomcp.evaluation.protocol import BASELINES, EnvironmentSize, EpisodeKey, EvalConfig, MethodEntry
+from rlpomcp.evaluation.protocol import BASELINES, EpisodeKey, EvalConfig, MethodEntry, episode_keys
 from rlpomcp.records import EvalEpisode
-
-#: (world, seed) pairs of one environment replayed for the state-dependence check.
-DEPENDENCE_WORLDS = 4
 
 
 class EvaluationResult(NamedTuple):
@@ -87,7 +84,14 @@ def evaluate(
     from rlpomcp.evaluation.dependence import dependence_markdown, move_index_r2
     from rlpomcp.evaluation.figures import all_figures
     from rlpomcp.evaluation.report import log_evaluation_run, short_table, write_report
-    from rlpomcp.evaluation.run import ROWS_FILE, SETTINGS_FILE, TABLE_FILE, _world, run_evaluation
+    from rlpomcp.evaluation.run import (
+        ROWS_FILE,
+        SETTINGS_FILE,
+        TABLE_FILE,
+        _world,
+        run_evaluation,
+        selects_parameters,
+    )
     from rlpomcp.rl.settings import git_commit
 
     start = time.monotonic()
@@ -99,9 +103,9 @@ def evaluate(
     summary = stats.summarise_methods(rows)
     pairs = stats.paired_table(rows, BASELINES)
     heads = stats.headlines(rows, _label_headlines(entries))
-    dependence = [
-        measure_dependence(e, cfg, sizes, out_dir, progress) for e in entries if _selects_parameters(e)
-    ]
+    keys = episode_keys(cfg, sizes)
+    measured = [measure_dependence(e, keys, out_dir) for e in entries if selects_parameters(e)]
+    dependence = [d for d in measured if d is not None]
     everyone = {d.method: move_index_r2(rows, d.method) for d in dependence}
     worlds = {e.label: partial(_world, e) for e in sizes}
     figures = all_figures(rows, summary, labels, learned, out_dir, worlds, progress=progress)
@@ -131,7 +135,7 @@ def evaluate(
         dependence=dependence_markdown(dependence, everyone),
     )
     files = [report, out_dir / TABLE_FILE, out_dir / ROWS_FILE, out_dir / SETTINGS_FILE, *figures]
-    files += [dependence_file(out_dir, e.label) for e in entries if _selects_parameters(e)]
+    files += [dependence_file(out_dir, d.method) for d in dependence]
     run_id = ""
     if tracking_uri:
         params = {f"evaluation.{k}": v for k, v in asdict(cfg).items()} | {
@@ -172,70 +176,27 @@ def deployments_by_env(rows: Sequence[EvalEpisode]) -> dict[str, list[str]]:
     return {env: sorted(names) for env, names in out.items()}
 
 
-def _selects_parameters(entry: MethodEntry) -> bool:
-    """Whether ``entry`` is a trained policy that sets the planner's parameters (an RL-POMCP method)."""
-    from rlpomcp.methods import METHODS
-
-    if entry.checkpoint is None or entry.method not in METHODS:
-        return False
-    return METHODS.get(entry.method).env == "ParameterSelection"
-
-
-def dependence_keys(sizes: Sequence[EnvironmentSize], objectives: Sequence[str]) -> list[EpisodeKey]:
-    """The episodes the state-dependence check replays: the first :data:`DEPENDENCE_WORLDS` (world, seed)
-    pairs of ocean-ctd (else of the first environment), under every objective."""
-    from rlpomcp.evaluation.protocol import episode_keys
-
-    if not sizes:
-        return []
-    env = next((e for e in sizes if e.spec == "ocean-ctd"), sizes[0])
-    keys = episode_keys(EvalConfig(objectives=tuple(objectives)), (env,))
-    pairs = list(dict.fromkeys((k.world, k.seed) for k in keys))[:DEPENDENCE_WORLDS]
-    return [k for k in keys if (k.world, k.seed) in set(pairs)]
-
-
 def dependence_file(out_dir: Path, label: str) -> Path:
-    """Where the state dependence of method ``label`` is kept."""
+    """Where the state dependence of method ``label`` is written."""
     return Path(out_dir) / f"dependence_{re.sub(r'[^A-Za-z0-9.-]+', '-', label).strip('-')}.json"
 
 
-def measure_dependence(
-    entry: MethodEntry, cfg: EvalConfig, sizes: Sequence[EnvironmentSize], out_dir: Path, progress: bool
-):  # noqa: ANN201 - StateDependence
-    """The state dependence of ``entry`` on :func:`dependence_keys` (read back when already measured
-    with the same episodes, checkpoint and episode settings)."""
-    from rlpomcp.evaluation.dependence import ParameterDependence, StateDependence, state_dependence
-    from rlpomcp.evaluation.run import _policy, _world, episode_base
-    from rlpomcp.ipp import EpisodeConfig
+def measure_dependence(entry: MethodEntry, keys: Sequence[EpisodeKey], out_dir: Path):  # noqa: ANN201
+    """The state dependence (a :class:`~rlpomcp.evaluation.dependence.StateDependence`) of ``entry`` from
+    the decisions the evaluation recorded on the episodes of ``dependence_keys(keys)``; written to
+    :func:`dependence_file`. None when no decision was recorded (a folder from an older evaluation)."""
+    from rlpomcp.evaluation.dependence import measure
+    from rlpomcp.evaluation.run import _policy, decisions_file, dependence_keys, read_decisions
 
-    keys = dependence_keys(sizes, cfg.objectives)
-    base = episode_base([entry])
-    sources = {e.label: e for e in sizes}
-    record = {
-        "method": entry.label,
-        "checkpoint": str(entry.checkpoint),
-        "episode": base | {"steps": cfg.move_budget},
-        "episodes": [list(k) for k in keys],
-    }
-    path = dependence_file(out_dir, entry.label)
-    if path.is_file():
-        old = json.loads(path.read_text())
-        if {k: old.get(k) for k in record} == json.loads(json.dumps(record)):
-            res = old["result"]
-            params = tuple(ParameterDependence(**p) for p in res.pop("parameters"))
-            return StateDependence(**res, parameters=params)
-    episodes = [
-        (
-            _world(sources[k.env], k.world),
-            EpisodeConfig(steps=cfg.move_budget, objective=k.objective, **base),
-            k.seed,
-        )
-        for k in keys
-    ]
-    policy = _policy(entry.method, str(entry.checkpoint))
-    title = f"state dependence ({entry.label})" if progress else ""
-    result = state_dependence(policy, episodes, progress=title)
-    result = result._replace(method=entry.label)
-    out = record | {"result": result._asdict() | {"parameters": [p._asdict() for p in result.parameters]}}
-    path.write_text(json.dumps(out, indent=2, default=float) + "\n")
+    decisions = []
+    for key in dependence_keys(list(keys)):
+        path = decisions_file(out_dir, entry.label, key)
+        if path.is_file():
+            decisions += read_decisions(path)
+    if not decisions:
+        return None
+    actor = _policy(entry.method, str(entry.checkpoint)).parameter_policy.actor
+    result = measure(decisions, actor, entry.label)
+    out = result._asdict() | {"parameters": [p._asdict() for p in result.parameters]}
+    dependence_file(out_dir, entry.label).write_text(json.dumps(out, indent=2, default=float) + "\n")
     return result

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -122,7 +123,7 @@ def headline_line(h: Headline) -> str:
         ci = f" [{h.ci.low:+.2f}, {h.ci.high:+.2f}], half-width {h.ci.half_width:.2f}"
     paper = f"; paper {h.paper_pct:+.2f} %" if h.paper_pct is not None else ""
     return (
-        f"{h.name}: {h.change_pct:+.2f} %{ci} over {h.cells} cells, {h.deployments} deployments, "
+        f"{h.name}: {h.change_pct:+.2f} %{ci} over {h.cells} cells, {h.deployments} deployment(s), "
         f"{h.units} worlds{paper}"
     )
 
@@ -250,6 +251,26 @@ def _figure_env(fig: Path) -> str:
 def linked_figures(report: Path) -> list[str]:
     """The image files ``report`` links (relative names, in order)."""
     return re.findall(r"!\[[^\]]*\]\(([^)\s]+)\)", Path(report).read_text())
+
+
+def copy_report(eval_dir: Path, dest: Path) -> list[Path]:
+    """Copy ``eval_dir``'s ``report.md`` and every figure it links into ``dest`` (created); returns the
+    files written. UsageError (nothing copied) if a linked figure is missing."""
+    from rlpomcp.errors import UsageError
+
+    eval_dir, dest = Path(eval_dir), Path(dest)
+    report = eval_dir / REPORT_FILE
+    if not report.is_file():
+        raise UsageError(f"{eval_dir} has no {REPORT_FILE}: run the evaluation first")
+    figures = linked_figures(report)
+    missing = [f for f in figures if not (eval_dir / f).is_file()]
+    if missing:
+        raise UsageError(f"{report} links figures that are not there: {', '.join(missing)}")
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in (REPORT_FILE, *figures):
+        written.append(Path(shutil.copy2(eval_dir / name, dest / name)))
+    return written
 
 
 def metric_name(*parts: str) -> str:

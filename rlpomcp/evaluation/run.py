@@ -15,7 +15,9 @@ Besides the protocol's figures each row records the **deployment** its world bel
 the belief stood before the next move; the last entry is the row's final ``rmse``). It costs one
 posterior-mean prediction per entry, a few per cent of an episode's time. For each environment's example
 episode (:func:`example_keys`) the final posterior mean and standard deviation at the free poses are kept
-in ``maps/`` for the example-path figure.
+in ``maps/`` for the example-path figure. For the episodes of :func:`dependence_keys`, a learned RL-POMCP
+method's planning decisions (move index, encoded observation, action) are kept in ``decisions/`` for the
+state-dependence check (:mod:`rlpomcp.evaluation.dependence`).
 """
 
 from __future__ import annotations
@@ -52,6 +54,10 @@ TABLE_FILE = "episodes.parquet"
 SETTINGS_FILE = "evaluation.json"
 #: Folder (in the output folder) of the example episodes' final posterior maps.
 MAPS_DIR = "maps"
+#: Folder (in the output folder) of the recorded decisions of learned RL-POMCP methods.
+DECISIONS_DIR = "decisions"
+#: (world, seed) pairs of one environment whose decisions are recorded for the state-dependence check.
+DEPENDENCE_WORLDS = 4
 #: Row fields that measure time: they differ between runs of the same episode.
 TIMING_FIELDS = ("plan_wall_s",)
 #: Moves between two map-RMSE measurements of an episode.
@@ -164,12 +170,40 @@ def example_keys(keys: list[EpisodeKey]) -> dict[str, EpisodeKey]:
     return out
 
 
-def map_file(out_dir: Path, env: str, method: str) -> Path:
-    """Where the final posterior map of ``method``'s example episode on ``env`` is kept."""
+def _slug(*parts: object) -> str:
     import re
 
-    slug = "__".join(re.sub(r"[^A-Za-z0-9.-]+", "-", x).strip("-") for x in (env, method))
-    return Path(out_dir) / MAPS_DIR / f"{slug}.npz"
+    return "__".join(re.sub(r"[^A-Za-z0-9.-]+", "-", str(x)).strip("-") for x in parts)
+
+
+def map_file(out_dir: Path, env: str, method: str) -> Path:
+    """Where the final posterior map of ``method``'s example episode on ``env`` is kept."""
+    return Path(out_dir) / MAPS_DIR / f"{_slug(env, method)}.npz"
+
+
+def dependence_keys(keys: list[EpisodeKey]) -> list[EpisodeKey]:
+    """The episodes whose decisions the state-dependence check reads: the first :data:`DEPENDENCE_WORLDS`
+    (world, seed) pairs of ocean-ctd (else of the first environment), under every objective."""
+    if not keys:
+        return []
+    envs = list(dict.fromkeys(k.env for k in keys))
+    env = "ocean-ctd" if "ocean-ctd" in envs else envs[0]
+    pairs = set(list(dict.fromkeys((k.world, k.seed) for k in keys if k.env == env))[:DEPENDENCE_WORLDS])
+    return [k for k in keys if k.env == env and (k.world, k.seed) in pairs]
+
+
+def decisions_file(out_dir: Path, method: str, key: EpisodeKey) -> Path:
+    """Where ``method``'s recorded decisions of episode ``key`` are kept."""
+    return Path(out_dir) / DECISIONS_DIR / _slug(method) / f"{_slug(*key)}.pkl"
+
+
+def selects_parameters(entry: MethodEntry) -> bool:
+    """Whether ``entry`` is a trained policy that sets the planner's parameters (an RL-POMCP method)."""
+    from rlpomcp.methods import METHODS
+
+    if entry.checkpoint is None or entry.method not in METHODS:
+        return False
+    return METHODS.get(entry.method).env == "ParameterSelection"
 
 
 class _ProbedEpisode(Episode):
@@ -210,6 +244,22 @@ def _save_map(episode: Episode, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _save_decisions(decisions: list, path: Path) -> None:
+    import pickle
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(pickle.dumps(decisions, protocol=5))
+    os.replace(tmp, path)
+
+
+def read_decisions(path: Path) -> list:
+    """The decisions :func:`run_one` kept in ``path`` (a file this evaluation wrote)."""
+    import pickle
+
+    return pickle.loads(Path(path).read_bytes())
+
+
 def run_one(
     entry: MethodEntry,
     key: EpisodeKey,
@@ -217,13 +267,22 @@ def run_one(
     base: dict[str, Any],
     source: EnvironmentSize | None = None,
     map_path: Path | None = None,
+    decisions_path: Path | None = None,
 ) -> EvalEpisode:
     """Run one protocol episode of one method (the episode loop of :func:`rlpomcp.ipp.run_episode`, with
-    the RMSE probe) and return its row; with ``map_path`` also keep its final posterior map there."""
+    the RMSE probe) and return its row; with ``map_path`` also keep its final posterior map there, with
+    ``decisions_path`` the decisions of a learned RL-POMCP policy (pickled
+    :class:`~rlpomcp.evaluation.dependence.RecordedDecision` list)."""
     from rlpomcp.ipp import EpisodeConfig
 
     world = _world(source or EnvironmentSize(key.env, 1, 1), key.world)
-    policy = _TimedPolicy(_policy(entry.method, str(entry.checkpoint or "")))
+    move_policy, recorder = _policy(entry.method, str(entry.checkpoint or "")), None
+    if decisions_path is not None:
+        from rlpomcp.evaluation.dependence import recording
+
+        move_policy, recorder = recording(move_policy)
+        recorder.group, recorder.episode = (key.env, key.objective), (key.world, key.seed)
+    policy = _TimedPolicy(move_policy)
     config = EpisodeConfig(steps=steps, objective=key.objective, **base)
     episode = _ProbedEpisode(world, config, key.seed)
     policy.reset(episode)
@@ -233,6 +292,8 @@ def run_one(
     trace = episode.trace(policy.name)
     if map_path is not None:
         _save_map(episode, map_path)
+    if recorder is not None and decisions_path is not None:
+        _save_decisions(recorder.decisions, decisions_path)
     params = {
         name: [float(p[name]) for p in trace.params] for name in ("rollouts", "gamma", "ttest_p", "max_depth")
     }
@@ -324,6 +385,7 @@ def _prepare(out_dir: Path, record: dict[str, Any], fresh: bool) -> list[EvalEpi
         rows_path.unlink(missing_ok=True)
         settings.unlink(missing_ok=True)
         shutil.rmtree(out_dir / MAPS_DIR, ignore_errors=True)
+        shutil.rmtree(out_dir / DECISIONS_DIR, ignore_errors=True)
     if settings.exists():
         old = json.loads(settings.read_text())
         if old != json.loads(json.dumps(record)):
@@ -366,8 +428,15 @@ def run_evaluation(
     check_held_out(entries, keys, sources)
     done = {r.key: r for r in _prepare(Path(out_dir), _settings_record(cfg, entries, base, sizes), fresh)}
     examples = set(example_keys(keys).values())
+    recorded = set(dependence_keys(keys))
     tasks = [
-        (e, k, sources[k.env], map_file(out_dir, k.env, e.label) if k in examples else None)
+        (
+            e,
+            k,
+            sources[k.env],
+            map_file(out_dir, k.env, e.label) if k in examples else None,
+            decisions_file(out_dir, e.label, k) if k in recorded and selects_parameters(e) else None,
+        )
         for k in keys
         for e in entries
         if (e.label, *k) not in done
@@ -393,17 +462,17 @@ def run_evaluation(
 
 def _execute(tasks: list[tuple], steps: int, base: dict[str, Any], workers: int) -> Iterable[EvalEpisode]:
     """Yield rows as episodes finish (in this process for one worker, else in a spawned pool); a task is
-    (entry, key, source, map path)."""
+    (entry, key, source, map path, decisions path)."""
     if workers <= 1 or len(tasks) <= 1:
-        for entry, key, source, path in tasks:
-            yield run_one(entry, key, steps, base, source, path)
+        for entry, key, *paths in tasks:
+            yield run_one(entry, key, steps, base, *paths)
         return
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_init_worker)
     try:
         pending: set[Future] = set()
         queue = iter(tasks)
-        for entry, key, source, path in queue:
-            pending.add(pool.submit(run_one, entry, key, steps, base, source, path))
+        for entry, key, *paths in queue:
+            pending.add(pool.submit(run_one, entry, key, steps, base, *paths))
             if len(pending) >= 2 * workers:
                 break
         while pending:

@@ -43,6 +43,17 @@ def test_shipped_policy_files_match_their_recorded_sha256(method):
     assert verify_manifest(SHIPPED_DIR / method) == []
 
 
+@pytest.mark.parametrize("method", shipped_methods() or [SHIPPED])
+def test_every_figure_a_shipped_report_links_ships_with_it(method):
+    from rlpomcp.evaluation.report import linked_figures
+
+    folder = SHIPPED_DIR / method / "evaluation"
+    missing = [f for f in linked_figures(folder / "report.md") if not (folder / f).is_file()]
+    assert missing == [], f"{method}'s report links figures that do not ship: {missing}"
+    listed = (SHIPPED_DIR / method / "SHA256SUMS").read_text()
+    assert all(f"evaluation/{f}" in listed for f in linked_figures(folder / "report.md"))
+
+
 def test_shipped_policy_is_small_enough_for_the_repository():
     size = sum(p.stat().st_size for p in (SHIPPED_DIR / SHIPPED).rglob("*") if p.is_file())
     assert size < 5 * 2**20
