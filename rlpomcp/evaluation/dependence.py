@@ -238,9 +238,11 @@ def dependence_markdown(results: Sequence[StateDependence], all_rows: dict[str, 
         "that the per-move-index means explain (1: a schedule over the move number); **swap change** is "
         "the mean |change| when the observation is swapped for another episode's at the same move index "
         "(same environment and objective), divided by the parameter's standard deviation (0: what the "
-        "robot measured does not matter).",
+        "robot measured does not matter). Both are measured on the decisions recorded in the first few "
+        "(world, seed) pairs of one environment under every objective (counted in the last column); "
+        "R² over all episodes uses every evaluation row of the method.",
         "",
-        "| method | parameter | std | R² by move (replayed) | R² by move (all episodes) | swap change "
+        "| method | parameter | std | R² by move (these episodes) | R² by move (all episodes) | swap change "
         "| episodes / decisions / swaps |",
         "|---|---|---|---|---|---|---|",
     ]

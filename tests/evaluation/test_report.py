@@ -175,19 +175,21 @@ def test_evaluate_dataset_runs_the_protocol_on_an_ingested_deployment(tmp_path):
         assert (out / figure).is_file()
 
 
-def test_evaluate_world_runs_the_protocol_on_a_users_raster(tmp_path):
+def test_evaluate_world_runs_the_protocol_on_a_users_raster(tmp_path, capsys):
+    from rlpomcp.cli import main
     from rlpomcp.scenarios.bay import load_topobathy
 
     raster = tmp_path / "bay.npy"
     np.save(raster, load_topobathy().T[::-1])  # north-up rows, as a user's file
     out = tmp_path / "eval"
-    args = ["--world", str(raster), "--mask", "land:>0", "--methods", "random,greedy", "--objectives", "ei"]
-    done = _evaluate(
-        tmp_path / "corpus", *args, "--worlds", "2", "--seeds", "1", "--steps", "6", "--out", str(out)
-    )
-    assert done.returncode == 0, done.stderr
+    args = ["evaluate", "--world", str(raster), "--mask", "land:>0", "--methods", "random,greedy"]
+    size = ["--objectives", "ei", "--worlds", "1", "--seeds", "1", "--steps", "4", "--workers", "1"]
+    assert main([*args, *size, "--out", str(out), "--no-mlflow", "--quiet"]) == 0
     assert "## raster[bay.npy]" in (out / "report.md").read_text()
-    bad = _evaluate(tmp_path / "corpus", "--world", str(raster), "--out", str(tmp_path / "bad"))
-    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+    capsys.readouterr()
+    bad = ["evaluate", "--world", str(raster), "--out", str(tmp_path / "bad"), "--no-mlflow"]
+    assert main(bad) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
         "rlpomcp: error: --world needs --mask, e.g. --mask 'land:>0' (values above 0 are masked)"
     ]
+    assert not (tmp_path / "bad").exists()
