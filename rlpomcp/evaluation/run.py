@@ -140,7 +140,7 @@ def _policy(method: str, checkpoint: str):
 def deployment_of(world: Any) -> str:
     """The cluster of ``world``: what its episodes share beyond the world itself.
 
-    A glider window's deployment (``info["source_id"]``); ``srtm:N17E073`` for every window of the SRTM
+    A glider window's deployment (``info["source_id"]``); ``srtm:<tile>`` for every window of the SRTM
     tile (its windows overlap); ``topobathy`` for the one topobathy image; the file of a user raster;
     and for any other world (a light-field room, drawn independently) the world itself.
     """
@@ -149,7 +149,7 @@ def deployment_of(world: Any) -> str:
         return str(info["source_id"])
     variant = info.get("variant")
     if variant == "srtm":
-        return "srtm:N17E073"
+        return f"srtm:{Path(str(info['source']).split()[0]).stem}"
     if variant == "topobathy":
         return "topobathy"
     if variant == "user-raster":
