@@ -99,7 +99,7 @@ SIZES: dict[str, tuple[tuple[EnvironmentSize, ...], int]] = {
     "full": (
         (
             EnvironmentSize("ocean-ctd", ALL_WORLDS, 2),
-            EnvironmentSize("lake-chlorophyll", ALL_WORLDS, 3),
+            EnvironmentSize("lake-chlorophyll", ALL_WORLDS, 1),
             EnvironmentSize("bay-camera:srtm", 10, 2),
             EnvironmentSize("bay-camera:topobathy", 10, 2),
             EnvironmentSize("light-field", 10, 2),

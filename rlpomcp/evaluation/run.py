@@ -27,10 +27,8 @@ import os
 import shutil
 import time
 from collections.abc import Iterable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict
 from functools import lru_cache
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -318,29 +316,6 @@ def run_one(
     )
 
 
-def _exit_with_parent(parent: int, every_s: float = 1.0) -> None:
-    """Exit this worker once its parent is gone (a killed evaluation would otherwise leave idle workers
-    blocked on the pool's queue forever)."""
-    while os.getppid() == parent:
-        time.sleep(every_s)
-    os._exit(0)
-
-
-def _init_worker() -> None:
-    """One thread per worker (the pool already uses every core); the worker exits with its parent."""
-    import threading
-
-    from threadpoolctl import threadpool_limits
-
-    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
-    threadpool_limits(1)
-    try:
-        import torch
-    except ImportError:  # torch is a dependency; a broken install shows up when a learned method loads
-        return
-    torch.set_num_threads(1)
-
-
 def _row_from_json(raw: dict[str, Any]) -> EvalEpisode:
     """A row from its JSON; fields added to :class:`EvalEpisode` since a row was written take their
     defaults."""
@@ -450,7 +425,7 @@ def run_evaluation(
         disable=not progress,
     )
     with (Path(out_dir) / ROWS_FILE).open("a") as fh:
-        for row in _execute(tasks, cfg.move_budget, base, workers):
+        for row in execute(tasks, cfg.move_budget, base, workers):
             _append(fh, row)
             done[row.key] = row
             bar.update()
@@ -460,30 +435,12 @@ def run_evaluation(
     return rows
 
 
-def _execute(tasks: list[tuple], steps: int, base: dict[str, Any], workers: int) -> Iterable[EvalEpisode]:
-    """Yield rows as episodes finish (in this process for one worker, else in a spawned pool); a task is
-    (entry, key, source, map path, decisions path)."""
-    if workers <= 1 or len(tasks) <= 1:
-        for entry, key, *paths in tasks:
-            yield run_one(entry, key, steps, base, *paths)
-        return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_init_worker)
-    try:
-        pending: set[Future] = set()
-        queue = iter(tasks)
-        for entry, key, *paths in queue:
-            pending.add(pool.submit(run_one, entry, key, steps, base, *paths))
-            if len(pending) >= 2 * workers:
-                break
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                yield future.result()
-                nxt = next(queue, None)
-                if nxt is not None:
-                    pending.add(pool.submit(run_one, *nxt[:2], steps, base, *nxt[2:]))
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+def execute(tasks: list[tuple], steps: int, base: dict[str, Any], workers: int) -> Iterable[EvalEpisode]:
+    """Yield rows as episodes finish (:func:`rlpomcp.pool.imap_unordered`: in this process for one worker,
+    else in a spawned pool); a task is (entry, key[, source, map path, decisions path])."""
+    from rlpomcp.pool import imap_unordered
+
+    return imap_unordered(run_one, [(t[0], t[1], steps, base, *t[2:]) for t in tasks], workers)
 
 
 def write_table(rows: list[EvalEpisode], path: Path) -> Path:

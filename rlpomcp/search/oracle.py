@@ -23,6 +23,7 @@ parameter choice does not matter there, and no learned parameter policy can beat
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -116,7 +117,7 @@ def run_oracle(spec: OracleSpec, out_dir: Path, workers: int = 0, progress: bool
     """Play every (method, episode) of ``spec`` not yet in ``out_dir``; return all rows."""
     from tqdm import tqdm
 
-    from rlpomcp.evaluation.run import _append, _execute, read_rows
+    from rlpomcp.evaluation.run import _append, execute, read_rows
 
     if len(spec.seeds) < 2:
         raise UsageError("the oracle needs at least two seeds per world (one to pick on, one to score on)")
@@ -137,7 +138,7 @@ def run_oracle(spec: OracleSpec, out_dir: Path, workers: int = 0, progress: bool
         total=len(keys) * len(entries), initial=len(done), desc="oracle", unit="episode", disable=not progress
     )
     with rows_path.open("a") as fh:
-        for row in _execute(tasks, spec.steps, base, workers or os.cpu_count() or 1):
+        for row in execute(tasks, spec.steps, base, workers or os.cpu_count() or 1):
             _append(fh, row)
             done[row.key] = row
             bar.update()
@@ -257,6 +258,9 @@ def oracle_markdown(lines: Sequence[OracleLine]) -> str:
                 parts.append("")
                 continue
             v, lo, hi = ln.change_pct
+            if math.isnan(lo) or math.isnan(hi):
+                parts.append(f"{v:+.1f} [n/a]")
+                continue
             star = "*" if lo > 0 or hi < 0 else ""
             parts.append(f"{v:+.1f} [{lo:+.1f}, {hi:+.1f}]{star}")
         rows.append(f"| {c} | " + " | ".join(parts) + " |")
