@@ -1,5 +1,7 @@
 """Trained policies without Ray: load an RLModule from a checkpoint and act deterministically (mean action).
 
+Checkpoints are read by :func:`rlpomcp.rl.checkpoint.load_module`, which never unpickles anything.
+
 :class:`LearnedParameterPolicy` is a :class:`~rlpomcp.planner.params.ParameterPolicy` (the planner's seam);
 :class:`LearnedMovePolicy` is a :class:`~rlpomcp.ipp.MovePolicy` for the end-to-end methods. The
 ``make_*`` factories are what :data:`rlpomcp.methods.METHODS` registers.
@@ -7,8 +9,6 @@
 
 from __future__ import annotations
 
-import logging
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -23,58 +23,18 @@ from rlpomcp.methods import MethodSpec as LearningMethod
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.records import Decision
 from rlpomcp.rl.actions import action_to_params
+from rlpomcp.rl.checkpoint import MODULE_SUBDIR, load_module
 from rlpomcp.rl.encoders import GRAPH_MAX_POINTS, make_encoder
 from rlpomcp.rl.envs import MAX_MOVES
 
-#: Where an algorithm checkpoint keeps the trained policy's RLModule.
-MODULE_SUBDIR = Path("learner_group") / "learner" / "rl_module" / "default_policy"
-
-
-def resolve_module_dir(checkpoint: Path | str) -> Path:
-    """The RLModule directory of ``checkpoint``: an algorithm checkpoint, its module directory, or a folder
-    of ``checkpoint_*`` directories (the newest is taken)."""
-    path = Path(checkpoint)
-    if not path.exists():
-        raise UsageError(f"checkpoint {path} does not exist")
-    path = path.resolve()  # RLlib reads checkpoints through pyarrow, which needs an absolute path
-    if (path / MODULE_SUBDIR).exists():
-        return path / MODULE_SUBDIR
-    if (path / "class_and_ctor_args.pkl").exists() and path.name == MODULE_SUBDIR.name:
-        return path
-    found = sorted(path.glob("**/checkpoint_*"), key=lambda p: p.stat().st_mtime)
-    for candidate in reversed(found):
-        if (candidate / MODULE_SUBDIR).exists():
-            return candidate / MODULE_SUBDIR
-    raise UsageError(f"{path} holds no RLlib checkpoint (no {MODULE_SUBDIR})")
-
-
-class _DropRLModuleConfigNotice(logging.Filter):
-    """RLlib 2.60 builds a deprecated ``RLModuleConfig`` inside every ``RLModule.__init__`` and warns about
-    it; the notice is about RLlib's own code, not the user's checkpoint, so loading keeps it quiet."""
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return "RLModuleConfig" not in record.getMessage()
-
-
-def load_module(checkpoint: Path | str):
-    """The inference RLModule of ``checkpoint`` (no Ray session needed)."""
-    from ray.rllib.core.rl_module.rl_module import RLModule
-
-    notices = logging.getLogger("ray._common.deprecation")
-    quiet = _DropRLModuleConfigNotice()
-    notices.addFilter(quiet)
-    module_dir = resolve_module_dir(checkpoint)
-    try:
-        module = RLModule.from_checkpoint(str(module_dir))
-    except (pickle.UnpicklingError, EOFError, OSError, ValueError, KeyError, AttributeError) as err:
-        raise UsageError(
-            f"checkpoint {module_dir} cannot be loaded ({type(err).__name__}: {err}); it is truncated or "
-            "not an RLModule checkpoint: copy it again or pass another checkpoint_* directory"
-        ) from None
-    finally:
-        notices.removeFilter(quiet)
-    module.eval()
-    return module
+__all__ = [
+    "MODULE_SUBDIR",
+    "LearnedMovePolicy",
+    "LearnedParameterPolicy",
+    "ModuleActor",
+    "load_module",
+    "make_learned",
+]
 
 
 class ModuleActor:

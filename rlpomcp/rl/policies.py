@@ -2,8 +2,9 @@
 
 A shipped policy is a folder ``rlpomcp/assets/policies/<method>/``:
 
-* ``default_policy/``: the RLModule checkpoint (what :func:`rlpomcp.rl.inference.load_module` reads) with
-  the run settings it was trained with (``rlpomcp_settings.json``, :mod:`rlpomcp.rl.settings`);
+* ``default_policy/``: the policy as data (:mod:`rlpomcp.rl.checkpoint`: the module description and its
+  ``safetensors`` weights, no pickle) with the run settings it was trained with (``rlpomcp_settings.json``,
+  :mod:`rlpomcp.rl.settings`);
 * ``record.json``: how it was trained (experiment config, commit, updates, env steps, wall time, the
   learning curve's summary) and how it evaluated (the report's headline rows);
 * ``SHA256SUMS``: the sha256 of every other file in the folder (``sha256sum -c`` reads it too), checked by
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from rlpomcp.errors import UsageError
+from rlpomcp.rl.checkpoint import MODULE_FILE
 from rlpomcp.rl.settings import SETTINGS_FILE, file_sha256, read_settings
 
 logger = logging.getLogger(__name__)
@@ -71,7 +73,7 @@ class PolicyInfo:
 def shipped_policy(method: str) -> Path | None:
     """The shipped checkpoint of ``method`` (its ``default_policy`` folder), or None if none ships."""
     path = SHIPPED_DIR / method / MODULE_DIRNAME
-    return path if (path / "class_and_ctor_args.pkl").exists() else None
+    return path if (path / MODULE_FILE).exists() else None
 
 
 def shipped_methods() -> list[str]:
