@@ -1,6 +1,7 @@
 """Ship a trained policy as the package's default: ``python scripts/ship_policy.py local gnn-rl-pomcp``.
 
-Copies the newest checkpoint of experiment NAME's trial of METHOD (its RLModule and run settings) into
+Copies the newest checkpoint of experiment NAME's trial of METHOD (its policy as data, no pickle: the run
+settings, module description and safetensors weights of :mod:`rlpomcp.rl.checkpoint`) into
 ``rlpomcp/assets/policies/METHOD/``, with ``record.json`` (the experiment config, commit, updates, env
 steps, training wall time, the learning curve's summary and the paired evaluation rows of the method) and
 the evaluation's ``report.md``, then writes the ``SHA256SUMS`` manifest that the tests check. The folder is
@@ -25,9 +26,9 @@ from rlpomcp.evaluation.pipeline import experiment_checkpoints
 from rlpomcp.evaluation.protocol import BASELINES
 from rlpomcp.evaluation.run import ROWS_FILE, read_rows
 from rlpomcp.experiments.config import load_experiment
-from rlpomcp.rl.inference import resolve_module_dir
+from rlpomcp.rl.checkpoint import copy_safe_checkpoint
 from rlpomcp.rl.policies import MODULE_DIRNAME, RECORD, SHIPPED_DIR, write_manifest
-from rlpomcp.rl.settings import SETTINGS_FILE, read_settings
+from rlpomcp.rl.settings import read_settings
 
 #: Points of the learning curve kept in the record (fractions of the run).
 CURVE_POINTS = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0)
@@ -103,8 +104,7 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
     dest = SHIPPED_DIR / method
     tmp = dest.with_name(dest.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
-    shutil.copytree(resolve_module_dir(checkpoint), tmp / MODULE_DIRNAME)
-    shutil.copy2(checkpoint / SETTINGS_FILE, tmp / MODULE_DIRNAME / SETTINGS_FILE)
+    copy_safe_checkpoint(checkpoint, tmp / MODULE_DIRNAME)
     (tmp / "evaluation").mkdir()
     shutil.copy2(eval_dir / "report.md", tmp / "evaluation" / "report.md")
     settings = read_settings(checkpoint)

@@ -32,7 +32,7 @@ import torch
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.ppo import PPO, PPOConfig
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
-from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE
+from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
 from ray.rllib.env.env_runner import EnvRunner
 from ray.rllib.env.env_runner_group import EnvRunnerGroup
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
@@ -169,7 +169,10 @@ class SettingsPPO(PPO):
         return SettingsPPOConfig()
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
-        """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
+        """Save as PPO does, then write ``rlpomcp_settings.json`` and the policy as data (the module's
+        ``model_config`` and ``safetensors`` weights, :mod:`rlpomcp.rl.checkpoint`) beside the algorithm
+        state: what inference, evaluation and deployment load, so they never unpickle a checkpoint."""
+        from rlpomcp.rl.checkpoint import write_safe_module
         from rlpomcp.rl.settings import RunSettings, write_settings
 
         super().save_checkpoint(checkpoint_dir)
@@ -177,6 +180,10 @@ class SettingsPPO(PPO):
         name = str(getattr(storage, "experiment_dir_name", "") or "")
         settings = RunSettings.from_env_config(dict(self.config.env_config), name, int(self.config.seed or 0))
         write_settings(checkpoint_dir, settings)
+        component = f"{COMPONENT_LEARNER}/{COMPONENT_RL_MODULE}/{DEFAULT_MODULE_ID}"
+        state = self.learner_group.get_state(components=component)[COMPONENT_LEARNER][COMPONENT_RL_MODULE]
+        model_config = self.config.model_config | dict(self.config.rl_module_spec.model_config or {})
+        write_safe_module(checkpoint_dir, settings.method, model_config, state[DEFAULT_MODULE_ID])
 
     def training_step(self) -> None:
         """PPO's step, or with ``overlap_sampling`` take the requested batch, request the next, learn."""

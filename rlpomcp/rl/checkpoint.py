@@ -166,6 +166,7 @@ def write_safe_module(
     import torch
     from safetensors.torch import save_file
 
+    config = _json_model_config(model_config)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     tensors = {str(k): torch.as_tensor(np.asarray(v)).contiguous() for k, v in state.items()}
@@ -178,9 +179,7 @@ def write_safe_module(
         os.replace(tmp, directory / WEIGHTS_FILE)
     finally:
         Path(tmp).unlink(missing_ok=True)
-    description = ModuleFile(
-        method=method, model_config=_json_model_config(model_config), weights_sha256=digest
-    )
+    description = ModuleFile(method=method, model_config=config, weights_sha256=digest)
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".module-", suffix=".json")
     with os.fdopen(fd, "w") as fh:
         json.dump(asdict(description), fh, indent=2, sort_keys=True)
@@ -328,6 +327,25 @@ def load_rllib_module(module_dir: Path):
             f"checkpoint {module_dir} cannot be loaded ({type(err).__name__}: {err}); it is truncated or "
             "not an RLModule checkpoint: copy it again or pass another checkpoint_* directory"
         ) from None
+
+
+def copy_safe_checkpoint(checkpoint: Path | str, destination: Path | str) -> Path:
+    """Copy the safe form of ``checkpoint`` (run settings, module description, weights: no pickle) into
+    the folder ``destination``; an RLlib pickle checkpoint is a one-line UsageError (convert it first)."""
+    import shutil
+
+    from rlpomcp.rl.settings import SETTINGS_FILE
+
+    folder, safe = locate(checkpoint)
+    if not safe:
+        raise UsageError(_refuse_pickle_line(folder))
+    destination = Path(destination)
+    destination.mkdir(parents=True, exist_ok=True)
+    for name in (SETTINGS_FILE, MODULE_FILE, WEIGHTS_FILE):
+        if not (folder / name).is_file():
+            raise UsageError(f"checkpoint {folder} has no {name}; copy it again")
+        shutil.copy2(folder / name, destination / name)
+    return destination
 
 
 def load_module(checkpoint: Path | str):

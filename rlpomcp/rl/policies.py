@@ -234,14 +234,47 @@ def _cmd_policies(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_convert(args: argparse.Namespace) -> int:
+    from rlpomcp.rl.checkpoint import MODULE_FILE, WEIGHTS_FILE, convert_pickle_checkpoint, locate
+
+    _, safe = locate(args.checkpoint)
+    folder = convert_pickle_checkpoint(args.checkpoint, trust_pickle=args.trust_pickle)
+    if safe:
+        print(f"{folder} is already in the safe form ({MODULE_FILE}, {WEIGHTS_FILE}); nothing to do")
+    else:
+        print(f"wrote {folder / MODULE_FILE} and {folder / WEIGHTS_FILE}; pass --checkpoint {folder}")
+    return 0
+
+
+#: What ``--trust-pickle`` risks, as its help says.
+TRUST_PICKLE_HELP = (
+    "read the checkpoint's RLlib pickle files (class_and_ctor_args.pkl, module_state.pkl). Reading a pickle "
+    "runs any code it contains, with your account's rights: give this only for a checkpoint you made "
+    "yourself or whose maker you trust"
+)
+
+
 def register(sub: Any) -> None:
-    """The ``rlpomcp policies`` command."""
+    """The ``rlpomcp policies`` command and ``rlpomcp policies convert``."""
     p = sub.add_parser(
         "policies",
         help="list the trained policies: the shipped ones and yours under runs/",
         description="The shipped policies (used by --method NAME without --checkpoint) and the newest "
-        "checkpoint of every trial under runs/, with what each was trained on.",
+        "checkpoint of every trial under runs/, with what each was trained on. `rlpomcp policies convert "
+        "DIR --trust-pickle` turns an RLlib pickle checkpoint into the safe form that every command loads.",
     )
     p.add_argument("--runs", type=Path, default=None, help="where your experiments are (default ./runs)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_policies)
+    actions = p.add_subparsers(dest="policies_command", metavar="{convert}")
+    c = actions.add_parser(
+        "convert",
+        help="write the safe form (JSON + safetensors) of an RLlib pickle checkpoint you trust",
+        description="Commands load only checkpoints that are data: rlpomcp_module.json and "
+        "rlpomcp_weights.safetensors beside rlpomcp_settings.json (this rlpomcp's training writes them). "
+        "A checkpoint with only RLlib's pickles is refused; this reads it once, with --trust-pickle, and "
+        "writes the safe files beside its rlpomcp_settings.json.",
+    )
+    c.add_argument("checkpoint", type=Path, help="the checkpoint_* folder (or its RLlib module folder)")
+    c.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
+    c.set_defaults(func=_cmd_convert)

@@ -1,6 +1,10 @@
-"""Each trainable Table I method trains two PPO updates with a real local Ray; checkpoints restore exactly."""
+"""Each trainable Table I method trains two PPO updates with a real local Ray; checkpoints restore exactly
+(from the safe form training writes beside RLlib's files)."""
 
 from __future__ import annotations
+
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -81,8 +85,10 @@ def test_checkpoint_restores_identical_actions(ray_session, reward_stats, tmp_pa
     finally:
         algo.stop()
     spec = METHODS.get(method)
+    shutil.rmtree(Path(path) / "learner_group")  # the loader reads the safe form only, never RLlib's pickles
     restored = ModuleActor(load_module(path), spec)
     trained = ModuleActor(live, spec)
+    assert restored.module.model_config == live.model_config
     episode = Episode(make_world("ocean-ctd", 1, "test"), EpisodeConfig(steps=10), seed=1)
     extra = {"action_mask": np.ones(6, np.float32)} if spec.env == "EndToEnd" else {}
     for _ in range(3):
