@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
+import typing
 from collections.abc import Collection, Iterator, Mapping
 from typing import Any, Generic, TypeVar
 
@@ -79,8 +81,55 @@ def check_keys(cls: type, raw: Mapping[str, Any], where: str) -> None:
         raise UsageError(f"unknown key {keys}; known keys of {where}: {', '.join(known)}")
 
 
+def _plain_type(hint: Any) -> Any:
+    """``int``/``float``/``str``/``bool``/``dict``/``tuple``/``list`` for a field's type hint (the origin of
+    ``dict[str, Any]``, ``tuple[str, ...]``), None for what is not one of them (a union, ``Any``)."""
+    origin = typing.get_origin(hint) or hint
+    return origin if origin in (int, float, str, bool, dict, tuple, list) else None
+
+
+def check_types(cls: type, raw: Mapping[str, Any], where: str) -> None:
+    """UsageError naming ``where.key`` for a value of the wrong JSON/YAML type for dataclass ``cls``'s field:
+    a bool where a number is wanted (or the reverse), a string for a number, a number that is not finite
+    (``.inf``, ``.nan``), a non-integer for an integer, a scalar for a list or mapping, a list whose items
+    are not of the field's item type. Fields typed otherwise (unions, ``Any``) are left to the dataclass."""
+    hints = typing.get_type_hints(cls)
+    for key, value in raw.items():
+        hint = hints.get(key)
+        kind = _plain_type(hint)
+        if kind is None:
+            continue
+        name = f"{where}.{key}"
+        if kind is bool:
+            if not isinstance(value, bool):
+                raise UsageError(f"{name}={value!r} must be true or false")
+        elif kind in (int, float):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise UsageError(f"{name}={value!r} must be a number")
+            if not math.isfinite(value):
+                raise UsageError(f"{name}={value!r} must be a finite number")
+            if kind is int and int(value) != value:
+                raise UsageError(f"{name}={value!r} must be an integer")
+        elif kind is str:
+            if not isinstance(value, str):
+                raise UsageError(f"{name}={value!r} must be a string")
+        elif kind is dict:
+            if not isinstance(value, Mapping):
+                raise UsageError(f"{name}={value!r} must be a mapping")
+        elif not isinstance(value, (list, tuple)):
+            raise UsageError(f"{name}={value!r} must be a list")
+        else:
+            item = _plain_type(next(iter(typing.get_args(hint)), None))
+            if item is str and not all(isinstance(v, str) for v in value):
+                raise UsageError(f"{name}={list(value)!r} must be a list of strings")
+
+
 def load_dataclass(
-    cls: type[T], raw: Mapping[str, Any] | None, where: str, ignore: Collection[str] = ()
+    cls: type[T],
+    raw: Mapping[str, Any] | None,
+    where: str,
+    ignore: Collection[str] = (),
+    typed: bool = False,
 ) -> T:
     """Dataclass ``cls`` from the mapping ``raw`` (None: every default), rejecting unknown keys.
 
@@ -88,7 +137,8 @@ def load_dataclass(
     is read through here, so an unknown key is always the same one-line UsageError naming ``where.key``
     and the known keys, never silently dropped. Keys in ``ignore`` that ``cls`` does not declare are
     skipped (what another library adds, e.g. RLlib's own ``model_config`` keys); a missing required key or
-    a value the dataclass refuses is a UsageError too.
+    a value the dataclass refuses is a UsageError too. ``typed``: each value's type is checked first
+    (:func:`check_types`), for a file read from disk that nothing else has checked.
     """
     if raw is None:
         raw = {}
@@ -97,6 +147,8 @@ def load_dataclass(
     names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     values = {str(k): v for k, v in raw.items() if k in names or k not in ignore}
     check_keys(cls, values, where)
+    if typed:
+        check_types(cls, values, where)
     try:
         return cls(**values)
     except TypeError as err:

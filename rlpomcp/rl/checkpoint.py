@@ -135,10 +135,6 @@ def module_spaces(settings: Any) -> tuple[Any, Any]:
 
     method = METHODS.get(settings.method)
     env = EnvConfig.from_dict(settings.env)
-    if env.encoder != method.encoder:
-        raise UsageError(
-            f"run settings: env.encoder={env.encoder!r} but method {method.name!r} uses {method.encoder!r}"
-        )
     observations = make_encoder(env.encoder, env.max_points).space()
     if method.env == "EndToEnd":
         spaces = dict(observations.spaces)

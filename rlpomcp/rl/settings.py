@@ -122,16 +122,69 @@ class RunSettings:
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any], source: str = "settings") -> RunSettings:
-        """Build from the file's dict; a missing key, an unknown key or a newer format is a UsageError."""
+        """Build from the file's dict, validated as the experiment file's values are (:meth:`validate`);
+        a missing or unknown key, a value of the wrong type or out of range, a newer format, or settings
+        that contradict each other are a one-line UsageError naming ``source``."""
         missing = sorted({"method", "env", "episode", "planner"} - set(raw))
         if missing:
             raise UsageError(f"{source}: not an rlpomcp settings file (missing {missing})")
-        if int(raw.get("format", 1)) > SETTINGS_FORMAT:
+        fmt = raw.get("format", SETTINGS_FORMAT)
+        if isinstance(fmt, bool) or not isinstance(fmt, int) or fmt < 1:
+            raise UsageError(f"{source}: format={fmt!r} must be a positive integer")
+        if fmt > SETTINGS_FORMAT:
             raise UsageError(
-                f"{source}: settings format {raw['format']} is newer than this rlpomcp understands "
+                f"{source}: settings format {fmt} is newer than this rlpomcp understands "
                 f"({SETTINGS_FORMAT}); upgrade rlpomcp"
             )
-        return load_dataclass(cls, raw, source)
+        settings = load_dataclass(cls, raw, source, typed=True)
+        try:
+            settings.validate()
+        except UsageError as err:
+            raise UsageError(
+                f"{source}: {err} (the run settings were edited or damaged: copy the checkpoint again)"
+            ) from None
+        return settings
+
+    def validate(self) -> None:
+        """Each section through the loader of its own settings (the environment's, the episode's, the
+        planner's, with their types), the scenario by its registry, and the sections against each other:
+        the settings a checkpoint carries are refused on the same terms as an experiment file's."""
+        from rlpomcp.methods import METHODS
+        from rlpomcp.planner.pomcp import POMCPConfig
+        from rlpomcp.rl.envs import EnvConfig
+        from rlpomcp.scenarios import SPLITS, parse_spec
+
+        method = METHODS.get(self.method)
+        if not method.trainable:
+            raise UsageError(f"method {self.method!r} has no trained model")
+        env = load_dataclass(EnvConfig, self.env, "env", typed=True)
+        try:
+            family, variant = parse_spec(env.scenario)
+        except UsageError as err:
+            raise UsageError(f"env.scenario: {err}") from None
+        if variant is not None and variant not in family.variants:
+            raise UsageError(
+                f"env.scenario={env.scenario!r}: {family.name} has no variant {variant!r} "
+                f"(variants: {', '.join(family.variants)})"
+            )
+        if env.split not in SPLITS:
+            raise UsageError(f"env.split={env.split!r} must be one of {', '.join(SPLITS)}")
+        if env.method and env.method != self.method:
+            raise UsageError(f"env.method={env.method!r} contradicts method={self.method!r}")
+        if env.encoder != method.encoder:
+            raise UsageError(f"env.encoder={env.encoder!r} but {self.method} uses {method.encoder!r}")
+        episode = load_dataclass(
+            EpisodeConfig, {**self.episode, "objective": env.objectives[0]}, "episode", typed=True
+        )
+        for key in ("steps", *FIXED_EPISODE_FIELDS):
+            if getattr(episode, key) != getattr(env, key):
+                raise UsageError(
+                    f"episode.{key}={getattr(episode, key)!r} contradicts env.{key}={getattr(env, key)!r}"
+                )
+        load_dataclass(POMCPConfig, self.planner, "planner", typed=True)
+        seed = self.experiment.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int):
+            raise UsageError(f"experiment.seed={seed!r} must be an integer")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
