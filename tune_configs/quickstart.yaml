@@ -20,6 +20,8 @@ run:
   iterations: 10
   checkpoint_every: 5
   max_failures: 1
+  sample_timeout_s: 60         # seconds an update waits for samples; an update that sampled nothing, or
+  #                            # no healthy env runner left, fails the trial: raise it on a busy machine
   # storage: s3://bucket/rlpomcp   # Tune's storage_path (checkpoints, eval/); default runs/; RLPOMCP_STORAGE
   #                                # and --storage override it (README "On a cluster")
 evaluation:                  # rlpomcp.evaluation.protocol.EvalConfig (see `rlpomcp evaluate --help`)

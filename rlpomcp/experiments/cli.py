@@ -143,7 +143,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             print(f"report:      {report.evaluation.out_dir / 'report.md'}")
         print()
         for t in report.trials:
-            state = f"checkpoint {t.checkpoint}" if t.checkpoint else f"FAILED: {t.error}"
+            state = f"FAILED: {t.error}" if t.error is not None else f"checkpoint {t.checkpoint}"
             print(f"{t.method} seed={t.seed}: {state}")
         print(f"Tune runs:   {report.experiment_dir}")
         print(

@@ -6,6 +6,7 @@ Every error names the offending key (``scale.num_env_runners=-1 must be >= 0``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -84,6 +85,11 @@ class RunConfigSpec:
         max_failures: Tune retries of a failed trial (FailureConfig).
         restart_failed_env_runners: RLlib restarts env runners that crash.
         max_num_env_runner_restarts: restarts allowed per runner.
+        sample_timeout_s: seconds an update waits for the env runners' samples (RLlib's
+            ``sample_timeout_s``, > 0). On a busy machine a runner that needs longer returns nothing for
+            that update; an update that sampled no env step at all, or finds no healthy env runner left
+            after RLlib's restarts, fails the trial with that reason (never a finished run that learned
+            nothing): raise it on a loaded or slow machine.
         storage: Tune's ``storage_path``: a folder (relative: under the project root) or a ``pyarrow.fs`` URI
             (``s3://``, ``gs://``, ``file://``); empty: ``runs/``. ``RLPOMCP_STORAGE`` and ``--storage``
             override it (see :mod:`rlpomcp.experiments.storage`).
@@ -95,6 +101,7 @@ class RunConfigSpec:
     max_failures: int = 1
     restart_failed_env_runners: bool = True
     max_num_env_runner_restarts: int = 10
+    sample_timeout_s: float = 60.0
     storage: str = ""
 
 
@@ -145,6 +152,7 @@ _NON_NEGATIVE = {
     "num_cpus_for_main_process",
     "time_budget_s",
 }
+_ABOVE_ZERO = {"sample_timeout_s"}
 _POSITIVE = {
     "num_envs_per_env_runner",
     "rollout_fragment_length",
@@ -171,12 +179,18 @@ def _typed(cls: type, raw: Any, where: str) -> Any:
         elif isinstance(default, (int, float)):
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise UsageError(f"{where}.{key}={value!r} must be a number")
-            if isinstance(default, int) and not isinstance(default, bool) and int(value) != value:
-                raise UsageError(f"{where}.{key}={value!r} must be an integer")
+            if not math.isfinite(value):
+                raise UsageError(f"{where}.{key}={value} must be a finite number")
+            if isinstance(default, int) and not isinstance(default, bool):
+                if int(value) != value:
+                    raise UsageError(f"{where}.{key}={value!r} must be an integer")
+                value = int(value)
             if key in _NON_NEGATIVE and value < 0:
                 raise UsageError(f"{where}.{key}={value} must be >= 0")
             if key in _POSITIVE and value < 1:
                 raise UsageError(f"{where}.{key}={value} must be >= 1")
+            if key in _ABOVE_ZERO and value <= 0:
+                raise UsageError(f"{where}.{key}={value} must be > 0")
         elif isinstance(default, tuple):
             value = tuple(value) if isinstance(value, (list, tuple)) else (value,)
         elif isinstance(default, str) and not isinstance(value, str):

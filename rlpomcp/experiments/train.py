@@ -185,6 +185,16 @@ class SettingsPPO(PPO):
         model_config = self.config.model_config | dict(self.config.rl_module_spec.model_config or {})
         write_safe_module(checkpoint_dir, settings.method, model_config, state[DEFAULT_MODULE_ID])
 
+    def step(self) -> dict[str, Any]:
+        """One update as PPO runs it, then :func:`rlpomcp.experiments.health.check_update`: an update that
+        sampled no env step (sample timeout, dead env runners) fails the trial with the cause."""
+        from rlpomcp.experiments.health import check_update, sampled_env_steps
+
+        before = sampled_env_steps(self)
+        result = super().step()
+        check_update(self, before)
+        return result
+
     def training_step(self) -> None:
         """PPO's step, or with ``overlap_sampling`` take the requested batch, request the next, learn."""
         # getattr: a checkpoint from before the flag restores a plain PPOConfig.
@@ -416,6 +426,7 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             num_cpus_per_env_runner=s.num_cpus_per_env_runner,
             rollout_fragment_length=s.rollout_fragment_length,
             custom_resources_per_env_runner=dict(s.custom_resources_per_env_runner),
+            sample_timeout_s=r.sample_timeout_s,
         )
         .resources(
             num_cpus_for_main_process=s.num_cpus_for_main_process,
