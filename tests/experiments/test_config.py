@@ -40,6 +40,12 @@ def test_ablations_grid_covers_the_six_trainable_methods():
         ({"scale": {"num_envs": 2}}, "scale.num_envs"),
         ({"run": {"iterations": 0}}, "run.iterations"),
         ({"run": {"iterations": 1.5}}, "run.iterations"),
+        ({"run": {"iterations": float("inf")}}, "run.iterations=inf must be a finite number"),
+        ({"run": {"checkpoint_every": float("nan")}}, "run.checkpoint_every=nan must be a finite number"),
+        ({"run": {"time_budget_s": float("nan")}}, "run.time_budget_s=nan must be a finite number"),
+        ({"scale": {"num_cpus_per_env_runner": float("inf")}}, "scale.num_cpus_per_env_runner=inf"),
+        ({"run": {"sample_timeout_s": 0}}, "run.sample_timeout_s=0 must be > 0"),
+        ({"run": {"sample_timeout_s": "60"}}, "run.sample_timeout_s='60' must be a number"),
         ({"evaluation": {"objectives": ["variance"]}}, "evaluation.objectives"),
         ({"env": {"encoder": "graph"}}, "env.encoder"),
         ({"env": {"world_pol": 3}}, "world_pol"),
@@ -76,3 +82,25 @@ def test_unknown_experiment_lists_the_known_ones():
     with pytest.raises(UsageError, match="quickstart"):
         load_experiment("no-such-experiment")
     assert (CONFIG_DIR / "quickstart.yaml").exists()
+
+
+def test_an_infinite_iteration_count_in_yaml_is_one_line_exit_2(tmp_path: Path):
+    bad = tmp_path / "inf.yaml"
+    bad.write_text("name: inf\nmethods: [gnn-rl-pomcp]\nrun:\n  iterations: .inf\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "rlpomcp.cli", "experiment", str(bad), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines() == ["rlpomcp: error: run.iterations=inf must be a finite number"]
+
+
+def test_integral_floats_become_integers_and_the_sample_timeout_reaches_rllib():
+    from rlpomcp.experiments.train import ppo_config
+
+    scale = {"minibatch_size": 100}
+    exp = parse_experiment({"run": {"iterations": 3.0, "sample_timeout_s": 7.5}, "scale": scale}, "ok")
+    assert exp.run.iterations == 3 and isinstance(exp.run.iterations, int)
+    assert ppo_config(exp, exp.methods[0]).sample_timeout_s == 7.5
