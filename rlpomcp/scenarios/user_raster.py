@@ -50,11 +50,32 @@ def load_raster(path: str | Path) -> np.ndarray:
         grid = _netcdf_grid(path)
     else:
         raise UsageError(f"--world {path}: not a .npy, GeoTIFF or netCDF file")
-    grid = np.asarray(grid, dtype=np.float64)
+    grid = real_values(np.asarray(grid), path)
     grid = np.squeeze(grid)
     if grid.ndim != 2 or min(grid.shape) < 4:
         raise DataError(f"{path}: want a 2-D raster of at least 4 x 4 pixels, got shape {grid.shape}")
     return grid
+
+
+#: dtype kinds of a raster of field values: signed and unsigned integers, floats.
+REAL_KINDS = "iuf"
+
+
+def real_values(grid: np.ndarray, path: Path) -> np.ndarray:
+    """``grid`` as float64 if it holds real numbers; a one-line DataError for anything else (strings,
+    booleans, dates, records, and complex numbers, whose imaginary part a cast would silently drop)."""
+    kind = grid.dtype.kind
+    if kind == "c":
+        raise DataError(
+            f"{path}: complex values (dtype {grid.dtype}); save the real field you want to survey, "
+            "e.g. np.abs(a) or a.real, as a float array"
+        )
+    if kind not in REAL_KINDS:
+        raise DataError(
+            f"{path}: dtype {grid.dtype} is not a raster of numbers; save the field as a float or "
+            "integer array"
+        )
+    return grid.astype(np.float64)
 
 
 def _geotiff(path: Path) -> np.ndarray:
@@ -67,7 +88,8 @@ def _geotiff(path: Path) -> np.ndarray:
         ) from None
     with rasterio.open(path) as src:
         band = src.read(1, masked=True)
-    return np.ma.filled(band.astype(np.float64), np.nan)
+    values = real_values(np.ma.getdata(band), path)
+    return np.where(np.ma.getmaskarray(band), np.nan, values)
 
 
 def _netcdf_grid(path: Path) -> np.ndarray:
@@ -79,7 +101,7 @@ def _netcdf_grid(path: Path) -> np.ndarray:
         raise DataError(f"{path}: unreadable netCDF ({type(exc).__name__}: {exc})") from exc
     with ds:
         for name, var in ds.data_vars.items():
-            if var.squeeze().ndim == 2 and np.issubdtype(var.dtype, np.number):
+            if var.squeeze().ndim == 2 and var.dtype.kind in REAL_KINDS:
                 grid = var.squeeze()
                 lat = next((d for d in grid.dims if d.lower().startswith("lat") or d.lower() == "y"), None)
                 values = np.asarray(grid.values, dtype=np.float64)

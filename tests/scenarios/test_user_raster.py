@@ -113,3 +113,35 @@ def test_windows_lists_the_split_in_seed_order(capsys: pytest.CaptureFixture[str
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split()[0] == "0" and "distinct test windows of ocean-ctd" in lines[-1]
     assert int(lines[-1].split()[0]) >= 30
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        (np.full((8, 8), "a"), "dtype <U1 is not a raster of numbers"),
+        (np.arange(64).reshape(8, 8) + 1j, "complex values (dtype complex128)"),
+        (np.ones((8, 8), bool), "dtype bool is not a raster of numbers"),
+        (np.zeros((8, 8), dtype=[("a", "f4"), ("b", "f4")]), "is not a raster of numbers"),
+        (np.full((8, 8), "2020-01-01", dtype="datetime64[D]"), "dtype datetime64[D]"),
+    ],
+)
+def test_a_npy_that_is_not_real_numbers_is_one_line_exit_2(tmp_path, capsys, values, message):
+    path = tmp_path / "bad.npy"
+    np.save(path, values)
+    rc = main(["simulate", "--world", str(path), "--mask", "land:>100", "--method", "random", "--steps", "2"])
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert rc == 2 and out == ""
+    assert len(lines) == 1 and lines[0].startswith(f"rlpomcp: error: {path}: ") and message in lines[0]
+
+
+def test_a_complex_geotiff_is_refused_not_cast_to_its_real_part(tmp_path: Path):
+    rasterio = pytest.importorskip("rasterio")
+    from rlpomcp.errors import DataError
+
+    path = tmp_path / "complex.tif"
+    profile = {"driver": "GTiff", "height": 8, "width": 8, "count": 1, "dtype": "complex64"}
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write((np.arange(64).reshape(8, 8) + 1j).astype(np.complex64), 1)
+    with pytest.raises(DataError, match="complex values"):
+        build_user_raster_world(path, "land:>100", seed=0)
