@@ -11,7 +11,7 @@ from pathlib import Path
 
 from rlpomcp import argtypes
 from rlpomcp.base import EPISODE_DEFAULTS
-from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
+from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES, PHYSICAL_BOUND
 from rlpomcp.errors import RlpomcpError, UsageError
 
 logger = logging.getLogger(__name__)
@@ -52,9 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "deploy",
         help="run a planner or a trained policy on a real robot (JSON lines on stdin/stdout)",
         description='The robot answers each {"type": "measure", "locations": [...]} line on stdout with '
-        'a {"values": [...]} line on stdin; the last line is {"type": "done", ...} or, if anything fails '
-        'after the first request, {"type": "abort", "reason": ...} (then exit non-zero). Every location '
-        "lies inside --area. See rlpomcp/deploy/robot.py for the protocol.",
+        'a {"values": [...]} line on stdin (JSON numbers, finite, inside --value-range); the last line is '
+        '{"type": "done", ...} or, if anything fails after the first request (a bad or late reply, the '
+        'link closing), {"type": "abort", "reason": ...} (then exit non-zero). Every location lies inside '
+        "--area. See rlpomcp/deploy/robot.py for the protocol.",
     )
     p.add_argument(
         "--area",
@@ -86,7 +87,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sensor", default="point", help="point or along-path")
     p.add_argument("--depth", default=None, help="z0,z1,levels for an underwater robot (3-D lattice)")
-    p.add_argument("--value-range", default="0,1", help="low,high of the sensor, mapped to [0, 1]")
+    p.add_argument(
+        "--value-range",
+        default=None,
+        help="low,high of the sensor, mapped to [0, 1]; a reading outside it aborts the mission (default: "
+        f"readings used as they are, and one beyond +-{PHYSICAL_BOUND:g} aborts)",
+    )
+    p.add_argument(
+        "--reply-timeout",
+        type=argtypes.bounded_float(0.0, 1e6, low_open=True),
+        default=None,
+        help="seconds to wait for each reply of the robot; none in time aborts the mission (default: wait)",
+    )
     p.add_argument("--seed", type=argtypes.seed, default=0, help=f"0 to {argtypes.MAX_SEED:,} (default 0)")
     p.add_argument("--log", type=Path, default=None, help="write the full trace as JSON here")
     p.set_defaults(func=cmd_deploy)
@@ -114,10 +126,10 @@ def cmd_deploy(args: argparse.Namespace) -> int:
         start=None if args.start is None else _floats(args.start, (2, 3), "--start"),
         sensor=args.sensor,
         depth=depth,
-        value_range=_floats(args.value_range, 2, "--value-range"),  # type: ignore[arg-type]
+        value_range=None if args.value_range is None else _floats(args.value_range, 2, "--value-range"),  # type: ignore[arg-type]
         seed=args.seed,
     )
-    link = JsonLinesLink(sys.stdin, sys.stdout)
+    link = JsonLinesLink(sys.stdin, sys.stdout, reply_timeout=args.reply_timeout)
     method = (
         resolve_method(args.method, args.checkpoint) if args.checkpoint else (args.method or "naive-pomcp")
     )

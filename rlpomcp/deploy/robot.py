@@ -8,7 +8,11 @@ The JSON-lines protocol of :class:`JsonLinesLink` (one JSON object a line):
 
 * rlpomcp -> robot: ``{"type": "measure", "locations": [[x, y], ...]}`` -- visit the locations in order
   (metres in the area's frame; ``[x, y, depth]`` in 3-D) and measure at each;
-* robot -> rlpomcp: ``{"values": [v, ...]}`` -- one finite value per location, in the same order;
+* robot -> rlpomcp: ``{"values": [v, ...]}`` -- one value per location, in the same order, each a JSON
+  number (not a bool, not a string), finite, and inside ``--value-range LO,HI`` when one is given (else
+  within :data:`~rlpomcp.deploy.PHYSICAL_BOUND` in magnitude, beyond any sensor's reading in SI units);
+  anything else is a bad reply. With ``--reply-timeout S``, a reply that does not come within ``S``
+  seconds is one too;
 * rlpomcp -> robot, once at the end: ``{"type": "done", ...summary}`` (exit status 0);
 * or instead, if anything goes wrong once the robot has been sent a request (a bad reply, the link
   closing, an internal error), ``{"type": "abort", "reason": "..."}`` as the last line, so the robot can
@@ -27,13 +31,15 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+import queue
+import threading
+from dataclasses import dataclass, field
 from typing import IO, Any, Protocol
 
 import numpy as np
 
 from rlpomcp.base import EPISODE_DEFAULTS
-from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES
+from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES, PHYSICAL_BOUND
 from rlpomcp.errors import DataError, UsageError
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import MethodOptions, make_policy
@@ -57,13 +63,83 @@ class RobotLink(Protocol):
         ...
 
 
+def reply_values(line: str, expected: int) -> np.ndarray:
+    """The readings of one reply line, which must be ``{"values": [v, ...]}`` with ``expected`` JSON numbers,
+    all finite (DataError naming what is wrong otherwise). Shapes: returns ``(expected,)``."""
+    shown = line.strip()[:200]
+    try:
+        message = json.loads(line)
+    except (ValueError, RecursionError) as err:
+        raise DataError(
+            f'bad reply from the robot (not JSON: {err}); expected {{"values": [...]}}: {shown!r}'
+        ) from None
+    if not isinstance(message, dict) or not isinstance(message.get("values"), list):
+        raise DataError(f'bad reply from the robot; expected {{"values": [...]}}: {shown!r}')
+    raw = message["values"]
+    if len(raw) != expected:
+        raise DataError(f"the robot sent {len(raw)} values for {expected} locations")
+    for value in raw:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise DataError(f"the robot sent {value!r} as a reading; each value must be a JSON number")
+    try:
+        values = np.array([float(v) for v in raw], dtype=np.float64)
+    except OverflowError:
+        values = np.full(expected, np.inf)
+    if not np.all(np.isfinite(values)):
+        raise DataError("the robot sent a value that is not finite (NaN or inf)")
+    return values
+
+
+class _LineReader:
+    """Reads lines from ``reader`` on a daemon thread so that a reply can be waited for with a timeout (a
+    blocking ``readline`` cannot be interrupted, and ``select`` misses lines already buffered)."""
+
+    def __init__(self, reader: IO[str]) -> None:
+        self._lines: queue.Queue[tuple[str, BaseException | None]] = queue.Queue()
+        self._thread = threading.Thread(target=self._pump, args=(reader,), daemon=True)
+        self._thread.start()
+
+    def _pump(self, reader: IO[str]) -> None:
+        while True:
+            try:
+                line = reader.readline()
+            except BaseException as err:  # noqa: BLE001 - handed to the waiting caller
+                self._lines.put(("", err))
+                return
+            self._lines.put((line, None))
+            if not line:
+                return
+
+    def readline(self, timeout: float) -> str:
+        """The next line ('' at end of stream); DataError when none comes within ``timeout`` seconds."""
+        try:
+            line, err = self._lines.get(timeout=timeout)
+        except queue.Empty:
+            raise DataError(f"the robot did not answer within --reply-timeout {timeout:g} s") from None
+        if err is not None:
+            raise err
+        return line
+
+
 @dataclass
 class JsonLinesLink:
-    """The JSON-lines protocol over a pair of text streams (stdin/stdout, a socket file, a serial port)."""
+    """The JSON-lines protocol over a pair of text streams (stdin/stdout, a socket file, a serial port).
+
+    ``reply_timeout``: seconds to wait for each reply (None: as long as it takes).
+    """
 
     reader: IO[str]
     writer: IO[str]
     sent: int = 0
+    reply_timeout: float | None = None
+    _lines: _LineReader | None = field(default=None, repr=False)
+
+    def _readline(self) -> str:
+        if self.reply_timeout is None:
+            return self.reader.readline()
+        if self._lines is None:
+            self._lines = _LineReader(self.reader)
+        return self._lines.readline(self.reply_timeout)
 
     def send(self, message: dict[str, Any]) -> None:
         """Write one message and flush (``sent`` counts the measure requests)."""
@@ -74,20 +150,10 @@ class JsonLinesLink:
 
     def measure(self, locations: np.ndarray) -> np.ndarray:
         self.send({"type": "measure", "locations": np.asarray(locations, dtype=np.float64).tolist()})
-        line = self.reader.readline()
+        line = self._readline()
         if not line:
             raise DataError("the robot closed the link before answering a measure request")
-        try:
-            values = np.asarray(json.loads(line)["values"], dtype=np.float64).reshape(-1)
-        except (ValueError, KeyError, TypeError) as err:
-            raise DataError(
-                f'bad reply from the robot ({err}); expected {{"values": [...]}}: {line.strip()!r}'
-            ) from None
-        if values.shape[0] != len(locations):
-            raise DataError(f"the robot sent {values.shape[0]} values for {len(locations)} locations")
-        if not np.all(np.isfinite(values)):
-            raise DataError("the robot sent a value that is not finite (NaN or inf)")
-        return values
+        return reply_values(line, len(locations))
 
 
 @dataclass(frozen=True)
@@ -102,7 +168,9 @@ class Deployment:
         start: the start position in metres (default: the area's first corner).
         sensor: ``point`` (a measurement at each pose) or ``along-path`` (also while moving).
         depth: ``(z0, z1, levels)`` for an underwater robot (3-D, 6 moves); None for a 2-D robot.
-        value_range: the expected ``(low, high)`` of the sensor, mapped to [0, 1] as in training.
+        value_range: the ``(low, high)`` of the sensor, mapped to [0, 1] as in training; a reading outside
+            it is a bad reply. None: readings are used as they are (the [0, 1] of training) and only one
+            beyond :data:`~rlpomcp.deploy.PHYSICAL_BOUND` in magnitude is refused.
         seed: seed of the random seed samples and the planner.
     """
 
@@ -113,13 +181,13 @@ class Deployment:
     start: tuple[float, ...] | None = None
     sensor: str = "point"
     depth: tuple[float, float, int] | None = None
-    value_range: tuple[float, float] = (0.0, 1.0)
+    value_range: tuple[float, float] | None = None
     seed: int = 0
 
     def __post_init__(self) -> None:
         for what, values in (
             ("area", self.area),
-            ("value_range", self.value_range),
+            ("value_range", self.value_range or ()),
             ("start", self.start or ()),
             ("depth", self.depth or ()),
         ):
@@ -136,8 +204,7 @@ class Deployment:
             raise UsageError(f"area {self.area} is smaller than one spacing ({self.spacing} m)")
         if self.sensor not in SENSORS:
             raise UsageError(f"unknown sensor {self.sensor!r}; choose one of: {', '.join(SENSORS)}")
-        lo, hi = self.value_range
-        if not hi > lo:
+        if self.value_range is not None and not self.value_range[1] > self.value_range[0]:
             raise UsageError(f"value_range {self.value_range}: need high > low")
         if self.depth is not None and not (self.depth[1] > self.depth[0] and int(self.depth[2]) >= 2):
             raise UsageError(f"depth {self.depth}: need z1 > z0 and at least 2 levels")
@@ -184,17 +251,32 @@ def safe_locations(points: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.
 class RobotField:
     """A field whose values come from the robot, rescaled to [0, 1] by the deployment's value range.
 
-    Every location is made safe (:func:`safe_locations`) before it reaches the link.
+    Every location is made safe (:func:`safe_locations`) before it reaches the link, and every reading is
+    checked before it reaches the belief: finite, and inside the value range (within
+    :data:`~rlpomcp.deploy.PHYSICAL_BOUND` without one); a DataError otherwise.
     """
 
     link: RobotLink
-    value_range: tuple[float, float]
+    value_range: tuple[float, float] | None
     low: np.ndarray
     high: np.ndarray
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        lo, hi = self.value_range
-        return (self.link.measure(safe_locations(points, self.low, self.high)) - lo) / (hi - lo)
+        values = np.asarray(self.link.measure(safe_locations(points, self.low, self.high)), dtype=np.float64)
+        if not np.all(np.isfinite(values)):
+            raise DataError("the robot sent a value that is not finite (NaN or inf)")
+        if self.value_range is None:
+            lo, hi = -PHYSICAL_BOUND, PHYSICAL_BOUND
+            where = f"the physical bound +-{PHYSICAL_BOUND:g} (give --value-range LO,HI for your sensor)"
+        else:
+            lo, hi = self.value_range
+            where = f"--value-range {lo:g},{hi:g}"
+        outside = values[(values < lo) | (values > hi)]
+        if outside.size:
+            raise DataError(f"the robot sent {float(outside[0])!r}, outside {where}")
+        if self.value_range is None:
+            return values
+        return (values - lo) / (hi - lo)
 
 
 def deployment_world(spec: Deployment, link: RobotLink) -> World:

@@ -82,7 +82,7 @@ def _start_cli(*extra: str) -> subprocess.Popen:
         "--method",
         "greedy",
         "--value-range",
-        "0,30",
+        "0,40",
         *extra,
     ]
     return subprocess.Popen(
