@@ -9,10 +9,10 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
+from scripted_robot import ScriptedRobot
 
 from rlpomcp.cli import main
 from rlpomcp.deploy import PHYSICAL_BOUND
@@ -20,38 +20,6 @@ from rlpomcp.deploy.robot import reply_values
 from rlpomcp.errors import DataError
 
 AREA = ["deploy", "--area", "0,0,3,3", "--spacing", "1", "--measurements", "3", "--method", "greedy"]
-
-
-class ScriptedRobot(io.TextIOBase):
-    """Both ends of the link in one object, behaving as a stream: records rlpomcp's lines, and a read
-    waits for the next request and answers request ``k`` with ``reply(k, locations)`` (a raw text line);
-    after the last line (``done`` or ``abort``) reads see end-of-stream."""
-
-    def __init__(self, reply) -> None:
-        self.reply = reply
-        self.lines: list[dict] = []
-        self.requests = 0
-        self._changed = threading.Condition()
-
-    def _measures(self) -> list[dict]:
-        return [m for m in self.lines if m.get("type") == "measure"]
-
-    def _over(self) -> bool:
-        return bool(self.lines) and self.lines[-1].get("type") in ("done", "abort")
-
-    def write(self, text: str) -> int:
-        with self._changed:
-            self.lines += [json.loads(line) for line in text.splitlines() if line.strip()]
-            self._changed.notify_all()
-        return len(text)
-
-    def readline(self) -> str:
-        with self._changed:
-            self._changed.wait_for(lambda: len(self._measures()) > self.requests or self._over(), timeout=60)
-            if len(self._measures()) <= self.requests:
-                return ""
-            self.requests += 1
-            return self.reply(self.requests, self._measures()[self.requests - 1]["locations"])
 
 
 def _good(k: int, locations: list) -> str:
