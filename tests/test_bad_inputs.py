@@ -44,6 +44,13 @@ BAD_INPUTS: list[str] = [
     "simulate --scenario ocean-ctd --method metadata-rl-pomcp --checkpoint {tmp}/empty-ctor",
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}/good",
     "simulate --method random",
+    "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}/planted",  # RLlib pickles
+    "simulate --scenario ocean-ctd --checkpoint {tmp}/tampered-scenario",  # env.scenario: mars
+    "simulate --scenario ocean-ctd --checkpoint {tmp}/tampered-steps",  # episode.steps: -7
+    "simulate --world {tmp}/strings.npy --mask land:>0 --method random",
+    "simulate --world {tmp}/complex.npy --mask land:>0 --method random",
+    "policies convert {tmp}/planted",  # without --trust-pickle
+    "policies convert {tmp}/nonexistent --trust-pickle",
     # deploy: areas (negative values without '='), spacings, budgets, sensors, starts, depths, ranges
     "deploy --area 0,0,inf,7 --spacing 1",
     "deploy --area 0,0,nan,7 --spacing 1",
@@ -70,6 +77,10 @@ BAD_INPUTS: list[str] = [
     "deploy --area 0,0,5,5 --spacing 1 --value-range 0,inf",
     "deploy --area 0,0,5,5 --spacing 1 --method lstm-rl-pomcp",  # learned, no shipped policy
     "deploy --area 0,0,5,5 --spacing 1 --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
+    "deploy --area 0,0,5,5 --spacing 1 --checkpoint {tmp}/planted",
+    "deploy --area 0,0,5,5 --spacing 1 --reply-timeout 0",
+    "deploy --area 0,0,5,5 --spacing 1 --reply-timeout -1",
+    "deploy --area 0,0,5,5 --spacing 1 --reply-timeout nan",
     # experiment configs (--check builds the real objects without Ray)
     "experiment no-such-experiment --check",
     "experiment {tmp}/missing.yaml --check",
@@ -78,6 +89,8 @@ BAD_INPUTS: list[str] = [
     "experiment {tmp}/scenario.yaml --check",
     "experiment {tmp}/model.yaml --check",
     "experiment {tmp}/notyaml.yaml --check",
+    "experiment {tmp}/inf.yaml --check",
+    "experiment {tmp}/timeout.yaml --check",
     # other commands
     "rl reward-stats --windows 0",
     "rl reward-stats --steps -1",
@@ -120,6 +133,47 @@ def _make_checkpoint(root: Path) -> None:
     spec.build().save_to_path(str(root / MODULE_SUBDIR))
 
 
+class _Plant:
+    """Unpickling this writes ``pwned`` beside it (a hostile checkpoint)."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return exec, (f"open({str(self.marker)!r}, 'w').write('pwned')",)
+
+
+def _planted_and_tampered(tmp: Path) -> None:
+    """A checkpoint of RLlib pickles (one hostile), two of the shipped policy with tampered run settings,
+    and rasters of strings and of complex numbers."""
+    import json
+    import pickle
+    import shutil
+
+    import numpy as np
+
+    from rlpomcp.rl.inference import MODULE_SUBDIR
+    from rlpomcp.rl.policies import MODULE_DIRNAME, SHIPPED_DIR
+    from rlpomcp.rl.settings import SETTINGS_FILE
+
+    shipped = SHIPPED_DIR / "gnn-rl-pomcp" / MODULE_DIRNAME
+    planted = tmp / "planted"
+    (planted / MODULE_SUBDIR).mkdir(parents=True)
+    shutil.copy2(shipped / SETTINGS_FILE, planted / SETTINGS_FILE)
+    for name in ("class_and_ctor_args.pkl", "module_state.pkl"):
+        (planted / MODULE_SUBDIR / name).write_bytes(pickle.dumps(_Plant(tmp / "pwned")))
+    for name, section, key, value in (
+        ("tampered-scenario", "env", "scenario", "mars"),
+        ("tampered-steps", "episode", "steps", -7),
+    ):
+        shutil.copytree(shipped, tmp / name)
+        raw = json.loads((shipped / SETTINGS_FILE).read_text())
+        raw[section][key] = value
+        (tmp / name / SETTINGS_FILE).write_text(json.dumps(raw))
+    np.save(tmp / "strings.npy", np.full((8, 8), "a"))
+    np.save(tmp / "complex.npy", np.arange(64).reshape(8, 8) + 1j)
+
+
 @pytest.fixture(scope="module")
 def bad_files(tmp_path_factory) -> Path:
     """The files the bad inputs point at: checkpoints (good, truncated, empty), YAML mistakes, a NaN file."""
@@ -139,6 +193,9 @@ def bad_files(tmp_path_factory) -> Path:
     (tmp / "scenario.yaml").write_text(_TINY.format(env=", scenario: nope", extra=""))
     (tmp / "model.yaml").write_text(_TINY.format(env="", extra="model: {metadata-rl-pomcp: {hiddn: [8]}}\n"))
     (tmp / "notyaml.yaml").write_text("name: [unclosed\n")
+    (tmp / "inf.yaml").write_text(_TINY.format(env="", extra="run: {iterations: .inf}\n"))
+    (tmp / "timeout.yaml").write_text(_TINY.format(env="", extra="run: {sample_timeout_s: -1}\n"))
+    _planted_and_tampered(tmp)
     header = (
         "time (UTC),latitude (degrees_north),longitude (degrees_east),depth (m),temperature (degree_Celsius)"
     )
@@ -155,6 +212,7 @@ def test_bad_input_is_one_error_line_and_exit_2(line, bad_files, capsys):
     assert rc == 2, (line, err)
     assert len(lines) == 1 and lines[0].startswith("rlpomcp: error: "), (line, err)
     assert "Traceback" not in out + err
+    assert not (bad_files / "pwned").exists()
 
 
 def test_there_are_about_fifty_bad_inputs():
