@@ -47,6 +47,9 @@ FAILURES = (
     "port_error",
     "silent",
 )
+#: ``--reply-timeout`` of the episodes with a silent robot: long enough for every good reply on a loaded
+#: machine (0.05 s was not, at a load average of 16 on 2 cores), since it applies to every reply.
+REPLY_TIMEOUT_S = 1.0
 #: Exit code of each failure: 1 for a port that fails (an internal error), 2 for the robot's bad reply.
 EXIT = {name: 1 if name == "port_error" else 2 for name in FAILURES}
 
@@ -77,7 +80,10 @@ def episodes(draw) -> dict:
         value_range = (lo, lo + draw(st.floats(0.01, 1e4)))
     failure = None
     if draw(st.integers(0, 3)) > 0:
-        failure = (draw(st.integers(1, 7)), draw(st.sampled_from(FAILURES)))
+        kind = draw(st.sampled_from(FAILURES))
+        if kind == "silent" and draw(st.integers(0, 3)) > 0:
+            kind = "eof"  # a silent robot costs REPLY_TIMEOUT_S of waiting: draw it less often
+        failure = (draw(st.integers(1, 7)), kind)
     return {
         "area": area,
         "spacing": repr(spacing),
@@ -161,7 +167,7 @@ def _argv(case: dict) -> list[str]:
     if case["value_range"] is not None:
         argv += ["--value-range", f"{case['value_range'][0]!r},{case['value_range'][1]!r}"]
     if case["failure"] is not None and case["failure"][1] == "silent":
-        argv += ["--reply-timeout", "0.05"]
+        argv += ["--reply-timeout", str(REPLY_TIMEOUT_S)]
     return argv
 
 
