@@ -217,6 +217,7 @@ def test_scripted_robot_episodes_stay_inside_and_every_failure_ends_with_abort(c
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # about 8 min on a quiet 2-core machine, past the suite's 600 s when it is loaded
 @settings(max_examples=3000, deadline=None, suppress_health_check=_HEALTH)
 @given(case=episodes())
 def test_thousands_of_scripted_robot_episodes_stay_inside_and_every_failure_ends_with_abort(case):
