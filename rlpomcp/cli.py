@@ -4,7 +4,7 @@ Each area registers its own subcommands through a ``register(subparsers)`` funct
 :data:`COMMAND_MODULES`, and its benchmarks under ``rlpomcp bench`` through ``register_bench(subparsers)``;
 those modules import nothing heavy at import time. A user-facing error
 (:class:`~rlpomcp.errors.RlpomcpError`) is printed as one line and the process exits with its code
-(2 for usage errors).
+(2 for usage errors). Every command takes ``--root`` (:mod:`rlpomcp.roots`), defined here once.
 
 Layer 16 of :data:`rlpomcp.layers.LAYERS` (the command line): may import any module of the package.
 """
@@ -17,10 +17,13 @@ import logging
 import os
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 from rlpomcp import __version__
 from rlpomcp.errors import RlpomcpError
+from rlpomcp.progress import announce_compilation
+from rlpomcp.roots import set_project_root
 
 #: Modules that add subcommands, in the order ``rlpomcp --help`` lists them.
 COMMAND_MODULES = (
@@ -68,7 +71,28 @@ def build_parser() -> argparse.ArgumentParser:
             module.register(sub)
         if hasattr(module, "register_bench"):
             module.register_bench(bench_sub)
+    for command in _leaf_parsers(parser):
+        if "--root" not in command._option_string_actions:
+            command.add_argument("--root", type=Path, default=None, help=ROOT_HELP)
     return parser
+
+
+#: The one definition of ``--root``, added to every command by :func:`build_parser`.
+ROOT_HELP = (
+    "project root: where runs/, mlruns/ and the corpus store corpus/ are (default $RLPOMCP_ROOT, else the "
+    "current directory; $RLPOMCP_STORE moves the store)"
+)
+
+
+def _leaf_parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
+    """The parsers of the runnable commands (those without subcommands of their own), depth first."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield parser
+        return
+    for action in subs:
+        for child in dict.fromkeys(action.choices.values()):  # aliases share a parser
+            yield from _leaf_parsers(child)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -80,6 +104,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return stop.code if isinstance(stop.code, int) else 2
     level = logging.INFO if args.verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(levelname)s %(message)s")
+    args.root = set_project_root(getattr(args, "root", None))
+    announce_compilation()
     try:
         return int(args.func(args) or 0)
     except RlpomcpError as err:

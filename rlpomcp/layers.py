@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 #: Lowest first. Each entry is a tuple of module prefixes (a prefix is a module and everything below it).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("rlpomcp.__init__", "rlpomcp.errors", "rlpomcp.layers"),  # 0 foundation
+    ("rlpomcp.__init__", "rlpomcp.errors", "rlpomcp.layers", "rlpomcp.roots", "rlpomcp.progress"),  # 0 foundation
     ("rlpomcp.registry", "rlpomcp.argtypes", "rlpomcp.tracking"),  # 1 name registries, MLflow experiment
     ("rlpomcp.objectives",),  # 2 the objective formulas
     ("rlpomcp.base",),  # 3 what several layers share (parameters, decision, episode settings, protocols)

@@ -13,7 +13,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def pytest_configure(config) -> None:
     """Point the corpus store at a per-run temporary directory (removed at exit).
 
-    The default store is ``<checkout>/corpus``; a corpus a developer fetched must not change what the
+    The default store is ``<root>/corpus``; a corpus a developer fetched must not change what the
     tests see, and the tests must not write into it.
     """
     import atexit

@@ -1,7 +1,7 @@
 """``rlpomcp data fetch|ingest|list|stats|verify|review|servers``: build, inspect and check the glider corpus.
 
-Every subcommand takes ``--store DIR`` (default ``$RLPOMCP_STORE``, else ``<checkout>/corpus``, else a
-user data directory). Nothing heavy is imported until a subcommand runs.
+Every subcommand takes ``--store DIR`` (default ``$RLPOMCP_STORE``, else ``<root>/corpus``: the command's
+``--root``, else the current directory). Nothing heavy is imported until a subcommand runs.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def _store_arg(p: argparse.ArgumentParser) -> None:
         "--store",
         type=Path,
         default=None,
-        help="corpus store directory (default $RLPOMCP_STORE, else <checkout>/corpus)",
+        help="corpus store directory (default $RLPOMCP_STORE, else ROOT/corpus)",
     )
 
 

@@ -31,6 +31,7 @@ import pandas as pd
 
 from rlpomcp.data.quality import QualityConfig, assess, filter_rows, read_reject_list, rules_fingerprint
 from rlpomcp.registry import load_dataclass
+from rlpomcp.roots import STORE_ENV, store_path
 
 if TYPE_CHECKING:
     from rlpomcp.data.readers import Trajectory
@@ -41,19 +42,13 @@ except ImportError:  # pragma: no cover - not POSIX
     fcntl = None  # type: ignore[assignment]
 
 MANIFEST_VERSION = 1
-ENV_STORE = "RLPOMCP_STORE"
+ENV_STORE = STORE_ENV
 
 
 def default_store_path() -> Path:
-    """Where the store lives: ``$RLPOMCP_STORE``, else ``<checkout>/corpus``, else a user data directory."""
-    env = os.environ.get(ENV_STORE)
-    if env:
-        return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[2]
-    if (repo / "pyproject.toml").is_file() and (repo / "rlpomcp").is_dir():
-        return repo / "corpus"
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "rlpomcp" / "corpus"
+    """Where the store lives: ``$RLPOMCP_STORE``, else ``<project root>/corpus`` (:mod:`rlpomcp.roots`: the
+    ``--root`` of the command, else the current directory)."""
+    return store_path()
 
 
 def file_sha256(path: Path) -> str:

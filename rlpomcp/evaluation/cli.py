@@ -136,7 +136,7 @@ def trained_checkpoints(name: str, root: Path) -> tuple[ExperimentConfig, list[P
 
 
 def _tracking(args: argparse.Namespace, root: Path) -> str | None:
-    from rlpomcp.experiments.train import default_tracking_uri
+    from rlpomcp.tracking import default_tracking_uri
 
     return None if args.no_mlflow else default_tracking_uri(root)
 
@@ -144,7 +144,7 @@ def _tracking(args: argparse.Namespace, root: Path) -> str | None:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run the protocol on the given methods and checkpoints."""
     from rlpomcp.evaluation.pipeline import evaluate
-    from rlpomcp.experiments.train import artifact_root
+    from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
     methods = _csv(args.methods)
@@ -177,7 +177,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """Evaluate every trained policy of experiment ``name`` with its ``evaluation:`` section."""
     from rlpomcp.evaluation.pipeline import evaluate
-    from rlpomcp.experiments.train import artifact_root
+    from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
     exp, checkpoints = trained_checkpoints(args.name, root)

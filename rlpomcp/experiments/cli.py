@@ -1,4 +1,4 @@
-"""Commands ``rlpomcp experiment``, ``rlpomcp bench train`` and ``rlpomcp rl reward-stats``.
+"""Commands ``rlpomcp experiment``, ``mlflow-ui``, ``bench train`` and ``rl reward-stats``.
 
 Nothing heavy is imported here: Ray and torch load when a command runs.
 """
@@ -22,7 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("name", help="experiment name (tune_configs/NAME.yaml) or a path to a YAML file")
     p.add_argument("--resume", action="store_true", help="continue an interrupted experiment")
     p.add_argument(
-        "--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: current dir)"
+        "--summary",
+        action="store_true",
+        help="print the trained trials' episode return against env steps (from Tune's results; no training)",
     )
     p.add_argument(
         "--storage",
@@ -44,6 +46,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=cmd_experiment)
+
+    p = sub.add_parser(
+        "mlflow-ui",
+        help="the MLflow dashboard of ROOT/mlruns, with the address of each experiment's runs table",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=argtypes.bounded_int(1, 65535), default=5000, help="port (default 5000)")
+    p.add_argument(
+        "--tracking-uri",
+        default=None,
+        help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///ROOT/mlruns/mlflow.db)",
+    )
+    p.add_argument("--dry-run", action="store_true", help="print the addresses, do not start the server")
+    p.set_defaults(func=cmd_mlflow_ui)
 
     rl = sub.add_parser("rl", help="RL utilities")
     rl_sub = rl.add_subparsers(dest="rl_command", required=True)
@@ -95,11 +111,16 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    """Validate, train, evaluate, print the table."""
+    """Validate, train, evaluate, print the table (or with ``--summary``, the trained trials' table)."""
     from rlpomcp.experiments.check import check_experiment
     from rlpomcp.experiments.config import load_experiment
 
     exp = load_experiment(args.name)
+    if args.summary:
+        from rlpomcp.experiments.results import summary_table
+
+        print(summary_table(exp, args.root, args.storage or None))
+        return 0
     check_experiment(exp)  # what Ray would find inside a trial, found here in seconds and in one line
     if args.check:
         json.dump(exp.to_dict(), sys.stdout, indent=2)
@@ -108,6 +129,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     # Tune warns whenever a callback takes over 0.5 s; the MLflow logger's per-iteration SQLite writes take
     # ~1-2 s against iterations of ~20 s, so warn only past 5 s (read when ray.tune is first imported).
     os.environ.setdefault("TUNE_WARN_THRESHOLD_S", "5")
+    # Tune's own start banner names a TensorBoard folder in Ray's temporary session; this command prints
+    # the experiment's own folder instead (Tune's legacy reporter at verbose=0 prints nothing).
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     from rlpomcp.experiments.storage import storage_root
 
     storage_root(exp.run.storage, args.root, args.storage or None)  # a bad URI fails before Ray starts
@@ -133,11 +157,14 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             "experiment_dir": str(report.experiment_dir),
             "tracking_uri": report.tracking_uri,
             "mlflow_experiment": report.mlflow_experiment,
+            "mlflow_experiment_id": report.mlflow_experiment_id,
             "wall_s": round(report.wall_s, 1),
         }
         json.dump(out, sys.stdout, indent=2, default=float)
         sys.stdout.write("\n")
     else:
+        from rlpomcp.tracking import experiment_url
+
         print(report.table)
         if report.evaluation is not None:
             print(f"report:      {report.evaluation.out_dir / 'report.md'}")
@@ -145,13 +172,45 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         for t in report.trials:
             state = f"checkpoint {t.checkpoint}" if t.checkpoint else f"FAILED: {t.error}"
             print(f"{t.method} seed={t.seed}: {state}")
-        print(f"Tune runs:   {report.experiment_dir}")
-        print(
-            f"MLflow runs: {report.tracking_uri} (experiment {report.mlflow_experiment}); "
-            "browse with `make mlflow-ui`"
-        )
+        print(f"Tune runs:   {report.experiment_dir} (`rlpomcp experiment {exp.name} --summary`)")
+        print(f"TensorBoard: tensorboard --logdir {report.experiment_dir}")
+        print(f"MLflow runs: {report.tracking_uri} (experiment {report.mlflow_experiment})")
+        if report.mlflow_experiment_id:
+            print(f"             `make mlflow-ui`, then {experiment_url(report.mlflow_experiment_id)}")
         print(f"wall time:   {report.wall_s:.0f} s")
     return 0 if all(t.error is None for t in report.trials) else 1
+
+
+def cmd_mlflow_ui(args: argparse.Namespace) -> int:
+    """Move the store's artifact locations to where it is now, print each experiment's runs-table address,
+    then run ``mlflow ui`` on the store until interrupted."""
+    import subprocess
+
+    from rlpomcp.progress import note
+    from rlpomcp.tracking import default_tracking_uri, experiment_url, relocate_artifacts, sqlite_path
+
+    uri = args.tracking_uri or default_tracking_uri(args.root)
+    db = sqlite_path(uri)
+    if db is not None and not db.is_file():
+        raise UsageError(
+            f"no MLflow store at {db}; run an experiment first, or give --root or --tracking-uri"
+        )
+    for moved in relocate_artifacts(uri):
+        note(f"experiment {moved.experiment_id}: artifacts now read from {moved.new} (was {moved.old})")
+    base = f"http://{args.host}:{args.port}"
+    from mlflow.tracking import MlflowClient
+
+    for experiment in MlflowClient(tracking_uri=uri).search_experiments():
+        if experiment.name != "Default":
+            print(f"{experiment.name}: {experiment_url(experiment.experiment_id, base)}")
+    if args.dry_run:
+        return 0
+    command = [sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri]
+    command += ["--host", args.host, "--port", str(args.port)]
+    try:
+        return subprocess.call(command)
+    except KeyboardInterrupt:
+        return 0
 
 
 def cmd_bench_train(args: argparse.Namespace) -> int:

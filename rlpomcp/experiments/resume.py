@@ -50,11 +50,6 @@ class ResumableMLflowLoggerCallback(ExperimentMLflowCallback):
         self._logged: dict[Any, int] = {}
         self._skipped: dict[Any, list[int]] = {}
 
-    def _client(self):
-        from mlflow.tracking import MlflowClient
-
-        return MlflowClient(tracking_uri=self.tracking_uri)
-
     def _stored_run(self, trial: Any) -> str | None:
         path = _run_id_path(trial)
         if path is None or not path.exists():

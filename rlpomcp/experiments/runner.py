@@ -1,38 +1,49 @@
 """``rlpomcp experiment NAME``: train the Tune grid, evaluate against the baseline, log it all to MLflow.
 
 How to run: ``make experiment NAME=quickstart`` (or ``rlpomcp experiment quickstart``; ``--resume``
-continues an interrupted run). Results to expect for ``quickstart`` on a 2-core machine (about 2 minutes
-when the cores are idle, README "What to expect"): 10 PPO updates of
-200 env steps (one line each on stderr), then the evaluation protocol's short table (every classical method
-and the trained policy on entropy, EI and PI over held-out Ocean-CTD windows, means with 95 % CIs and the
-normalised change against naive-pomcp). So few updates do not make a good policy: the table shows the
-pipeline works, not the paper's result (``rlpomcp report NAME`` evaluates at the paper's size).
+continues an interrupted run, ``--summary`` prints the reward-vs-env-steps table of the trained trials).
+Results to expect for ``quickstart`` (README "What to expect"): 10 PPO updates of 200 env steps (one line
+each on stderr), then the evaluation protocol's short table (every classical method and the trained policy
+on entropy, EI and PI over held-out Ocean-CTD windows, means with 95 % CIs and the normalised change against
+naive-pomcp). So few updates do not make a good policy: the table shows the pipeline works, not the paper's
+result (``rlpomcp report NAME`` evaluates at the paper's size).
 
-Outputs, under the project root (the current directory by default):
+Outputs, under the project root (``--root``, the current directory by default):
 
 * ``runs/<name>/`` -- the Tune experiment: one directory per trial with ``checkpoint_000000`` ... (each an
   RLlib algorithm checkpoint; the policy's module is ``learner_group/learner/rl_module/default_policy``);
-* ``runs/<name>/eval/`` -- the evaluation (:mod:`rlpomcp.evaluation`): ``episodes.parquet``, ``report.md``
-  and its figures;
-* ``mlruns/mlflow.db`` -- the MLflow SQLite store (or ``MLFLOW_TRACKING_URI``): experiment
-  ``rlpomcp/<name>``, one run per trial with its parameters, per-iteration metrics, the checkpoint path
-  (tag ``checkpoint``) and ``eval/…`` metrics, plus one evaluation run holding the report and figures.
+* ``runs/<name>/eval/`` -- the evaluation of this run's checkpoints (:mod:`rlpomcp.evaluation`):
+  ``episodes.parquet``, ``report.md`` and its figures. Running the experiment again trains new trials and
+  replaces it, saying so (:func:`replace_stale_evaluation`); ``--resume`` continues it;
+* ``mlruns/mlflow.db`` -- the MLflow SQLite store (or ``MLFLOW_TRACKING_URI``; :mod:`rlpomcp.tracking`):
+  experiment ``rlpomcp/<name>``, one run per trial with its PPO / RLModule / episode settings as
+  parameters, per-iteration metrics, its last checkpoint (artifact ``checkpoint/``, tag ``checkpoint``) and
+  ``eval/…`` metrics, plus one evaluation run holding the report and figures.
 """
 
 from __future__ import annotations
 
+import json
 import logging
+import math
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 from rlpomcp.experiments.config import ExperimentConfig
 from rlpomcp.experiments.session import init_ray
 from rlpomcp.experiments.storage import eval_uri, upload_dir
-from rlpomcp.experiments.train import TrialOutcome, artifact_root, default_tracking_uri, train
+from rlpomcp.experiments.train import TrialOutcome, train
+from rlpomcp.progress import note
+from rlpomcp.tracking import PRIMARY_METRIC, artifact_root, default_tracking_uri
 
 if TYPE_CHECKING:
     from rlpomcp.evaluation.pipeline import EvaluationResult
+    from rlpomcp.evaluation.protocol import MethodEntry
+
+#: Where a trial's run keeps its last checkpoint among its MLflow artifacts.
+CHECKPOINT_ARTIFACT = "checkpoint"
 
 logger = logging.getLogger(__name__)
 
@@ -49,6 +60,7 @@ class ExperimentReport(NamedTuple):
         tracking_uri: the MLflow tracking URI.
         mlflow_experiment: the MLflow experiment name.
         wall_s: seconds the whole command took.
+        mlflow_experiment_id: its id ("" when it could not be found).
     """
 
     name: str
@@ -59,6 +71,7 @@ class ExperimentReport(NamedTuple):
     tracking_uri: str
     mlflow_experiment: str
     wall_s: float
+    mlflow_experiment_id: str = ""
 
 
 def run_experiment(
@@ -93,22 +106,58 @@ def run_experiment(
         from rlpomcp.evaluation.protocol import method_entries
 
         checkpoints = [o.checkpoint for o in outcomes if o.checkpoint is not None]
+        entries = method_entries(exp.evaluation.methods, checkpoints)
         result = evaluate(
             exp.evaluation,
-            method_entries(exp.evaluation.methods, checkpoints),
+            entries,
             exp_dir / "eval",
             title=f"rlpomcp experiment {exp.name}",
             tracking_uri=uri,
             mlflow_experiment=f"rlpomcp/{exp.name}",
             artifact_root=artifact_root(uri, root),
+            fresh=replace_stale_evaluation(exp_dir / "eval", entries),
             progress=progress,
         )
         upload_dir(exp_dir / "eval", eval_uri(exp, root, storage))
     table = result.table if result is not None else "(evaluation disabled)"
-    log_to_mlflow(uri, f"rlpomcp/{exp.name}", outcomes, exp, result)
+    experiment_id = log_to_mlflow(uri, f"rlpomcp/{exp.name}", outcomes, exp, result)
     return ExperimentReport(
-        exp.name, outcomes, result, table, exp_dir, uri, f"rlpomcp/{exp.name}", time.monotonic() - start
+        exp.name,
+        outcomes,
+        result,
+        table,
+        exp_dir,
+        uri,
+        f"rlpomcp/{exp.name}",
+        time.monotonic() - start,
+        experiment_id,
     )
+
+
+def replace_stale_evaluation(out_dir: Path, entries: Sequence[MethodEntry]) -> bool:
+    """Whether the evaluation in ``out_dir`` evaluated other methods or checkpoints than ``entries`` (an
+    earlier run of the experiment trained other trials) and is to be replaced; says so on stderr.
+
+    Returns False when the folder holds no evaluation or one of these same entries (which then resumes).
+    """
+    from rlpomcp.evaluation.run import SETTINGS_FILE
+
+    recorded = Path(out_dir) / SETTINGS_FILE
+    if not recorded.is_file():
+        return False
+    try:
+        old = [list(m) for m in json.loads(recorded.read_text()).get("methods", [])]
+    except (json.JSONDecodeError, AttributeError, TypeError):
+        old = []
+    new = [[e.label, e.method, str(e.checkpoint or "")] for e in entries]
+    if old == new:
+        return False
+    before = sorted({Path(m[2]).parent.name for m in old if len(m) > 2 and m[2]})
+    note(
+        f"{out_dir} held the evaluation of other checkpoints ({', '.join(before) or 'none'}: an earlier "
+        "run of this experiment); replacing it with this run's (the earlier one stays in MLflow)"
+    )
+    return True
 
 
 def log_to_mlflow(
@@ -117,16 +166,18 @@ def log_to_mlflow(
     outcomes: list[TrialOutcome],
     exp: ExperimentConfig,
     result: EvaluationResult | None,
-) -> None:
-    """Tag each trial's MLflow run with its method, seed and durable checkpoint, and its ``eval/…`` metrics
-    (the evaluation's own run holds the report and figures)."""
+) -> str:
+    """Tag each trial's MLflow run with its method, seed and durable checkpoint, log that checkpoint as the
+    run's ``checkpoint/`` artifact, and its ``eval/…`` metrics: per cell, and ``eval/change_pct_vs_naive``,
+    the mean over cells of its ``change %`` against naive-pomcp (the evaluation's own run holds the report
+    and figures). Returns the experiment id ("" when the experiment is missing)."""
     from mlflow.tracking import MlflowClient
 
     client = MlflowClient(tracking_uri=uri)
     found = client.get_experiment_by_name(experiment)
     if found is None:
         logger.warning("MLflow experiment %s not found at %s; nothing logged", experiment, uri)
-        return
+        return ""
     runs = client.search_runs([found.experiment_id], max_results=1000)
     for outcome in outcomes:
         run = next((r for r in runs if str(r.data.tags.get("trial_name", "")).endswith(outcome.trial)), None)
@@ -139,6 +190,7 @@ def log_to_mlflow(
         client.set_tag(run_id, "experiment_config", exp.name)
         if outcome.checkpoint is not None:
             client.set_tag(run_id, "checkpoint", outcome.checkpoint_uri or str(outcome.checkpoint))
+            client.log_artifacts(run_id, str(outcome.checkpoint), artifact_path=CHECKPOINT_ARTIFACT)
         if result is None or outcome.checkpoint is None:
             continue
         if result.mlflow_run:
@@ -149,8 +201,13 @@ def log_to_mlflow(
         for s in result.summary:
             if s.method == label:
                 client.log_metric(run_id, f"eval/{s.env}/{s.objective}/mean_reward", s.reward.value)
+        changes = []
         for p in result.pairs:
-            if p.method == label and p.baseline == "naive-pomcp" and p.change_pct.value == p.change_pct.value:
+            if p.method == label and p.baseline == "naive-pomcp" and math.isfinite(p.change_pct.value):
                 client.log_metric(
                     run_id, f"eval/{p.env}/{p.objective}/change_pct_vs_naive", p.change_pct.value
                 )
+                changes.append(p.change_pct.value)
+        if changes:
+            client.log_metric(run_id, PRIMARY_METRIC, sum(changes) / len(changes))
+    return str(found.experiment_id)

@@ -352,32 +352,6 @@ class TrialOutcome(NamedTuple):
     checkpoint_uri: str | None = None
 
 
-def default_tracking_uri(root: Path) -> str:
-    """``MLFLOW_TRACKING_URI`` if set, else a SQLite store at ``<root>/mlruns/mlflow.db``."""
-    if os.environ.get("MLFLOW_TRACKING_URI"):
-        return os.environ["MLFLOW_TRACKING_URI"]
-    (root / "mlruns").mkdir(parents=True, exist_ok=True)
-    return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
-
-
-def artifact_root(uri: str, root: Path) -> Path | None:
-    """Where a SQLite store's artifacts go: ``artifacts/`` beside its file (``<root>/mlruns/artifacts`` for
-    the default store; MLflow would otherwise put them under the current directory, which under ``ray job
-    submit`` is a temporary copy of the working dir); a tracking server keeps its own."""
-    if uri.startswith("sqlite:///"):
-        return (Path(uri.removeprefix("sqlite:///")).parent / "artifacts").resolve()
-    return (root / "mlruns" / "artifacts") if uri.startswith("sqlite:") else None
-
-
-def ensure_mlflow_experiment(uri: str, name: str, root: Path) -> None:
-    """Create the MLflow experiment (artifacts as :func:`artifact_root`), opening on the runs table."""
-    from mlflow.tracking import MlflowClient
-
-    from rlpomcp.experiments.tracking import ensure_experiment
-
-    ensure_experiment(MlflowClient(tracking_uri=uri), name, artifact_root(uri, root))
-
-
 def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
     """The trial's ``env_config``: the experiment's env overrides plus the method's encoder."""
     from rlpomcp.rl.envs import EnvConfig
@@ -485,6 +459,7 @@ def train(
     Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
     ``storage`` (``--storage``) picks the storage root (see :mod:`rlpomcp.experiments.storage`).
     """
+    from mlflow.tracking import MlflowClient
     from ray import tune
 
     from rlpomcp.experiments import storage as store
@@ -496,15 +471,21 @@ def train(
         close_stale_runs,
         end_open_runs,
     )
-    from rlpomcp.experiments.tracking import flatten
+    from rlpomcp.experiments.tracking import experiment_description, flatten
     from rlpomcp.rl.envs import register_envs
+    from rlpomcp.tracking import artifact_root, default_tracking_uri, ensure_experiment
 
     register_envs()
     storage_path = store.storage_root(exp.run.storage, root, storage)
     exp_uri = store.join(storage_path, exp.name)
     exp_dir = store.local_path(exp_uri) or (root / "runs" / exp.name).resolve()
     uri = tracking_uri or default_tracking_uri(root)
-    ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
+    ensure_experiment(
+        MlflowClient(tracking_uri=uri),
+        f"rlpomcp/{exp.name}",
+        artifact_root(uri, root),
+        description=experiment_description(exp),
+    )
     mlflow_cb = ResumableMLflowLoggerCallback(
         tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
     )

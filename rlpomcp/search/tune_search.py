@@ -267,7 +267,7 @@ def run_search(
     from mlflow.tracking import MlflowClient
     from ray.air.integrations.mlflow import MLflowLoggerCallback
 
-    from rlpomcp.experiments.train import default_tracking_uri, ensure_mlflow_experiment
+    from rlpomcp.tracking import artifact_root, default_tracking_uri, ensure_experiment
 
     start = time.monotonic()
     commit = source_commit()
@@ -278,9 +278,8 @@ def run_search(
     space, num_samples = search_space(spec.algorithm, spec.budget)
     worlds = episodes.world_names()
     uri = tracking_uri or default_tracking_uri(root)
-    ensure_mlflow_experiment(uri, MLFLOW_EXPERIMENT, root)
     client = MlflowClient(tracking_uri=uri)
-    experiment_id = client.get_experiment_by_name(MLFLOW_EXPERIMENT).experiment_id
+    experiment_id = ensure_experiment(client, MLFLOW_EXPERIMENT, artifact_root(uri, root))
     name = f"{episodes.scenario.replace(':', '-')}-{episodes.objective}-{spec.algorithm}"
     parent = client.create_run(experiment_id, run_name=name, tags={"kind": "search-params"})
     parent_id = parent.info.run_id

@@ -101,7 +101,11 @@ def test_the_store_location_follows_the_environment(monkeypatch: pytest.MonkeyPa
     monkeypatch.setenv("RLPOMCP_STORE", str(tmp_path / "elsewhere"))
     assert default_store_path() == tmp_path / "elsewhere"
     monkeypatch.delenv("RLPOMCP_STORE")
-    assert default_store_path().name == "corpus"
+    monkeypatch.delenv("RLPOMCP_ROOT", raising=False)
+    monkeypatch.chdir(tmp_path)
+    assert default_store_path() == tmp_path.resolve() / "corpus"  # the project root: the current directory
+    monkeypatch.setenv("RLPOMCP_ROOT", str(tmp_path / "project"))
+    assert default_store_path() == tmp_path.resolve() / "project" / "corpus"
 
 
 def test_unsafe_dataset_ids_get_distinct_file_names() -> None:
