@@ -18,7 +18,8 @@ from typing import NamedTuple
 
 #: Lowest first. Each entry is a tuple of module prefixes (a prefix is a module and everything below it).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("rlpomcp.__init__", "rlpomcp.errors", "rlpomcp.layers", "rlpomcp.roots", "rlpomcp.progress"),  # 0 foundation
+    # 0 foundation: errors, the layer check, the project root, progress lines
+    ("rlpomcp.__init__", "rlpomcp.errors", "rlpomcp.layers", "rlpomcp.roots", "rlpomcp.progress"),
     ("rlpomcp.registry", "rlpomcp.argtypes", "rlpomcp.tracking"),  # 1 name registries, MLflow experiment
     ("rlpomcp.objectives",),  # 2 the objective formulas
     ("rlpomcp.base",),  # 3 what several layers share (parameters, decision, episode settings, protocols)

@@ -23,6 +23,7 @@ import json
 import logging
 import os
 import tempfile
+import time
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -39,6 +40,8 @@ from rlpomcp.data.review import kept_ids
 from rlpomcp.data.split import build_record, check_not_trained_on, decide
 from rlpomcp.data.store import CorpusStore, Manifest, ManifestEntry, default_store_path, land_trajectory
 from rlpomcp.errors import DataError, UsageError
+from rlpomcp.progress import note
+from rlpomcp.roots import STORE_ENV
 
 __all__ = ["check_not_trained_on", "corpus_trajectories", "ingest_paths", "split_record"]
 
@@ -105,9 +108,16 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
         return entry.server == EMBEDDED_SERVER and entry.landed_with != rules
 
     missing = [ds for ds in embedded_ids() if needs_landing(manifest.datasets.get(ds))]
-    for ds in missing:
+    if missing:
+        note(
+            f"landing the shipped corpus into {store.root} ({len(missing)} deployment(s); once per store, "
+            f"${STORE_ENV} or --root picks another) ..."
+        )
+    start = time.monotonic()
+    for i, ds in enumerate(missing, start=1):
         traj = read_embedded(ds)
         land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
+        note(f"  landed {ds} ({i}/{len(missing)}, {time.monotonic() - start:.0f} s)")
     if missing or any(e.held_out is None for e in manifest.datasets.values()):
         record_split(store)
     return missing

@@ -7,12 +7,18 @@ domain is ``0..7 x 0..7`` m, the README's deploy area), plus optional Gaussian s
 side of the conversation goes to stderr as one line per request; the child's ``done`` (or ``abort``) line
 is printed on stdout, and the child's exit code is returned, so the deploy command fails here as it would
 on a robot.
+
+The child is found as a shell would, except that a bare ``rlpomcp`` is this rlpomcp, run by this
+interpreter (``python -m rlpomcp``), so the README's line works whether or not the virtual environment is
+on ``PATH``; a command that cannot be found is a one-line error saying what to give instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import subprocess
 import sys
 from typing import Any
@@ -27,6 +33,26 @@ def _field(spec: str, seed: int):
     from rlpomcp.scenarios import make_world
 
     return make_world(spec, seed, "test").field
+
+
+def child_command(command: list[str]) -> list[str]:
+    """``command`` ready to start: a bare ``rlpomcp`` becomes this interpreter running this rlpomcp, any
+    other program must be on ``PATH`` or an executable file (a :class:`UsageError` says which is missing)."""
+    program, rest = command[0], command[1:]
+    if program == "rlpomcp":
+        return [sys.executable, "-m", "rlpomcp", *rest]
+    if os.sep in program or (os.altsep and os.altsep in program):
+        if not (os.path.isfile(program) and os.access(program, os.X_OK)):
+            raise UsageError(
+                f"sim-robot: {program} is not an executable file; give the deploy command's path"
+            )
+        return command
+    if shutil.which(program) is None:
+        raise UsageError(
+            f"sim-robot: command {program!r} not found on PATH; give its path (e.g. .venv/bin/{program}) "
+            "or start the deploy command as `rlpomcp deploy ...`"
+        )
+    return command
 
 
 def drive(command: list[str], field, noise: float = 0.0, seed: int = 0, log=sys.stderr) -> tuple[int, dict]:
@@ -60,7 +86,7 @@ def _cmd_sim_robot(args: argparse.Namespace) -> int:
         raise UsageError("give the deploy command after --: rlpomcp sim-robot -- rlpomcp deploy --area ...")
     if args.noise < 0:
         raise UsageError(f"--noise {args.noise} must be >= 0")
-    code, last = drive(command, _field(args.field, args.world), args.noise, args.seed)
+    code, last = drive(child_command(command), _field(args.field, args.world), args.noise, args.seed)
     if last:
         print(json.dumps(last))
     return code

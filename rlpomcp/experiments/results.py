@@ -90,9 +90,8 @@ def reward_table(curves: list[tuple[str, int, Any]], column: str = RETURN) -> st
 
 def trials_table(curves: list[tuple[str, int, Any]]) -> str:
     """Text table: one row per trial with its last update, env steps, last and best return, objective."""
-    lines = [
-        f"{'method':<24} {'seed':>4} {'updates':>7} {'env steps':>10} {'return':>9} {'best':>9} {'objective':>10}"
-    ]
+    head = ("method", "seed", "updates", "env steps", "return", "best", "objective")
+    lines = ["{:<24} {:>4} {:>7} {:>10} {:>9} {:>9} {:>10}".format(*head)]
     for method, seed, frame in curves:
         last = frame.iloc[-1]
         ret = frame.get(RETURN)

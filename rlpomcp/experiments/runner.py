@@ -36,6 +36,7 @@ from rlpomcp.experiments.session import init_ray
 from rlpomcp.experiments.storage import eval_uri, upload_dir
 from rlpomcp.experiments.train import TrialOutcome, train
 from rlpomcp.progress import note
+from rlpomcp.roots import project_root
 from rlpomcp.tracking import PRIMARY_METRIC, artifact_root, default_tracking_uri
 
 if TYPE_CHECKING:
@@ -90,7 +91,7 @@ def run_experiment(
     import ray
 
     start = time.monotonic()
-    root = Path(root or Path.cwd()).resolve()
+    root = project_root(root)
     uri = tracking_uri or default_tracking_uri(root)
     started = init_ray()
     try:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import os
 
+from rlpomcp.progress import note
+
 
 def init_ray() -> bool:
     """Start a Ray session unless one is running; returns whether this call started it.
@@ -26,6 +28,7 @@ def init_ray() -> bool:
         os.environ.setdefault("RAY_AUTH_MODE", "disabled")
         raw = os.environ.get("RLPOMCP_NUM_CPUS")
         kwargs["num_cpus"] = int(raw) if raw else (os.cpu_count() or 1)
+        note(f"starting a local Ray session ({kwargs['num_cpus']} CPUs) ...")
     ray.init(
         address=address or "local",
         include_dashboard=False,

@@ -30,6 +30,7 @@ from urllib.parse import urlsplit
 import pyarrow.fs as pafs
 
 from rlpomcp.errors import UsageError
+from rlpomcp.roots import project_root
 
 #: Environment variable holding the storage root (beats ``run.storage``, loses to ``--storage``).
 STORAGE_ENV = "RLPOMCP_STORAGE"
@@ -50,7 +51,7 @@ def storage_root(configured: str = "", root: Path | None = None, override: str |
     A URI is returned as given (without a trailing ``/``); a path is made absolute, since Tune and pyarrow
     need absolute paths.
     """
-    base = Path(root or Path.cwd()).resolve()
+    base = project_root(root)
     chosen = override or os.environ.get(STORAGE_ENV, "").strip() or configured or str(base / "runs")
     if is_uri(chosen):
         scheme = urlsplit(chosen).scheme

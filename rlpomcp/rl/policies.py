@@ -24,6 +24,7 @@ from typing import Any
 
 from rlpomcp.errors import UsageError
 from rlpomcp.rl.settings import SETTINGS_FILE, file_sha256, read_settings
+from rlpomcp.roots import project_root
 
 logger = logging.getLogger(__name__)
 
@@ -180,13 +181,13 @@ def _last_result(trial_dir: Path) -> dict[str, Any]:
 
 
 def list_policies(runs: Path | None = None) -> list[PolicyInfo]:
-    """The shipped policies, then the newest checkpoint of every trial under ``runs`` (``./runs``)."""
+    """The shipped policies, then the newest checkpoint of every trial under ``runs`` (``<root>/runs``)."""
     found = []
     for method in shipped_methods():
         folder = SHIPPED_DIR / method
         record = json.loads((folder / RECORD).read_text()) if (folder / RECORD).exists() else {}
         found.append(_info(folder / MODULE_DIRNAME, "shipped", record))
-    runs = Path(runs) if runs is not None else Path.cwd() / "runs"
+    runs = Path(runs) if runs is not None else project_root() / "runs"
     trials: dict[Path, Path] = {}
     if runs.is_dir():
         for settings in sorted(runs.glob(f"**/checkpoint_*/{SETTINGS_FILE}")):

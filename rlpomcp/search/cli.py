@@ -45,7 +45,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="train", help="split the episodes come from (default train)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search algorithm")
     p.add_argument("--out", type=Path, default=Path("searched_params"), help="directory of the params file")
-    p.add_argument("--root", type=Path, default=None, help="where runs/ and mlruns/ go (default: cwd)")
     p.add_argument("--quiet", action="store_true", help="no per-trial lines")
     p.set_defaults(func=cmd_search_params)
 
@@ -67,7 +66,7 @@ def cmd_search_params(args: argparse.Namespace) -> int:
         rollout_budget=args.rollout_budget,
     )
     spec = SearchSpec(episodes, args.algo, args.budget, args.seed)
-    result = run_search(spec, args.out, args.root or Path.cwd(), progress=not args.quiet)
+    result = run_search(spec, args.out, args.root, progress=not args.quiet)
     print(json.dumps(result.params.as_dict()))
     print(
         f"best score {result.score:.6g} (gain over greedy {result.record['best_gain_vs_greedy']:+.3f}) "

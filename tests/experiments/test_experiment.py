@@ -78,10 +78,32 @@ def _check_run(client) -> None:
     assert "eval/ocean-ctd/ei/mean_reward" in run.data.metrics
     assert "eval/ocean-ctd/ei/change_pct_vs_naive" in run.data.metrics
     assert any(k.startswith("planner/") for k in run.data.metrics)
-    # the experiment's own settings are the parameters; RLlib's config constants are neither
-    assert run.data.params["env.rollout_budget"] == "1200" and run.data.params["scale.num_epochs"] == "1"
-    assert "lr" not in run.data.params and "train_batch_size_per_learner" not in run.data.params
+    # the experiment's own settings, and the trial's resolved AlgorithmConfig under RLlib's names
+    params = run.data.params
+    assert params["env.rollout_budget"] == "1200" and params["scale.num_epochs"] == "1"
+    assert params["lr"] == "5e-05" and params["gamma"] == "0.99" and params["lambda"] == "1.0"
+    assert params["clip_param"] == "0.3" and params["vf_clip_param"] == "10.0"
+    assert params["entropy_coeff"] == "0.0" and params["num_epochs"] == "1"
+    assert params["minibatch_size"] == "10" and params["train_batch_size_per_learner"] == "20"
+    assert params["module_class"] == "rlpomcp.rl.modules.gnn.GNNModule"
+    assert params["model_config/k"] == "6" and params["model_config/conv_layers"] == "3"
+    assert params["env_config/steps"] == "10" and params["env_config/rollout_budget"] == "1200"
+    assert params["env_config/planner/exploration"] == "0.7" and params["seed"] == "0"
+    assert not any(k.startswith("model/") for k in params)  # the old API stack's ModelV2 settings
+    # the learning curve, one point per update, and only curves as metrics
+    steps = client.get_metric_history(run.info.run_id, "train/env_steps")
+    assert [(m.step, m.value) for m in steps] == [(1, 20.0), (2, 40.0)]
     assert len(run.data.metrics) < 60, sorted(run.data.metrics)
+    assert "eval/change_pct_vs_naive" in run.data.metrics  # the trial's mean change % over the cells
+    checkpoint = {a.path for a in client.list_artifacts(run.info.run_id, "checkpoint")}
+    assert "checkpoint/rlpomcp_settings.json" in checkpoint, checkpoint
+    assert exp.tags["mlflow.note.content"].startswith("tiny run for tests")
+    view = json.loads(exp.tags["mlflow.sharedViewState.rlpomcp-runs"])
+    assert view["selectedColumns"][:3] == [
+        "params.`method`",
+        "params.`seed`",
+        "metrics.`eval/change_pct_vs_naive`",
+    ]
     evaluation = evaluations[0]
     assert evaluation.info.status == "FINISHED"
     artifacts = {a.path for a in client.list_artifacts(evaluation.info.run_id, "evaluation")}
