@@ -108,7 +108,8 @@ def _cache_place(event: Any) -> str:
 _installed: list[CompileNotices] = []
 
 
-def _register(notices: CompileNotices) -> None:
+def _register(notices: CompileNotices) -> Any:
+    """Register ``notices`` for numba's ``numba:compile`` events; returns the listener."""
     from numba.core import event
 
     class _Listener(event.Listener):
@@ -118,7 +119,9 @@ def _register(notices: CompileNotices) -> None:
         def on_end(self, ev: Any) -> None:
             notices.on_end(ev)
 
-    event.register("numba:compile", _Listener())
+    listener = _Listener()
+    event.register("numba:compile", listener)
+    return listener
 
 
 def announce_compilation(stream: TextIO | None = None) -> CompileNotices:

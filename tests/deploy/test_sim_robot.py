@@ -35,3 +35,27 @@ def test_sim_robot_without_a_command_is_a_usage_error():
         [sys.executable, "-m", "rlpomcp", "sim-robot"], capture_output=True, text=True, timeout=120
     )
     assert proc.returncode == 2 and "after --" in proc.stderr
+
+
+def test_a_bare_rlpomcp_child_is_this_interpreters_rlpomcp():
+    from rlpomcp.deploy.simrobot import child_command
+
+    assert child_command(["rlpomcp", "deploy", "--area", "0,0,7,7"]) == [
+        sys.executable,
+        "-m",
+        "rlpomcp",
+        "deploy",
+        "--area",
+        "0,0,7,7",
+    ]
+
+
+def test_a_child_command_that_cannot_be_found_is_one_line_naming_it(tmp_path):
+    cmd = [sys.executable, "-m", "rlpomcp", "sim-robot", "--", "no-such-deploy-tool", "deploy"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "'no-such-deploy-tool' not found on PATH" in lines[0], proc.stderr
+    missing = [sys.executable, "-m", "rlpomcp", "sim-robot", "--", str(tmp_path / "nowhere" / "rlpomcp")]
+    proc = subprocess.run(missing, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "is not an executable file" in proc.stderr
