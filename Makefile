@@ -5,6 +5,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 NAME    ?= quickstart
 SIZE    ?= paper
+ARGS    ?=
 PYTEST_ARGS ?=
 
 .PHONY: setup test test-slow lint bench experiment report mlflow-ui clean
@@ -31,14 +32,14 @@ bench: $(STAMP) ## benchmark figures as JSON
 	$(BIN)/rlpomcp bench planner --scenario all --json
 	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp bench train --json
 
-experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml
-	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp experiment $(NAME)
+experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml (ARGS: more flags, e.g. ARGS=--resume)
+	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp experiment $(NAME) $(ARGS)
 
-report: $(STAMP) ## evaluate every trained policy of runs/$(NAME) at SIZE (paper) and write report.md
-	$(BIN)/rlpomcp report $(NAME) --size $(SIZE)
+report: $(STAMP) ## evaluate every trained policy of runs/$(NAME) at SIZE (paper) and write report.md (ARGS: more flags)
+	$(BIN)/rlpomcp report $(NAME) --size $(SIZE) $(ARGS)
 
-mlflow-ui: $(STAMP) ## the MLflow dashboard on 127.0.0.1:5000
-	$(BIN)/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlruns/mlflow.db --host 127.0.0.1 --port 5000
+mlflow-ui: $(STAMP) ## the MLflow dashboard of mlruns/ on 127.0.0.1:5000, printing each experiment's runs-table address
+	$(BIN)/rlpomcp mlflow-ui $(ARGS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

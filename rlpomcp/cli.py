@@ -23,7 +23,7 @@ from pathlib import Path
 from rlpomcp import __version__
 from rlpomcp.errors import RlpomcpError
 from rlpomcp.progress import announce_compilation
-from rlpomcp.roots import set_project_root
+from rlpomcp.roots import ROOT_ENV, set_project_root
 
 #: Modules that add subcommands, in the order ``rlpomcp --help`` lists them.
 COMMAND_MODULES = (
@@ -104,6 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return stop.code if isinstance(stop.code, int) else 2
     level = logging.INFO if args.verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(levelname)s %(message)s")
+    before = os.environ.get(ROOT_ENV)
     args.root = set_project_root(getattr(args, "root", None))
     announce_compilation()
     try:
@@ -118,6 +119,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader went away (`rlpomcp ... | head`): stop quietly, as a Unix tool does.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    finally:  # a caller running several commands in one process gets each one's own root
+        if before is None:
+            os.environ.pop(ROOT_ENV, None)
+        else:
+            os.environ[ROOT_ENV] = before
 
 
 if __name__ == "__main__":

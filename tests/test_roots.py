@@ -4,7 +4,10 @@ it."""
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 from rlpomcp.cli import _leaf_parsers, build_parser, main
@@ -36,9 +39,23 @@ def test_the_store_follows_the_root_unless_rlpomcp_store_moves_it(tmp_path, monk
     assert store_path() == tmp_path.resolve() / "shared"
 
 
-def test_a_command_hands_its_root_to_what_it_starts(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv(ROOT_ENV, "")
+def test_a_command_hands_its_root_to_what_it_starts(tmp_path):
+    report = "import json, os; print(json.dumps({'type': 'done', 'root': os.environ['RLPOMCP_ROOT']}))"
+    argv = [sys.executable, "-m", "rlpomcp", "sim-robot", "--root", str(tmp_path / "here")]
+    env = {k: v for k, v in os.environ.items() if k != ROOT_ENV}
+    command = [*argv, "--", sys.executable, "-c", report]
+    proc = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.splitlines()[-1])["root"] == str((tmp_path / "here").resolve())
+
+
+def test_one_process_running_several_commands_gives_each_its_own_root(tmp_path, monkeypatch):
+    monkeypatch.delenv(ROOT_ENV, raising=False)
+    main(["mlflow-ui", "--dry-run", "--root", str(tmp_path / "here")])
+    assert ROOT_ENV not in os.environ
+
+
+def test_a_root_without_a_store_is_named_in_the_error(tmp_path, monkeypatch, capsys):
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
-    assert main(["mlflow-ui", "--dry-run", "--root", str(tmp_path / "here")]) == 2  # no store there yet
-    assert os.environ[ROOT_ENV] == str((tmp_path / "here").resolve())
+    assert main(["mlflow-ui", "--dry-run", "--root", str(tmp_path / "here")]) == 2
     assert str(Path(tmp_path / "here" / "mlruns" / "mlflow.db")) in capsys.readouterr().err

@@ -55,10 +55,21 @@ def child_command(command: list[str]) -> list[str]:
     return command
 
 
-def drive(command: list[str], field, noise: float = 0.0, seed: int = 0, log=sys.stderr) -> tuple[int, dict]:
-    """Run ``command`` and answer its measure requests from ``field``; return its exit code and last line."""
+def drive(
+    command: list[str],
+    field,
+    noise: float = 0.0,
+    seed: int = 0,
+    log=sys.stderr,
+    cwd: str | os.PathLike | None = None,
+    env: dict[str, str] | None = None,
+) -> tuple[int, dict]:
+    """Run ``command`` (in ``cwd`` with ``env`` when given) and answer its measure requests from ``field``;
+    return its exit code and last line."""
     rng = np.random.default_rng(seed)
-    proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+    proc = subprocess.Popen(
+        command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1, cwd=cwd, env=env
+    )
     assert proc.stdin is not None and proc.stdout is not None
     last: dict[str, Any] = {}
     for request, line in enumerate(proc.stdout, start=1):

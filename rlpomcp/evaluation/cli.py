@@ -177,6 +177,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """Evaluate every trained policy of experiment ``name`` with its ``evaluation:`` section."""
     from rlpomcp.evaluation.pipeline import evaluate
+    from rlpomcp.experiments.runner import replace_stale_evaluation
     from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
@@ -184,15 +185,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     cfg = protocol_config(exp.evaluation, args)
     entries = method_entries(cfg.methods, checkpoints)
     uri = _tracking(args, root)
+    out = args.out or root / "runs" / exp.name / f"report-{cfg.size}"
     result = evaluate(
         cfg,
         entries,
-        args.out or root / "runs" / exp.name / f"report-{cfg.size}",
+        out,
         title=f"rlpomcp report {exp.name} ({cfg.size})",
         tracking_uri=uri,
         mlflow_experiment=f"rlpomcp/{exp.name}",
         artifact_root=artifact_root(uri, root) if uri else None,
-        fresh=args.fresh,
+        fresh=args.fresh or replace_stale_evaluation(out, entries),
         progress=not args.quiet,
     )
     return _finish(result, args)
