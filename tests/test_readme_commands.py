@@ -11,7 +11,8 @@ What the test adds to a command, each for a stated reason:
 * ``make`` gets ``-o .venv/.installed``: the test never reinstalls the environment it runs in (``make test``
   installed it already);
 * the inputs a user brings are put in the folder first: ``my_raster.npy`` (matplotlib's real topobathy
-  sample) and ``my_glider.nc`` (the real VOTO glider file of ``tests/data/real``);
+  sample) and ``my_glider.nc`` (the real VOTO glider file of ``tests/data/real`` under the id
+  ``my_glider``, since its own id is a shipped deployment's);
 * ``data fetch --server ioos-gliders`` talks to the tests' loopback ERDDAP (real whoi_406 rows) instead of
   the preset's server: nothing downloads at test time;
 * a ``deploy`` line gets a robot on its stdin and stdout: the simulated robot of ``sim-robot``;
@@ -31,7 +32,6 @@ import json
 import os
 import re
 import shlex
-import shutil
 import signal
 import subprocess
 import sys
@@ -97,6 +97,7 @@ def _load_fake_erddap():
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory):
     """The fresh-clone stand-in (module docstring) with the user's inputs and a loopback ERDDAP."""
+    import xarray as xr
     from matplotlib import cbook
 
     folder = tmp_path_factory.mktemp("clone")
@@ -104,7 +105,9 @@ def clone(tmp_path_factory):
         (folder / name).symlink_to(REPO / name)
     with cbook.get_sample_data("topobathy.npz") as data:
         np.save(folder / "my_raster.npy", np.asarray(data["topo"], dtype=np.float64)[::-1])
-    shutil.copy(REPO / "tests" / "data" / "real" / "voto_nrt.nc", folder / "my_glider.nc")
+    voto = xr.open_dataset(REPO / "tests" / "data" / "real" / "voto_nrt.nc")
+    voto.attrs |= {"id": "my_glider", "title": "my_glider"}  # a deployment the shipped corpus lacks
+    voto.to_netcdf(folder / "my_glider.nc")
     env = {
         k: v
         for k, v in os.environ.items()

@@ -114,10 +114,11 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
             f"${STORE_ENV} or --root picks another) ..."
         )
     start = time.monotonic()
-    for i, ds in enumerate(missing, start=1):
+    for ds in missing:
         traj = read_embedded(ds)
         land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
-        note(f"  landed {ds} ({i}/{len(missing)}, {time.monotonic() - start:.0f} s)")
+    if missing:
+        note(f"landed {len(missing)} deployment(s) in {time.monotonic() - start:.0f} s")
     if missing or any(e.held_out is None for e in manifest.datasets.values()):
         record_split(store)
     return missing

@@ -32,7 +32,9 @@ def test_the_smoke_experiment_and_its_report_run_twice_in_one_folder(
     capsys.readouterr()
 
     assert main(experiment) == 0
-    err = capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert f"TensorBoard: tensorboard --logdir {tmp_path.resolve() / 'runs' / 'smoke'}" in out
+    assert "/tmp/ray/session" not in out + err  # Tune's own hint names its temporary session
     second = _evaluated(evaluation)
     assert len(second) == 1 and second != first  # this run's own trial
     assert "replacing it with this run's" in err and Path(first[0]).parent.name in err
