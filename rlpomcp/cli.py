@@ -21,7 +21,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from rlpomcp import __version__
-from rlpomcp.errors import RlpomcpError
+from rlpomcp.errors import RlpomcpError, UsageError
 from rlpomcp.progress import announce_compilation
 from rlpomcp.roots import ROOT_ENV, set_project_root
 
@@ -105,9 +105,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     level = logging.INFO if args.verbose else logging.WARNING
     logging.basicConfig(level=level, format="%(levelname)s %(message)s")
     before = os.environ.get(ROOT_ENV)
-    args.root = set_project_root(getattr(args, "root", None))
-    announce_compilation()
     try:
+        args.root = set_project_root(getattr(args, "root", None))
+        if args.root.exists() and not args.root.is_dir():
+            raise UsageError(f"--root {args.root} is a file; give the folder that holds (or will hold) runs/")
+        announce_compilation()
         return int(args.func(args) or 0)
     except RlpomcpError as err:
         print(f"rlpomcp: error: {' '.join(str(err).split())}", file=sys.stderr)  # always one line

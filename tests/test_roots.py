@@ -59,3 +59,10 @@ def test_a_root_without_a_store_is_named_in_the_error(tmp_path, monkeypatch, cap
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     assert main(["mlflow-ui", "--dry-run", "--root", str(tmp_path / "here")]) == 2
     assert str(Path(tmp_path / "here" / "mlruns" / "mlflow.db")) in capsys.readouterr().err
+
+
+def test_a_root_that_is_a_file_is_one_line(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    assert main(["mlflow-ui", "--dry-run", "--root", str(tmp_path / "file")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is a file" in err

@@ -90,6 +90,7 @@ def test_mlflow_ui_without_a_store_says_where_it_looked(tmp_path, capsys, monkey
     assert main(["mlflow-ui", "--root", str(tmp_path / "empty"), "--dry-run"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no MLflow store at" in err and "empty" in err
+    assert not (tmp_path / "empty").exists()  # nothing left behind
 
 
 def test_a_trials_algorithm_config_becomes_parameters_under_rllibs_names():

@@ -187,9 +187,10 @@ def cmd_mlflow_ui(args: argparse.Namespace) -> int:
     import subprocess
 
     from rlpomcp.progress import note
-    from rlpomcp.tracking import default_tracking_uri, experiment_url, relocate_artifacts, sqlite_path
+    from rlpomcp.tracking import experiment_url, relocate_artifacts, sqlite_path
 
-    uri = args.tracking_uri or default_tracking_uri(args.root)
+    default = f"sqlite:///{(args.root / 'mlruns' / 'mlflow.db').resolve()}"
+    uri = args.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or default  # (nothing created here)
     db = sqlite_path(uri)
     if db is not None and not db.is_file():
         raise UsageError(
