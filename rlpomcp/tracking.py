@@ -14,13 +14,13 @@ Every command that logs (training, evaluation, the parameter search) calls these
   experiments and runs are rewritten to that folder in the store's new place.
 * :func:`experiment_url`: the UI page that opens on the runs table with those columns.
 
-MLflow 3.18's UI, read from its bundled JavaScript: it opens in its "GenAI apps & agents" mode unless the
-page's ``workflowType`` query parameter (or the mode switch in the sidebar, remembered by the browser) says
-``machine_learning``; the ``mlflow.experimentKind`` tag, which earlier 3.x releases read, is no longer
-consulted but is still set. A saved view is an experiment tag ``mlflow.sharedViewState.<key>`` holding the
-view's JSON (``selectedColumns`` as ``metrics.`name``` ...), opened by ``?viewStateShareKey=<key>``. The
-assistant panel opens once by itself on a server reached as ``localhost``/``127.0.0.1``; closing it is
-remembered by the browser. No server flag turns either off.
+MLflow 3.18's UI, read from its bundled JavaScript and seen in headless Chromium: it opens in its GenAI
+mode unless the page's ``workflowType`` query parameter (or the sidebar's "GenAI | Model training" switch,
+remembered by the browser) says ``machine_learning``; the ``mlflow.experimentKind`` tag, which earlier 3.x
+releases read, is no longer consulted but is still set. A saved view is an experiment tag
+``mlflow.sharedViewState.<key>`` holding the view's JSON (``selectedColumns`` as ``metrics.`name``` ...),
+opened by ``?viewStateShareKey=<key>``. The assistant panel opens once by itself on a server reached as
+``localhost``/``127.0.0.1``; closing it is remembered by the browser. No server flag turns either off.
 
 Layer 1 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
 ``errors``, ``layers``, ``roots``, ``progress``); never a layer above.

@@ -184,8 +184,6 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 def cmd_mlflow_ui(args: argparse.Namespace) -> int:
     """Move the store's artifact locations to where it is now, print each experiment's runs-table address,
     then run ``mlflow ui`` on the store until interrupted."""
-    import subprocess
-
     from rlpomcp.progress import note
     from rlpomcp.tracking import experiment_url, relocate_artifacts, sqlite_path
 
@@ -208,10 +206,10 @@ def cmd_mlflow_ui(args: argparse.Namespace) -> int:
         return 0
     command = [sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", uri]
     command += ["--host", args.host, "--port", str(args.port)]
-    try:
-        return subprocess.call(command)
-    except KeyboardInterrupt:
-        return 0
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(sys.executable, command)  # this process becomes the dashboard: a stop signal reaches it
+    return 0  # not reached
 
 
 def cmd_bench_train(args: argparse.Namespace) -> int:
