@@ -21,8 +21,9 @@ What the test adds to a command, each for a stated reason:
 * ``make mlflow-ui`` gets ``ARGS=--port N`` with a free port (another dashboard may hold 5000 here).
 
 The commands that train, benchmark or serve (``make experiment``, ``make bench``, ``make mlflow-ui``, the
-``--summary`` and ``ResultGrid`` lines, the ``--checkpoint`` deploy line) run in the slow test, in README
-order.
+``--summary`` and ``ResultGrid`` lines, the ``--checkpoint`` deploy line) run in the slow tests, in README
+order; the dashboard's address is opened in headless Chromium, which must find the trial's run and the
+runs-table columns there.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import json
 import os
 import re
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -177,8 +179,20 @@ def test_a_readme_command_runs_as_written(command, clone):
         assert json.loads(out.splitlines()[-1])["type"] == "done"
 
 
-def _serve_until_listed(command: str, folder: Path, env: dict[str, str], erddap: str) -> None:
-    """Start ``make mlflow-ui``, wait for the smoke experiment's address and the server's answer, stop it."""
+def _browse(url: str) -> str:
+    """The page's DOM after its scripts ran, as headless Chromium renders it."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert chromium, "the dashboard check needs Chromium: apt-get install -y chromium (.ci/run does)"
+    flags = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"]
+    flags += ["--virtual-time-budget=60000", "--window-size=1600,1000", "--dump-dom"]
+    proc = subprocess.run([chromium, *flags, url], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+def _serve_and_browse(command: str, folder: Path, env: dict[str, str], erddap: str) -> None:
+    """Start ``make mlflow-ui``; the smoke experiment's printed address must open, in a browser, on the
+    runs table of the classic view with the trial's run and the columns that answer who won; stop it."""
     import httpx
 
     argv = as_run(command, folder, erddap)
@@ -199,8 +213,11 @@ def _serve_until_listed(command: str, folder: Path, env: dict[str, str], erddap:
             seen.append(line)
             if line.startswith(f"rlpomcp/smoke: http://127.0.0.1:{port}/#/experiments/"):
                 break
-        assert any("viewStateShareKey=rlpomcp-runs" in line for line in seen), "".join(seen)
-        deadline = time.monotonic() + 180
+        url = seen[-1].partition(": ")[2].strip()
+        assert "viewStateShareKey=rlpomcp-runs" in url and "workflowType=machine_learning" in url, "".join(
+            seen
+        )
+        deadline = time.monotonic() + 300
         while True:
             try:
                 if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
@@ -209,6 +226,10 @@ def _serve_until_listed(command: str, folder: Path, env: dict[str, str], erddap:
                 pass
             assert time.monotonic() < deadline and proc.poll() is None, "mlflow ui did not come up"
             time.sleep(1)
+        page = _browse(url)
+        assert "Model training" in page and "gnn-rl-pomcp-seed0" in page
+        for column in ("eval/change_pct_vs_naive", "train/episode_return_mean", "train/env_steps"):
+            assert column in page, column
     finally:
         os.killpg(proc.pid, signal.SIGTERM)
         try:
@@ -218,15 +239,19 @@ def _serve_until_listed(command: str, folder: Path, env: dict[str, str], erddap:
             proc.wait(timeout=30)
 
 
+SLOW = [c for s in SECTIONS for c in readme_commands(s) if is_slow(c)]
+
+
 @pytest.mark.slow
-def test_the_readme_commands_that_train_benchmark_and_serve_run_as_written(clone):
+def test_the_readme_commands_that_train_and_serve_run_as_written(clone):
     folder, env, erddap = clone
-    slow = [c for s in SECTIONS for c in readme_commands(s) if is_slow(c)]
-    assert slow[0] == "make experiment NAME=smoke"
+    assert SLOW[0] == "make experiment NAME=smoke"
     python_blocks = [b for lang, b in readme_blocks("Running things") if lang == "python"]
-    for command in slow:
+    for command in SLOW:
+        if command.startswith("make bench"):
+            continue  # the next test
         if command.startswith("make mlflow-ui"):
-            _serve_until_listed(command, folder, env, erddap)
+            _serve_and_browse(command, folder, env, erddap)
             continue
         out = run_command(command, folder, env, erddap, timeout=3600)
         if command.startswith("make experiment"):
@@ -243,3 +268,11 @@ def test_the_readme_commands_that_train_benchmark_and_serve_run_as_written(clone
                 assert proc.returncode == 0 and "training_iteration" in proc.stdout, proc.stderr[-3000:]
         if command.endswith("--summary"):
             assert "env steps" in out and "gnn-rl-pomcp" in out
+
+
+@pytest.mark.slow
+def test_the_readme_bench_command_runs_as_written(clone):
+    folder, env, erddap = clone
+    (command,) = [c for c in SLOW if c.startswith("make bench")]
+    out = run_command(command, folder, env, erddap, timeout=3600)
+    assert '"gen_calls_per_s"' in out and '"env_steps_per_s"' in out  # the planner's and training's figures
