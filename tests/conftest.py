@@ -32,8 +32,8 @@ def ray_session():
 
     from rlpomcp.rl.envs import register_envs
 
-    if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    if not ray.is_initialized():  # a session of its own: a plain ray.init() joins a cluster `ray start` left
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     register_envs()
     yield ray
     ray.shutdown()
