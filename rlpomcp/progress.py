@@ -6,7 +6,9 @@ is not writable), so only the first run after an install or a code change waits 
 should say so rather than print nothing for minutes: :func:`announce_compilation` listens for numba's
 ``numba:compile`` events (which fire on a real compilation only, never on a cache hit) and prints one line
 when compiling starts and one per compiled kernel. It hooks in when numba is first imported, so commands
-that never plan do not pay for importing numba.
+that never plan do not pay for importing numba. Progress lines go to stderr when it is a terminal
+(``RLPOMCP_PROGRESS=1`` also for a log file, ``0`` never), so a script reading stderr still gets one
+``rlpomcp: error:`` line for a bad input.
 
 Layer 0 of :data:`rlpomcp.layers.LAYERS`: imports nothing of the package.
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import importlib.abc
 import importlib.util
+import os
 import sys
 import threading
 import time
@@ -23,11 +26,26 @@ from typing import Any, TextIO
 
 #: Compilations shorter than this print no line of their own (seconds).
 QUIET_BELOW_S = 0.5
+#: ``1`` prints progress lines on stderr when it is not a terminal too (a log file), ``0`` never.
+PROGRESS_ENV = "RLPOMCP_PROGRESS"
 
 
-def note(text: str, stream: TextIO | None = None) -> None:
-    """Print ``rlpomcp: text`` on stderr (or ``stream``) at once."""
+def progress_enabled(stream: TextIO) -> bool:
+    """Whether progress lines go to ``stream``: ``$RLPOMCP_PROGRESS`` if set, else when it is a terminal
+    (where someone waits; a captured or piped stderr keeps its one ``rlpomcp: error:`` line)."""
+    setting = os.environ.get(PROGRESS_ENV, "").strip()
+    if setting:
+        return setting != "0"
+    isatty = getattr(stream, "isatty", None)
+    return bool(isatty and isatty())
+
+
+def note(text: str, stream: TextIO | None = None, *, always: bool = False) -> None:
+    """Print ``rlpomcp: text`` at once: on ``stream`` if given, else on stderr when progress lines are on
+    there (:func:`progress_enabled`) or ``always`` (what was done, as opposed to what is being done)."""
     out = stream or sys.stderr
+    if stream is None and not always and not progress_enabled(out):
+        return
     out.write(f"rlpomcp: {text}\n")
     out.flush()
 

@@ -151,10 +151,15 @@ def test_bad_input_is_one_error_line_and_exit_2(line, bad_files, capsys):
     argv = line.format(tmp=bad_files).split()
     rc = main(argv)
     out, err = capsys.readouterr()
-    lines = err.strip().splitlines()
+    # besides the error, stderr may hold progress notes of work done first (rlpomcp.progress.note)
+    lines = [x for x in err.strip().splitlines() if not _is_note(x)]
     assert rc == 2, (line, err)
     assert len(lines) == 1 and lines[0].startswith("rlpomcp: error: "), (line, err)
     assert "Traceback" not in out + err
+
+
+def _is_note(line: str) -> bool:
+    return line.startswith("rlpomcp: ") and not line.startswith("rlpomcp: error: ")
 
 
 def test_there_are_about_fifty_bad_inputs():

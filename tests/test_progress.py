@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 
-from rlpomcp.progress import CompileNotices, _register
+from rlpomcp.progress import PROGRESS_ENV, CompileNotices, _register, progress_enabled
 
 
 def test_a_compilation_prints_one_start_line_and_the_compiled_kernel(monkeypatch):
@@ -34,3 +34,16 @@ def test_a_compilation_prints_one_start_line_and_the_compiled_kernel(monkeypatch
     lines = stream.getvalue().splitlines()
     assert lines[0].startswith("rlpomcp: compiling the numba kernels on first use")
     assert lines[1:] == [lines[1]] and ".outer in " in lines[1]  # the nested one folds into its caller
+
+
+def test_progress_lines_go_to_a_terminal_or_where_the_environment_says(monkeypatch):
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.delenv(PROGRESS_ENV, raising=False)
+    assert progress_enabled(Terminal()) and not progress_enabled(io.StringIO())  # a captured stderr: no
+    monkeypatch.setenv(PROGRESS_ENV, "1")
+    assert progress_enabled(io.StringIO())
+    monkeypatch.setenv(PROGRESS_ENV, "0")
+    assert not progress_enabled(Terminal())

@@ -156,7 +156,8 @@ def replace_stale_evaluation(out_dir: Path, entries: Sequence[MethodEntry]) -> b
     before = sorted({Path(m[2]).parent.name for m in old if len(m) > 2 and m[2]})
     note(
         f"{out_dir} held the evaluation of other checkpoints ({', '.join(before) or 'none'}: an earlier "
-        "run of this experiment); replacing it with this run's (the earlier one stays in MLflow)"
+        "run of this experiment); replacing it with this run's (the earlier one stays in MLflow)",
+        always=True,
     )
     return True
 
