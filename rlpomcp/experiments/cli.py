@@ -195,7 +195,10 @@ def cmd_mlflow_ui(args: argparse.Namespace) -> int:
             f"no MLflow store at {db}; run an experiment first, or give --root or --tracking-uri"
         )
     for moved in relocate_artifacts(uri):
-        note(f"experiment {moved.experiment_id}: artifacts now read from {moved.new} (was {moved.old})")
+        note(
+            f"experiment {moved.experiment_id}: artifacts now read from {moved.new} (was {moved.old})",
+            always=True,
+        )
     base = f"http://{args.host}:{args.port}"
     from mlflow.tracking import MlflowClient
 
