@@ -13,7 +13,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def pytest_configure(config) -> None:
     """Point the corpus store at a per-run temporary directory (removed at exit).
 
-    The default store is ``<checkout>/corpus``; a corpus a developer fetched must not change what the
+    The default store is ``<root>/corpus``; a corpus a developer fetched must not change what the
     tests see, and the tests must not write into it.
     """
     import atexit
@@ -32,8 +32,8 @@ def ray_session():
 
     from rlpomcp.rl.envs import register_envs
 
-    if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    if not ray.is_initialized():  # a session of its own: a plain ray.init() joins a cluster `ray start` left
+        ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     register_envs()
     yield ray
     ray.shutdown()

@@ -151,7 +151,7 @@ def trained_checkpoints(name: str, root: Path) -> tuple[ExperimentConfig, list[P
 
 
 def _tracking(args: argparse.Namespace, root: Path) -> str | None:
-    from rlpomcp.experiments.train import default_tracking_uri
+    from rlpomcp.tracking import default_tracking_uri
 
     return None if args.no_mlflow else default_tracking_uri(root)
 
@@ -159,7 +159,7 @@ def _tracking(args: argparse.Namespace, root: Path) -> str | None:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run the protocol on the given methods and checkpoints."""
     from rlpomcp.evaluation.pipeline import evaluate
-    from rlpomcp.experiments.train import artifact_root
+    from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
     methods = _csv(args.methods)
@@ -202,22 +202,24 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """Evaluate every trained policy of experiment ``name`` with its ``evaluation:`` section."""
     from rlpomcp.evaluation.pipeline import evaluate
-    from rlpomcp.experiments.train import artifact_root
+    from rlpomcp.experiments.runner import replace_stale_evaluation
+    from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
     exp, checkpoints = trained_checkpoints(args.name, root)
     cfg = protocol_config(exp.evaluation, args)
     entries = method_entries(cfg.methods, checkpoints)
     uri = _tracking(args, root)
+    out = args.out or root / "runs" / exp.name / f"report-{cfg.size}"
     result = evaluate(
         cfg,
         entries,
-        args.out or root / "runs" / exp.name / f"report-{cfg.size}",
+        out,
         title=f"rlpomcp report {exp.name} ({cfg.size})",
         tracking_uri=uri,
         mlflow_experiment=f"rlpomcp/{exp.name}",
         artifact_root=artifact_root(uri, root) if uri else None,
-        fresh=args.fresh,
+        fresh=args.fresh or replace_stale_evaluation(out, entries),
         progress=not args.quiet,
     )
     return _finish(result, args)

@@ -14,6 +14,7 @@ import os
 import time
 
 from rlpomcp.errors import RlpomcpError, UsageError
+from rlpomcp.progress import note
 
 logger = logging.getLogger(__name__)
 
@@ -77,6 +78,7 @@ def init_ray() -> bool:
         os.environ.setdefault("RAY_worker_register_timeout_seconds", str(WORKER_REGISTER_TIMEOUT_S))
         kwargs["num_cpus"] = _positive_int_env("RLPOMCP_NUM_CPUS", os.cpu_count() or 1)
         attempts = _positive_int_env("RLPOMCP_RAY_START_ATTEMPTS", START_ATTEMPTS)
+        note(f"starting a local Ray session ({kwargs['num_cpus']} CPUs) ...")
     failure: Exception | None = None
     for attempt in range(1, attempts + 1):
         try:
