@@ -24,6 +24,11 @@ exact path only (``speedup`` and ``max_abs_reward_diff`` are null on a binned ru
 belief's figures and, where that is not the exact path, a short exact run beside it (``exact_*``: its
 speed and its ``max_abs_reward_diff`` against the reference).
 
+``--world FILE --mask RULE`` adds a user's raster (:mod:`rlpomcp.scenarios.user_raster`) as one more row
+of that table, after the scenarios of ``--scenario`` (none unless it is given), so that
+``--scenario bay-camera:srtm --world FILE --mask RULE`` measures the raster beside the shipped camera
+world in one run.
+
 Imports nothing heavy until the command runs.
 
 Layer 15 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
@@ -41,6 +46,7 @@ import resource
 import sys
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 from rlpomcp import argtypes
@@ -89,7 +95,13 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
     q = bench.add_parser(
         "planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)"
     )
-    q.add_argument("--scenario", default="ocean-ctd", help="world to plan in, or 'all' (default ocean-ctd)")
+    q.add_argument(
+        "--scenario", default=None, help="world to plan in, or 'all' (default ocean-ctd; none beside --world)"
+    )
+    q.add_argument(
+        "--world", type=Path, default=None, help="your own raster (.npy, GeoTIFF, netCDF): one more table row"
+    )
+    q.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
     q.add_argument(
         "--belief",
         default="auto",
@@ -117,9 +129,10 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
 
 
 def _world(scenario: str, seed: int):  # noqa: ANN202 (World, imported lazily)
-    from rlpomcp.scenarios import make_world
+    """The world of a scenario name (held-out split) or of a user raster's label."""
+    from rlpomcp.planner.approx_eval import make_bench_world
 
-    return make_world(scenario, seed)
+    return make_bench_world(scenario, seed)
 
 
 def _belief_episode(world: Any, samples: int, seed: int, budget: int, refit: bool = False) -> Any:
@@ -288,17 +301,30 @@ def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS
     return {"target_gen_calls_per_s": TARGET_CALLS_PER_S, "moves": ALL_MOVES, "scenarios": table}
 
 
+def table_scenarios(args: argparse.Namespace) -> tuple[str, ...] | None:
+    """The rows of a table run (``--scenario all`` and/or ``--world``), or None for one scenario's run."""
+    from rlpomcp.planner.approx_eval import bench_scenarios
+
+    if args.world is None and args.scenario != "all":
+        bench_scenarios(None, None, args.mask, ())
+        return None
+    named = {None: None, "all": list(ALL_SCENARIOS)}.get(args.scenario, [args.scenario])
+    return tuple(bench_scenarios(named, args.world, args.mask, ()))
+
+
 def cmd_bench_planner(args: argparse.Namespace) -> int:
     """Run the planner benchmark on one core and print its figures."""
     from threadpoolctl import threadpool_limits
 
+    scenarios = table_scenarios(args)
+    args.scenario = args.scenario or "ocean-ctd"
     # One core for both paths: the reference's BLAS would otherwise use every core and skew the speedup.
     with threadpool_limits(1):
-        result = run_all(args) if args.scenario == "all" else _run(args).to_dict()
+        result = _run(args).to_dict() if scenarios is None else run_all(args, scenarios)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         sys.stdout.write("\n")
-    elif args.scenario == "all":
+    elif scenarios is not None:
         keys = ("belief", "samples", "episode_belief_n", "gen_calls_per_s", "plan_s_p50", "episode_s")
         print(f"{'scenario':<22} " + " ".join(f"{k:>17}" for k in (*keys, "exact_reward_diff")))
         for name, row in result["scenarios"].items():

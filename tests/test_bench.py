@@ -6,6 +6,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rlpomcp.bench import run_planner_bench
@@ -69,3 +70,52 @@ def test_bench_approx_reuses_cached_exact_episodes(tmp_path: Path) -> None:
     second = run_pair("bay-camera:topobathy", "ei", 1, steps=2, exact=ExactCache(path))
     table = summarise([first, second])
     assert table["ei"]["n"] == 2 and "bay-camera:topobathy/ei" in table
+
+
+def _user_tile(tmp_path: Path) -> Path:
+    """The shipped 360 x 360 SRTM tile saved as a user's own raster."""
+    from importlib.resources import files
+
+    with (files("rlpomcp") / "assets" / "raster" / "N17E073.npy").open("rb") as fh:
+        tile = np.load(fh)
+    path = tmp_path / "N17E073.npy"
+    np.save(path, tile)
+    return path
+
+
+def test_bench_planner_gives_a_user_raster_its_row(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """``--world FILE --mask RULE``: one row for the raster (its camera's 25 points per move, the
+    default belief, the exact check and the local run beside it), after the named scenario's row."""
+    from rlpomcp.planner.approx_eval import raster_label
+
+    path = _user_tile(tmp_path)
+    argv = ["bench", "planner", "--world", str(path), "--mask", "land:<0", "--json", "--samples", "60"]
+    argv += ["--plans", "1", "--reference-sims", "2", "--rollouts", "10", "--depth", "3"]
+    argv += ["--episode-steps", "2"]
+    assert main([*argv, "--scenario", "bay-camera:topobathy"]) == 0
+    out = json.loads(capsys.readouterr().out)["scenarios"]
+    assert list(out) == ["bay-camera:topobathy", raster_label(path, "land:<0")]
+    row = out[raster_label(path, "land:<0")]
+    assert row["world"] == "bay-camera/user/N17E073/s0" and row["points_per_move"] == 25
+    assert row["belief"] == "binned" and row["exact_max_abs_reward_diff"] <= 1e-8
+    assert row["episode_belief_n"] == 5 + 2 * 25 and row["local_gen_calls_per_s"] > 0
+    assert row["samples"] == 60 and isinstance(row["meets_target"], bool)
+
+
+def test_bench_planner_refuses_a_world_without_a_mask(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = _user_tile(tmp_path)
+    assert main(["bench", "planner", "--world", str(path)]) == 2
+    assert "--world needs --mask" in capsys.readouterr().err
+    assert main(["bench", "planner", "--mask", "land:<0"]) == 2
+    assert "--mask applies to --world only" in capsys.readouterr().err
+    assert main(["bench", "approx", "--world", str(tmp_path / "none.npy"), "--mask", "land:<0"]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_bench_approx_pairs_episodes_on_a_user_raster(tmp_path: Path) -> None:
+    from rlpomcp.planner.approx_eval import ExactCache, raster_label, run_pair
+
+    label = raster_label(_user_tile(tmp_path), "land:<0")
+    pair = run_pair(label, "entropy", 1, steps=2, exact=ExactCache(None))
+    assert pair.scenario == label and pair.world == "bay-camera/user/N17E073/s1" and pair.approx == "auto"
+    assert np.isfinite(pair.exact_reward) and np.isfinite(pair.binned_reward)

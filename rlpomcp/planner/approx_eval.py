@@ -16,6 +16,10 @@ episode seed (``seed + 10000``: other seed samples and rollouts), so ``exact' - 
 run-to-run spread of the method itself; the summary gives its standard deviation beside that of
 ``approx - exact``.
 
+A user's raster is compared like a shipped scenario (``--world FILE --mask RULE``): its scenario label
+is ``raster:<path>@<mask rule>`` (:func:`raster_label`), and the seed picks its start pose and the
+episode's seed samples.
+
 The exact planner is deterministic for a seed and its camera episodes are slow (srtm: 10-50 s), so
 ``--exact-cache FILE`` keeps them (JSON lines of :class:`EpisodeRun`) and reuses them on the next run.
 ``--out FILE`` writes the pairs as JSON lines as they finish; the summary is printed (``--json``).
@@ -29,15 +33,38 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.objectives import OBJECTIVE_NAMES
 
+if TYPE_CHECKING:
+    from rlpomcp.world.base import World
+
 DEFAULT_SCENARIOS = ("bay-camera:srtm", "bay-camera:topobathy")
 OBJECTIVES = OBJECTIVE_NAMES
+#: Prefix of a user raster's scenario label (:func:`raster_label`).
+RASTER_PREFIX = "raster:"
+
+
+def raster_label(path: str | Path, mask: str) -> str:
+    """The scenario label of the user raster ``path`` with the mask rule ``mask``."""
+    return f"{RASTER_PREFIX}{path}@{mask}"
+
+
+def make_bench_world(scenario: str, seed: int, split: str = "test") -> World:
+    """The world of a scenario name (``split``'s world of ``seed``) or of a :func:`raster_label` (the
+    raster with its start pose drawn from ``seed``; a user raster has no split)."""
+    if scenario.startswith(RASTER_PREFIX):
+        from rlpomcp.scenarios.user_raster import build_user_raster_world
+
+        path, _, mask = scenario[len(RASTER_PREFIX) :].rpartition("@")
+        return build_user_raster_world(path, mask, seed)
+    from rlpomcp.scenarios import make_world
+
+    return make_world(scenario, seed, split)
 
 
 @dataclass(frozen=True)
@@ -88,9 +115,8 @@ def run_one(scenario: str, objective: str, seed: int, episode_seed: int, mode: s
     from rlpomcp.planner.params import FixedParameters
     from rlpomcp.planner.policies import NAIVE_PARAMS, PlannerPolicy
     from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
-    from rlpomcp.scenarios import make_world
 
-    world = make_world(scenario, seed, "test")
+    world = make_bench_world(scenario, seed)
     policy = PlannerPolicy(
         POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
     )
@@ -221,6 +247,12 @@ def register_approx(bench: argparse._SubParsersAction) -> None:
         "approx", help="paired episodes: approximate vs exact planning belief (CI, Wilcoxon)"
     )
     p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
+    p.add_argument(
+        "--world",
+        type=Path,
+        help="your own raster (.npy, GeoTIFF, netCDF grid), after the --scenario ones (alone if none)",
+    )
+    p.add_argument("--mask", help="with --world: which pixels are masked, e.g. 'land:>0'")
     p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
     p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
     p.add_argument(
@@ -250,10 +282,11 @@ def cmd_bench_approx(args: argparse.Namespace) -> int:
 
     if args.seeds < 2 or args.steps < 1:
         raise UsageError(f"--seeds {args.seeds} --steps {args.steps}: need >= 2 seeds and >= 1 step")
+    scenarios = bench_scenarios(args.scenario, args.world, args.mask, DEFAULT_SCENARIOS)
     pairs: list[PairedEpisode] = []
     exact = ExactCache(args.exact_cache)
     with threadpool_limits(1):
-        for scenario in args.scenario or DEFAULT_SCENARIOS:
+        for scenario in scenarios:
             for seed in range(args.seeds):
                 for objective in args.objective or OBJECTIVES:
                     pair = run_pair(scenario, objective, seed, args.steps, args.noise, exact, args.approx)
@@ -262,6 +295,24 @@ def cmd_bench_approx(args: argparse.Namespace) -> int:
                         with args.out.open("a") as fh:
                             fh.write(json.dumps(asdict(pair)) + "\n")
     return _report(pairs, args.json)
+
+
+def bench_scenarios(
+    scenarios: list[str] | None, world: Path | None, mask: str | None, default: tuple[str, ...]
+) -> list[str]:
+    """The scenarios a bench runs: those named (else ``default``, or none beside a raster), then the
+    user raster ``world`` (checked here, so a bad file or rule stops the run before it starts)."""
+    from rlpomcp.errors import UsageError
+
+    if world is None:
+        if mask is not None:
+            raise UsageError("--mask applies to --world only")
+        return list(scenarios or default)
+    if mask is None:
+        raise UsageError("--world needs --mask, e.g. --mask 'land:>0' (values above 0 are masked)")
+    label = raster_label(world, mask)
+    make_bench_world(label, 0)
+    return [*(scenarios or ()), label]
 
 
 def summary_from_file(path: Path) -> dict[str, Any]:

@@ -9,9 +9,18 @@ values above 0 are land); ``water:<op><number>`` keeps only pixels where it hold
 kept, so every free pose is reachable.
 
 The field is the raster value rescaled to [0, 1] over the free pixels (``info["value_range"]`` gives the
-original range). Poses every ``stride`` pixels (default: about 30 poses along the long side), a
-``stride`` x ``stride`` camera footprint, the camera belief kernel of :mod:`.bay`, and the start a free
-pose drawn from the seed. ``info["source"]`` names the file.
+original range). Poses every ``stride`` pixels (default: about :data:`TARGET_POSES` poses along the long
+side), a ``stride`` x ``stride`` camera footprint read as at most :data:`CAMERA_POINTS` x
+:data:`CAMERA_POINTS` points (one per pixel while the stride is at most that, else a grid ``stride /
+CAMERA_POINTS`` pixels apart), the camera belief kernel of :mod:`.bay` (a lengthscale of 2 pose
+spacings), and the start a free pose drawn from the seed. ``info["source"]`` names the file.
+
+Why the camera is capped: the footprint covers ``stride^2`` pixels and the stride grows with the
+raster, so one point per pixel made a move of a 360 x 360 raster sense 144 points (a 3,600-pixel one
+would sense 14,400). Every move's points enter the episode's exact GP (7,205 samples after 50 moves at
+144 per move, against 1,255 on ``bay-camera:srtm``) and every planning belief's per-move work, so the
+planner and the episode slowed with the square of the raster's size. Capped, every user raster senses
+at most 25 points per move, as the shipped ``srtm`` camera does, and plans at its speed.
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ _RULE = re.compile(r"^\s*(land|water)\s*:\s*(>=|<=|==|>|<)\s*([-+0-9.eE]+)\s*$")
 _OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le, "==": operator.eq}
 #: Poses along the raster's long side when no stride is given.
 TARGET_POSES = 30
+#: The camera's points per footprint side at most (the shipped ``bay-camera:srtm`` camera's 5 x 5).
+CAMERA_POINTS = 5
 
 
 def load_raster(path: str | Path) -> np.ndarray:
@@ -135,11 +146,13 @@ def build_user_raster_world(path: str | Path, mask: str, seed: int, stride: int 
     idx = np.argwhere(poses)
     start = idx[np.random.default_rng([int(seed), 0xBA2]).integers(len(idx))] * stride * PIXEL_SIZE_M
     kernel = belief_kernel(field_xy, stride, 2.0)
+    camera = min(stride, CAMERA_POINTS)
     info = {
         "scenario": "bay-camera", "variant": "user-raster", "split": "user", "source": str(path),
         "mask_rule": mask, "value_range": (lo, hi), "units": "raster value rescaled to [0, 1]",
         "kernel_lengthscale_m": float(kernel.scales(2)[0]),
         "kernel_noise_var": kernel.noise_var, "window_id": f"raster/{Path(path).name}",
+        "camera_points": camera, "camera_spacing_px": stride / camera,
     }  # fmt: skip
     name = f"bay-camera/user/{Path(path).stem}/s{seed}"
-    return raster_world(name, field_xy, water_xy, stride, start, PIXEL_SIZE_M, info, kernel)
+    return raster_world(name, field_xy, water_xy, stride, start, PIXEL_SIZE_M, info, kernel, camera)

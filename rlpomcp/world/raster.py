@@ -9,8 +9,10 @@ masks out everything that is not water. Here any 2-D raster plays that role:
 * the **lattice** puts one pose every ``stride`` pixels; a pose is free when the pixel under it is
   water, and only the largest 4-connected free component is kept (:func:`largest_component`), so every
   free pose is reachable with the 4 moves;
-* the **sensor** is a :class:`~rlpomcp.world.sensors.CameraFootprint` of ``stride x stride`` pixels, so
-  the footprints of neighbouring poses abut without gaps or overlap.
+* the **sensor** is a :class:`~rlpomcp.world.sensors.CameraFootprint` over ``stride x stride`` pixels, so
+  the footprints of neighbouring poses abut without gaps or overlap: one point per pixel, or, with
+  ``camera_points = c``, a ``c x c`` grid of points ``stride / c`` pixels apart across the same square
+  (a camera of fewer pixels than the raster has under it).
 
 Raster axes are ``(row, col)`` with row 0 at the north edge; metric axes are ``(x, y)`` = (east, north)
 in units of ``pixel_size`` metres, with ``(0, 0)`` at the centre of the south-west pixel.
@@ -101,10 +103,12 @@ def raster_world(
     pixel_size: float = 1.0,
     info: dict[str, Any] | None = None,
     kernel: SEKernel | None = None,
+    camera_points: int | None = None,
 ) -> World:
     """A camera world over a raster: field from ``grid``, poses every ``stride`` pixels over ``water``.
 
-    ``start_point`` is a metric point; the start is the free pose nearest to it.
+    ``start_point`` is a metric point; the start is the free pose nearest to it. ``camera_points``
+    (default ``stride``) is the camera's points per footprint side (module docstring).
 
     Shapes: ``grid`` and ``water`` ``(nx, ny)`` in ``(x, y)`` order; ``start_point`` ``(2,)``.
     """
@@ -116,7 +120,12 @@ def raster_world(
     if free.sum() < 2:
         raise ValueError(f"world {name}: fewer than 2 connected water poses at stride {stride}")
     lattice = Lattice(origin=np.zeros(2), spacing=stride * pixel_size, free=free)
-    sensor = CameraFootprint(pixels=stride, pixel_spacing=pixel_size)
+    if camera_points is None or camera_points == stride:
+        sensor = CameraFootprint(pixels=stride, pixel_spacing=pixel_size)
+    elif not 1 <= camera_points <= stride:
+        raise ValueError(f"camera_points={camera_points} must be between 1 and the stride ({stride})")
+    else:
+        sensor = CameraFootprint(pixels=camera_points, pixel_spacing=stride * pixel_size / camera_points)
     meta = {
         "stride_px": int(stride),
         "pixel_size_m": float(pixel_size),

@@ -113,3 +113,59 @@ def test_windows_lists_the_split_in_seed_order(capsys: pytest.CaptureFixture[str
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split()[0] == "0" and "distinct test windows of ocean-ctd" in lines[-1]
     assert int(lines[-1].split()[0]) >= 30
+
+
+def _tile(tmp_path: Path, rows: slice = slice(None), cols: slice = slice(None)) -> Path:
+    """The shipped SRTM tile (north-up, as a user would save it), or a crop of it, as a user's .npy."""
+    from importlib.resources import files
+
+    with (files("rlpomcp") / "assets" / "raster" / "N17E073.npy").open("rb") as fh:
+        tile = np.load(fh)
+    path = tmp_path / "N17E073.npy"
+    np.save(path, tile[rows, cols])
+    return path
+
+
+def test_a_large_raster_is_read_by_a_camera_of_at_most_5_x_5_points(tmp_path: Path):
+    """360 x 360 pixels: poses every 12 pixels, and the 12 x 12-pixel footprint is read as 5 x 5 points
+    2.4 pixels apart (not 144), which abut the neighbouring footprints' points."""
+    from rlpomcp.planner.rows import EdgeTable
+
+    w = build_user_raster_world(_tile(tmp_path), "land:<0", seed=0)
+    assert w.info["stride_px"] == 12 and w.info["camera_points"] == 5 and w.info["camera_spacing_px"] == 2.4
+    assert w.lattice.free.shape == (30, 30) and EdgeTable.build(w).k == 25
+    pose = int(np.flatnonzero(w.lattice.free.ravel())[0])
+    move = int(w.lattice.legal_moves(pose)[0])
+    pts = w.move_locations(pose, move)
+    end = w.lattice.positions(np.array([w.lattice.step(pose, move)]))[0]
+    np.testing.assert_allclose(np.unique(pts[:, 0] - end[0]), [-4.8, -2.4, 0.0, 2.4, 4.8], atol=1e-12)
+    np.testing.assert_allclose(np.unique(pts[:, 1] - end[1]), [-4.8, -2.4, 0.0, 2.4, 4.8], atol=1e-12)
+
+
+def test_a_small_raster_keeps_one_point_per_pixel(topobathy: Path):
+    from rlpomcp.planner.rows import EdgeTable
+
+    w = build_user_raster_world(topobathy, "land:>0", seed=0)
+    assert w.info["stride_px"] == 4 and w.info["camera_points"] == 4 and EdgeTable.build(w).k == 16
+
+
+def test_auto_plans_a_user_raster_on_the_fast_belief(tmp_path: Path):
+    """The rule of ``POMCPConfig(belief="auto")`` on user rasters: a camera of more than 8 points plans
+    binned at the raster's starting kernel (2 pose spacings), locally once a kernel's lengthscale is at
+    most one spacing; a camera of at most 8 points plans on the exact belief."""
+    from rlpomcp.belief.gp import GPBelief, SEKernel
+    from rlpomcp.planner.pomcp import POMCPPlanner
+
+    w = build_user_raster_world(_tile(tmp_path), "land:<0", seed=0)
+    spacing = float(w.lattice.spacing[0])
+    assert spacing == 12.0 and w.kernel.scales(2)[0] == 2 * spacing
+
+    def mode(world, lengthscale: float) -> str:
+        kernel = SEKernel(w.kernel.signal_var, lengthscale, w.kernel.noise_var)
+        return POMCPPlanner().planning_belief(world, GPBelief(kernel, 2, 0.5))
+
+    assert POMCPPlanner().planning_belief(w, GPBelief(w.kernel, 2, 0.5)) == "binned"
+    assert mode(w, spacing) == "local" and mode(w, 0.5 * spacing) == "local"
+    assert mode(w, 1.01 * spacing) == "binned"
+    tiny = build_user_raster_world(_tile(tmp_path, slice(0, 40), slice(100, 140)), "land:<0", 0, stride=2)
+    assert tiny.info["camera_points"] == 2 and mode(tiny, 1.0) == "exact" and mode(tiny, 100.0) == "exact"
