@@ -45,8 +45,10 @@ the paper's sampling here.)
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 #: Planning steps of the paper's training run: 32 workers x 50 steps x 250 updates.
@@ -79,7 +81,7 @@ def bench_train(
     from rlpomcp.experiments.config import load_experiment
     from rlpomcp.experiments.roofline import roofline
     from rlpomcp.experiments.session import init_ray
-    from rlpomcp.experiments.train import ppo_config
+    from rlpomcp.experiments.train import ppo_config, prepare_control
     from rlpomcp.rl.envs import register_envs
 
     exp = load_experiment(config)
@@ -94,7 +96,10 @@ def bench_train(
         ),
     )
     started = init_ray()
+    cache = tempfile.TemporaryDirectory(prefix="rlpomcp-bench-control-")
     try:
+        # as training does: the control episodes and the reward's scales once, here, not per env runner
+        exp = prepare_control(replace(exp, methods=[method]), Path(cache.name), progress=False)
         register_envs()
         algo = ppo_config(exp, method, 0).build_algo()
         threads = torch.get_num_threads()
@@ -130,6 +135,7 @@ def bench_train(
     finally:
         if started:
             ray.shutdown()
+        cache.cleanup()
     steps = max(steps, 1.0)
     updates = max(iterations, 1)
     rate = steps / wall

@@ -157,7 +157,8 @@ def test_evaluate_dataset_runs_the_protocol_on_an_ingested_deployment(tmp_path):
     from rlpomcp.cli import main
 
     store = tmp_path / "corpus"
-    dives = sorted(str(p) for p in SG542.glob("*.nc"))
+    # all but the first dive: the whole deployment is shipped (as SG542), and the store refuses a copy
+    dives = sorted(str(p) for p in SG542.glob("*.nc"))[1:]
     assert main(["data", "ingest", *dives, "--as", "my-glider", "--store", str(store)]) == 0
     out = tmp_path / "eval"
     args = ["--dataset", "my-glider", "--size", "quick", "--methods", "random,greedy", "--objectives", "ei"]
