@@ -50,7 +50,9 @@ class EvaluationResult(NamedTuple):
 
 
 def experiment_checkpoints(exp_dir: Path) -> list[Path]:
-    """The newest checkpoint (with run settings) of every trial directory of a Tune experiment."""
+    """The chosen checkpoint (with run settings) of every trial directory of a Tune experiment: the one of
+    its best validation point, else its newest (:func:`rlpomcp.rl.checkpoint.chosen_checkpoint`)."""
+    from rlpomcp.rl.checkpoint import chosen_checkpoint
     from rlpomcp.rl.settings import SETTINGS_FILE
 
     exp_dir = Path(exp_dir)
@@ -60,7 +62,7 @@ def experiment_checkpoints(exp_dir: Path) -> list[Path]:
     for trial in sorted(p for p in exp_dir.iterdir() if p.is_dir()):
         checkpoints = sorted(c for c in trial.glob("checkpoint_*") if (c / SETTINGS_FILE).is_file())
         if checkpoints:
-            found.append(checkpoints[-1])
+            found.append(chosen_checkpoint(checkpoints))
     if not found:
         raise UsageError(f"{exp_dir} holds no checkpoint with run settings; train it with this rlpomcp")
     return found

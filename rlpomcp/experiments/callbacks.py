@@ -86,6 +86,8 @@ class RLPOMCPCallbacks(RLlibCallback):
         point = self._validate(algorithm, int(result.get("training_iteration") or 0))
         if point is not None:
             result["validation"] = point.metrics()
+        # what SettingsPPO.save_checkpoint records beside a checkpoint of this update
+        algorithm.rlpomcp_last_validation = (result.get("training_iteration"), result.get("validation"))
 
     def _validate(self, algorithm: Any, iteration: int):
         """The validation point of this update, or None when validation is off or not due."""

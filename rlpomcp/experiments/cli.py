@@ -176,7 +176,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                 it, steps, p = max(t.validation, key=lambda v: (v[2].paired_change, v[0]))
                 print(
                     f"  chosen by validation: iteration {it} ({steps} env steps), {p.paired_change:+.1f} % "
-                    f"vs the control [{p.ci_low:+.1f}, {p.ci_high:+.1f}] on {int(p.windows)} training-side windows"
+                    f"vs the control [{p.ci_low:+.1f}, {p.ci_high:+.1f}] on {int(p.windows)} training-side "
+                    "windows"
                 )
         if any(t.validation for t in report.trials):
             print(f"validation:  {report.experiment_dir / 'validation.png'}")

@@ -184,7 +184,7 @@ class SettingsPPO(PPO):
         """Save as PPO does, then write ``rlpomcp_settings.json`` and the policy as data (the module's
         ``model_config`` and ``safetensors`` weights, :mod:`rlpomcp.rl.checkpoint`) beside the algorithm
         state: what inference, evaluation and deployment load, so they never unpickle a checkpoint."""
-        from rlpomcp.rl.checkpoint import write_safe_module
+        from rlpomcp.rl.checkpoint import write_checkpoint_record, write_safe_module
         from rlpomcp.rl.settings import RunSettings, write_settings
 
         super().save_checkpoint(checkpoint_dir)
@@ -196,6 +196,11 @@ class SettingsPPO(PPO):
         state = self.learner_group.get_state(components=component)[COMPONENT_LEARNER][COMPONENT_RL_MODULE]
         model_config = self.config.model_config | dict(self.config.rl_module_spec.model_config or {})
         write_safe_module(checkpoint_dir, settings.method, model_config, state[DEFAULT_MODULE_ID])
+        validated, point = getattr(self, "rlpomcp_last_validation", (None, None))
+        steps = self.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0)
+        write_checkpoint_record(
+            checkpoint_dir, self.iteration, int(steps or 0), point if validated == self.iteration else None
+        )
 
     def step(self) -> dict[str, Any]:
         """One update as PPO runs it, then :func:`rlpomcp.experiments.health.check_update`: an update that

@@ -38,6 +38,8 @@ from rlpomcp.registry import load_dataclass
 
 #: The module description beside the weights.
 MODULE_FILE = "rlpomcp_module.json"
+#: Which update a checkpoint holds and its validation point (:func:`write_checkpoint_record`).
+CHECKPOINT_RECORD = "rlpomcp_checkpoint.json"
 #: The weights, in the ``safetensors`` format.
 WEIGHTS_FILE = "rlpomcp_weights.safetensors"
 #: Format of :data:`MODULE_FILE`; a newer one than the package understands is refused.
@@ -354,3 +356,42 @@ def load_module(checkpoint: Path | str):
         module = load_safe_module(folder)
     module.eval()
     return module
+
+
+def write_checkpoint_record(
+    checkpoint_dir: str | Path, iteration: int, env_steps: int, validation: dict[str, float] | None
+) -> Path:
+    """Write :data:`CHECKPOINT_RECORD`: the update and env steps the checkpoint holds and, when that update
+    was validated, its validation point (``paired_change``, ``ci_low``, ``ci_high``, ``episodes``,
+    ``windows``), so a trial's checkpoint can be chosen after the run from its folder alone."""
+    record = {"training_iteration": int(iteration), "env_steps": int(env_steps), "validation": validation}
+    path = Path(checkpoint_dir) / CHECKPOINT_RECORD
+    path.write_text(json.dumps(record, indent=1) + "\n")
+    return path
+
+
+def read_checkpoint_record(checkpoint_dir: str | Path) -> dict[str, Any] | None:
+    """The checkpoint's :data:`CHECKPOINT_RECORD`, or None when it has none (written before records)."""
+    path = Path(checkpoint_dir) / CHECKPOINT_RECORD
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise UsageError(f"{path}: not valid JSON ({err.msg}); delete it or train again") from None
+
+
+def validation_score(record: dict[str, Any] | None) -> float | None:
+    """A record's ``validation.paired_change`` when finite, else None."""
+    value = ((record or {}).get("validation") or {}).get("paired_change")
+    if isinstance(value, (int, float)) and np.isfinite(value):
+        return float(value)
+    return None
+
+
+def chosen_checkpoint(checkpoints: list[Path]) -> Path:
+    """Of one trial's checkpoints (oldest first), the one of the best validation point (the later one on a
+    tie); the newest when none carries a validation point."""
+    scored = [(validation_score(read_checkpoint_record(c)), i, c) for i, c in enumerate(checkpoints)]
+    valid = [(v, i, c) for v, i, c in scored if v is not None]
+    return max(valid, key=lambda t: (t[0], t[1]))[2] if valid else checkpoints[-1]

@@ -272,3 +272,19 @@ def test_a_model_config_that_is_not_json_cannot_be_saved(tmp_path):
     with pytest.raises(UsageError, match="not plain JSON"):
         write_safe_module(tmp_path, "gnn-rl-pomcp", {"act": object()}, {})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_chosen_checkpoint_is_the_best_validated_one_and_the_newest_without_records(tmp_path):
+    from rlpomcp.rl.checkpoint import chosen_checkpoint, read_checkpoint_record, write_checkpoint_record
+
+    dirs = [tmp_path / f"checkpoint_{i:06d}" for i in range(4)]
+    for d in dirs:
+        d.mkdir()
+    assert chosen_checkpoint(dirs) == dirs[-1]
+    for i, value in enumerate([1.5, 4.0, None, 4.0]):
+        point = None if value is None else {"paired_change": value, "ci_low": -1.0, "ci_high": 9.0}
+        write_checkpoint_record(dirs[i], 10 * (i + 1), 800 * (i + 1), point)
+    assert chosen_checkpoint(dirs) == dirs[3]  # the later of the two best
+    assert chosen_checkpoint(dirs[:3]) == dirs[1]
+    record = read_checkpoint_record(dirs[2])
+    assert record == {"training_iteration": 30, "env_steps": 2400, "validation": None}
