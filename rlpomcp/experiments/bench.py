@@ -97,6 +97,7 @@ def bench_train(
     )
     started = init_ray()
     cache = tempfile.TemporaryDirectory(prefix="rlpomcp-bench-control-")
+    algo = None
     try:
         # as training does: the control episodes and the reward's scales once, here, not per env runner
         exp = prepare_control(replace(exp, methods=[method]), Path(cache.name), progress=False)
@@ -131,8 +132,9 @@ def bench_train(
                 model_config=runner_module.model_config,
             )
         )
-        algo.stop()
     finally:
+        if algo is not None:  # its env runners hold CPUs of a Ray session that outlives this call
+            algo.stop()
         if started:
             ray.shutdown()
         cache.cleanup()
