@@ -2,9 +2,11 @@
 
 A module may import modules of its own layer entry (its own package) and of lower layers, never of a
 higher one; modules that share a layer but not a package do not import each other either. Lazy imports
-(inside functions) and ``TYPE_CHECKING`` imports count the same as top-level ones, since they are what
-hid the old cycles. The command modules (``rlpomcp.cli``, ``__main__`` and each package's ``cli``) form
-the top layer and may import anything. ``tests/test_layers.py`` runs :func:`violations` over the package.
+(inside functions), ``TYPE_CHECKING`` imports and ``"module:attr"`` strings (the registries' factory
+paths, imported when used) count the same as top-level imports. No import cycle either, inside a package
+or across packages (:func:`cycles`). The command modules (``rlpomcp.cli``, ``__main__`` and each package's
+``cli``) form the top layer and may import anything. ``tests/test_layers.py`` runs :func:`violations` and
+:func:`cycles` over the package and checks the README's layer table against :func:`layer_table`.
 
 Layer 0 of :data:`rlpomcp.layers.LAYERS`: imports nothing of the package.
 """
@@ -12,6 +14,7 @@ Layer 0 of :data:`rlpomcp.layers.LAYERS`: imports nothing of the package.
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Iterator
 from pathlib import Path
 from typing import NamedTuple
@@ -38,6 +41,64 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("rlpomcp.deploy", "rlpomcp.simulate", "rlpomcp.bench"),  # 15 applications
     ("rlpomcp.cli", "rlpomcp.__main__", "*.cli"),  # 16 the command line
 )
+
+#: What each layer of :data:`LAYERS` does, one line each (the README's layer table is made of these).
+JOBS: tuple[str, ...] = (
+    "errors, this layer check, the project root, progress lines",
+    "name registries whose errors list the valid names, argument types, the MLflow experiment, worker pools",
+    "the objective formulas: entropy, expected improvement, probability of improvement",
+    "what several layers share: planner parameters, decisions, episode settings, protocols",
+    "episode records; the method registry",
+    "ERDDAP fetch, readers by content (netCDF layouts, ERDDAP `.csvp`/`.csv`, CSV with a column map, "
+    "Slocum binaries and DBD_ASC, SeaExplorer logs), cleaning, corpus store, a split by deployment that "
+    "never moves, windows",
+    "ground-truth fields (interpolated real data, rasters, light physics), pose lattice with mask, sensors",
+    "GP belief: squared-exponential kernel, incremental Cholesky, ML-II refits, fantasy conditioning",
+    "the scenarios: worlds built from the shipped data",
+    "the one episode loop (simulation, evaluation, RL envs and deployment all use it); maps of a world and a "
+    "trace",
+    "move policies: POMCP with t-test commitment, `naive-pomcp`, `tuned-pomcp`; lawnmower, random, greedy",
+    "gymnasium envs (`ParameterSelection`, `EndToEnd`), encoders, GNN / LSTM / MLP RLModules, inference "
+    "without Ray, run settings",
+    "evaluation protocol, episodes, paired statistics, report",
+    "`tune_configs/*.yaml` -> Ray Tune trials -> MLflow runs, checkpoints, evaluation tables",
+    "the searched-parameter baseline (`search-params`, `searched-pomcp`; Tune through experiments)",
+    "applications: deploy a policy to a real robot (`sim-robot` for a dry run), simulate, benchmarks",
+    "the command line",
+)
+
+#: ``"module:attr"`` strings that name a higher layer, each allowed here with the reason. The method
+#: registry (layer 4) holds its factories and RLModules as such paths so that listing methods imports no
+#: torch; until the packages that own them register them from above, these are the only upward references
+#: the check lets through. Cycles through them are not reported. A new upward string is a violation.
+UPWARD_REFERENCES: dict[tuple[str, str], str] = {
+    (module, ref): "the method registry names its factories and RLModules (imported when a policy is built)"
+    for module, ref in (
+        ("rlpomcp.methods", "rlpomcp.baselines:make_lawnmower"),
+        ("rlpomcp.methods", "rlpomcp.baselines:make_random"),
+        ("rlpomcp.methods", "rlpomcp.baselines:make_greedy"),
+        ("rlpomcp.methods", "rlpomcp.planner.policies:make_naive_pomcp"),
+        ("rlpomcp.methods", "rlpomcp.planner.policies:make_tuned_pomcp"),
+        ("rlpomcp.methods", "rlpomcp.search.method:make_searched_pomcp"),
+        ("rlpomcp.methods", "rlpomcp.search.method:check_params_source"),
+        ("rlpomcp.methods", "rlpomcp.rl.inference:make_learned"),
+        ("rlpomcp.methods", "rlpomcp.rl.modules.gnn:GNNModule"),
+        ("rlpomcp.methods", "rlpomcp.rl.modules.lstm:LSTMModule"),
+        ("rlpomcp.methods", "rlpomcp.rl.modules.mlp:MLPModule"),
+    )
+}
+
+#: Import cycles allowed here (their modules), each with the reason. Any other cycle is reported.
+KNOWN_CYCLES: dict[frozenset[str], str] = {
+    frozenset({"rlpomcp.data.readers", "rlpomcp.data.seaexplorer", "rlpomcp.data.slocum"}): (
+        "readers.read_raw and detect_format dispatch (lazily) to the raw-log readers, which build on the "
+        "Trajectory, RawRead, FileProblem and finish_columns of readers; moving those into a module of "
+        "their own breaks it"
+    ),
+}
+
+#: A ``"module:attr"`` string of the package: the module path, a colon, a dotted attribute.
+REFERENCE = re.compile(r"^(rlpomcp(?:\.\w+)*):([A-Za-z_]\w*(?:\.\w+)*)$")
 
 
 class Violation(NamedTuple):
@@ -127,13 +188,120 @@ def check_import(module: str, target: str) -> str | None:
     return None
 
 
-def violations(root: Path) -> list[Violation]:
-    """Every import in the package at ``root`` (the ``rlpomcp`` directory) against :data:`LAYERS`."""
-    found: list[Violation] = []
+def references(source: str) -> Iterator[tuple[int, str, str]]:
+    """``(line, string, module)`` of every ``"module:attr"`` string of the package in ``source``: the
+    factories and classes that registries import by name, which are imports all the same."""
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str):
+            match = REFERENCE.match(node.value)
+            if match:
+                yield node.lineno, node.value, match.group(1)
+
+
+def _sources(root: Path) -> Iterator[tuple[str, str, bool]]:
     for path in sorted(root.rglob("*.py")):
-        module = module_name(path, root)
-        for line, target in imports(path.read_text(), module, path.name == "__init__.py"):
+        yield module_name(path, root), path.read_text(), path.name == "__init__.py"
+
+
+def _references(module: str, source: str) -> Iterator[tuple[int, str, str]]:
+    if module != __name__:  # this module's tables name other modules' strings; it imports none of them
+        yield from references(source)
+
+
+def violations(root: Path) -> list[Violation]:
+    """Every import and ``"module:attr"`` string in the package at ``root`` (the ``rlpomcp`` directory)
+    against :data:`LAYERS`; the strings of :data:`UPWARD_REFERENCES` excepted."""
+    found: list[Violation] = []
+    for module, source, is_package in _sources(root):
+        for line, target in imports(source, module, is_package):
             why = check_import(module, target)
             if why is not None:
                 found.append(Violation(module, line, target, why))
+        for line, ref, target in _references(module, source):
+            why = check_import(module, target)
+            if why is not None and (module, ref) not in UPWARD_REFERENCES:
+                found.append(Violation(module, line, ref, f'a "module:attr" string: {why}'))
     return found
+
+
+def import_graph(root: Path) -> dict[str, set[str]]:
+    """Module -> the package's modules it imports or names in a ``"module:attr"`` string (those of
+    :data:`UPWARD_REFERENCES` left out). ``from pkg import name`` is an edge to ``pkg`` (its
+    ``__init__`` runs) unless ``pkg.name`` is a module."""
+    sources = list(_sources(root))
+    modules = {module for module, _, _ in sources}
+    graph: dict[str, set[str]] = {module: set() for module in modules}
+    for module, source, is_package in sources:
+        targets = [target for _, target in imports(source, module, is_package)]
+        targets += [t for _, ref, t in _references(module, source) if (module, ref) not in UPWARD_REFERENCES]
+        for target in targets:
+            while target not in modules and "." in target:
+                target = target.rpartition(".")[0]
+            if target in modules and target != module:
+                graph[module].add(target)
+    return graph
+
+
+def cycles(root: Path) -> list[tuple[str, ...]]:
+    """The import cycles of the package at ``root`` (each a sorted tuple of the modules of one strongly
+    connected component of :func:`import_graph`), those of :data:`KNOWN_CYCLES` excepted."""
+    graph = import_graph(root)
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[tuple[str, ...]] = []
+
+    def visit(start: str) -> None:  # Tarjan's algorithm, iterative (no recursion limit)
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                component = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    component.append(member)
+                    if member == node:
+                        break
+                if len(component) > 1 and frozenset(component) not in KNOWN_CYCLES:
+                    found.append(tuple(sorted(component)))
+
+    for module in sorted(graph):
+        if module not in index:
+            visit(module)
+    return sorted(found)
+
+
+def _where(prefix: str, root: Path) -> str:
+    if prefix == "*.cli":
+        return "`*/cli.py`"
+    if prefix == "rlpomcp.__init__":
+        return "`rlpomcp/__init__.py`"
+    path = prefix.replace(".", "/")
+    return f"`{path}/`" if (root.parent / path).is_dir() else f"`{path}.py`"
+
+
+def layer_table(root: Path) -> str:
+    """The README's layer table (Markdown), made from :data:`LAYERS` and :data:`JOBS`; ``root`` is the
+    ``rlpomcp`` directory (it tells packages from modules)."""
+    rows = ["| layer | modules | job |", "|---|---|---|"]
+    for number, (prefixes, job) in enumerate(zip(LAYERS, JOBS, strict=True)):
+        rows.append(f"| {number} | {', '.join(_where(p, root) for p in prefixes)} | {job} |")
+    return "\n".join(rows) + "\n"

@@ -21,9 +21,10 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from rlpomcp.base import SEKernel
+from rlpomcp.belief.hyper import RefitSchedule, default_kernel, fit_kernel, oracle_kernel
 
 if TYPE_CHECKING:
-    from rlpomcp.belief.hyper import RefitSchedule
+    from rlpomcp.world.base import World
 
 logger = logging.getLogger(__name__)
 
@@ -159,8 +160,6 @@ class GPBelief:
         """Refit the hyperparameters if the schedule says so (called by the episode after each decision)."""
         if self.refit is None or self._stack or not self.refit.due(self.n, self.refits):
             return False
-        from rlpomcp.belief.hyper import fit_kernel
-
         self.set_kernel(fit_kernel(self.X, self.y, self.kernel, self.prior_mean, self.refit, self._kernel0))
         self.refits += 1
         return True
@@ -224,3 +223,9 @@ class GPBelief:
         other = GPBelief(replace(self.kernel), self.dim, self.prior_mean)
         other.X, other.y, other.L, other.alpha, other.beta = self.X, self.y, self.L, self.alpha, self.beta
         return other
+
+
+def oracle_belief(world: World, prior_mean: float = 0.5) -> GPBelief:
+    """The ``oracle`` belief factory (``Episode(..., belief_factory=oracle_belief)``): hyperparameters
+    fit once on the ground truth, then fixed. For ablations only; every default fits on own samples."""
+    return GPBelief(oracle_kernel(world, default_kernel(world)), world.ndim, prior_mean)

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.linalg import cho_solve
 from scipy.optimize import minimize
 
-from rlpomcp.belief.gp import GPBelief, SEKernel
+from rlpomcp.base import SEKernel
 
 if TYPE_CHECKING:
     from rlpomcp.world.base import World
@@ -149,9 +149,3 @@ def default_kernel(world: World) -> SEKernel:
     if world.kernel is not None:
         return world.kernel
     return SEKernel(signal_var=1.0 / 12.0, lengthscale=tuple(4.0 * world.lattice.spacing), noise_var=1e-4)
-
-
-def oracle_belief(world: World, prior_mean: float = 0.5) -> GPBelief:
-    """The ``oracle`` belief factory (``Episode(..., belief_factory=oracle_belief)``): hyperparameters
-    fit once on the ground truth, then fixed. For ablations only; every default fits on own samples."""
-    return GPBelief(oracle_kernel(world, default_kernel(world)), world.ndim, prior_mean)

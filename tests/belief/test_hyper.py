@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rlpomcp.belief.gp import GPBelief, SEKernel
-from rlpomcp.belief.hyper import RefitSchedule, fit_kernel, neg_log_marginal_likelihood, oracle_belief
+from rlpomcp.belief.gp import GPBelief, SEKernel, oracle_belief
+from rlpomcp.belief.hyper import RefitSchedule, fit_kernel, neg_log_marginal_likelihood
 
 
 def _gp_sample(n: int, lengthscale: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
