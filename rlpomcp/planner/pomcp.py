@@ -35,8 +35,8 @@ conditioned on its own footprint and its neighbours', scored at every pixel; mea
 (every along-path and point sensor stays exact); on the camera worlds it is ``local`` for a plan whose
 kernel's lengthscales are all at most :data:`AUTO_LOCAL_FRACTION` of the lattice spacing (srtm after its
 first refits) and ``binned`` otherwise (topobathy, whose lengthscale spans several poses, and srtm's
-first plans). The evidence for the default (speed, and the paired effect on decisions) is in
-``rlpomcp bench approx`` and ``docs/notes/issue-13-camera.md``.
+first plans). Why, and the paired effect on decisions: ``docs/design/planner.md``
+(``rlpomcp bench approx`` measures it).
 """
 
 from __future__ import annotations
