@@ -2,7 +2,9 @@
 
 Run by a developer, never at run or test time::
 
-    python scripts/build_glider_assets.py /work/shared/data/glider [--new-only]
+    python scripts/build_glider_assets.py SOURCE_DIR [--new-only]
+
+where ``SOURCE_DIR`` holds the original files and their PROVENANCE, laid out as ``DEPLOYMENTS`` names them.
 
 ``--new-only`` rebuilds only the generation-2 deployments and the raw-format fixtures, leaving the first
 13's parquet files (and so their hashes) as they are.
@@ -254,7 +256,7 @@ def fixtures_readme(trims: dict[str, int]) -> str:
     """The README of ``tests/data/real/``."""
     return (
         "# Real glider files, one per format, for the reader tests\n\n"
-        "Each folder holds a file of `../shared/data/glider/more/<folder>/` and its PROVENANCE.txt. Files "
+        "Each folder holds a file of `SOURCE_DIR/more/<folder>/` and its PROVENANCE.txt. Files "
         "over ~500 kB were trimmed by `scripts/build_glider_assets.py` to the first rows of their sample "
         "dimension (every global and variable attribute kept, variables off that dimension dropped): "
         + ", ".join(f"`{r}` ({n} rows)" for r, n in trims.items())
@@ -266,7 +268,7 @@ def fixtures_readme(trims: dict[str, int]) -> str:
         "DAC ERDDAP reply; ioos/gliderpy @ c6a050b8), `voto_nrt.nc` (VOTO Smilla; GliderTools @ 9e4c287b "
         ": tests/data/voto_nrt.nc), `sg542/p54203NN.nc` (Seaglider SG542; GliderTools @ 9e4c287b : "
         "tests/data/p5420304.nc ... p5420309.nc).\n\n"
-        "Raw glider logs, from `../shared/data/glider/more2/<folder>/` (each PROVENANCE.txt is the source's, "
+        "Raw glider logs, from `SOURCE_DIR/more2/<folder>/` (each PROVENANCE.txt is the source's, "
         "followed by the sha256 of every original and what was kept): `cproof_rosie713_20190620/` (Slocum "
         "`.sbd/.tbd` segments 157-159 and their `cac/`, unchanged), `osu684_20250208/` (Slocum compressed "
         "`.dcd/.ecd`: segment 0 cut to its first LZ4 blocks, the empty `01330012.ecd`, the `cache/`), "
@@ -336,7 +338,9 @@ def build_raw_fixtures(glider: Path) -> None:
 if __name__ == "__main__":
     warnings.simplefilter("ignore")
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    source = Path(args[0] if args else "../shared/data/glider").resolve()
+    if len(args) != 1:
+        sys.exit("usage: python scripts/build_glider_assets.py SOURCE_DIR [--new-only]")
+    source = Path(args[0]).resolve()
     build_corpus(source, new_only="--new-only" in sys.argv)
     if "--new-only" not in sys.argv:
         build_fixtures(source)
