@@ -1,8 +1,8 @@
 """Observation encoders: what the learned model sees of an episode, each as a fixed gymnasium space.
 
 Every encoder returns a ``gymnasium.spaces.Dict`` observation with a ``meta`` entry: the paper's metadata
-(DESIGN.md) scaled to order one -- remaining rollouts / 1,000, remaining rollout fraction, remaining IPP
-iterations / 50, remaining iteration fraction, one-hot objective (3) -- seven floats in all.
+scaled to order one -- remaining rollouts / 1,000, remaining rollout fraction, remaining IPP iterations / 50,
+remaining iteration fraction, one-hot objective (3) -- seven floats in all.
 
 Samples are rows ``[x, y, z, value]``: the position in lattice cells from the lattice origin divided by
 :data:`POS_SCALE` (``z = 0`` in 2-D worlds) and the sensed value (about [0, 1]).
