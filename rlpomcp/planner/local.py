@@ -1,11 +1,8 @@
 """A local planning belief for camera worlds whose lengthscale is at most about one footprint.
 
-Why: on ``bay-camera:srtm`` the refit kernel's lengthscale is 1.3-3 pixels against a 5 x 5-pixel
-footprint (one lattice spacing). The binned belief (:mod:`rlpomcp.belief.summary`) then averages away
-the pixel-scale structure EI and PI look for (measured on srtm roots: with the binned *real* belief and
-exact rank-25 fantasies the root's move values correlate 0.25-0.65 with the exact planner's for EI/PI;
-with the exact real belief and cruder fantasies ~0.9-1.0). So this belief keeps the real data exact and
-makes the fantasies local:
+At such lengthscales (``bay-camera:srtm``) the binned belief (:mod:`rlpomcp.belief.summary`) averages away
+the pixel-scale structure EI and PI look for (``docs/design/planner.md``), so this belief keeps the real data
+exact and makes the fantasies local:
 
 * **cells**: the point sets the edges sense (a camera edge senses the footprint at its destination, so
   a cell is a pose's footprint); :class:`CellTable` maps each edge to its cell and finds each cell's
@@ -14,8 +11,8 @@ makes the fantasies local:
   its covariance, jointly with the :data:`STRIP_POINTS` points of each neighbour nearest to it, is a GP
   on the samples within :data:`LOCAL_RADIUS` lengthscales of the cell (samples at one location merged
   into one observation of ``noise / count``, which is exact). Beyond four lengthscales the prior
-  correlation is 3e-4 and nearer samples screen farther ones: the variances agree with the full GP's to
-  ~0.2 % (tested to 0.3 %). A cell is recomputed only when a sample lands within :data:`SIG_RADIUS`
+  correlation is 3e-4 and nearer samples screen farther ones: the variances agree with the full GP's
+  (tested to 0.3 %). A cell is recomputed only when a sample lands within :data:`SIG_RADIUS`
   lengthscales of it (or the kernel is refit), so a plan recomputes a few cells, not ``O(n^2)`` rows;
 * **fantasies**: a simulated move conditions its own cell (``j`` earlier fantasies of it are ``j``
   noisy looks at all its points, exact for the cell) and reaches the cell's neighbours through their

@@ -3,40 +3,15 @@
 Silver & Veness, "Monte-Carlo Planning in Large POMDPs", NeurIPS 2010 (POMCP); plan commitment by
 Welch's t-test from Denniston et al., ICRA 2021 (see :mod:`rlpomcp.planner.ttest`).
 
-The state is the pose plus the belief; a simulated move senses the edge's locations, its reward is the
-objective at those locations under the belief conditioned on the simulation's earlier fantasised
-observations, and its observations are the posterior mean there (the paper's choice, the default) or
-a draw from the posterior predictive (``observations="sample"``). Observations are continuous, so the
-tree branches on moves only (with mean observations it is exactly the POMCP history tree). A simulated
-move's reward is the objective with the simulated observation in place of ``mu(x)`` (the planning
-analogue of the environment's true value) and the variance before the move; for EI and PI the incumbent
-``max mu(X#)`` starts at the belief's and rises with the simulation's observations.
-
-One simulation: from the root, UCB1 over the legal moves (unvisited moves first, in move order) down the
-tree; the first time a node is reached it is expanded and a uniformly random legal rollout runs to the
-depth limit ``min(max_depth, remaining steps)``. Every simulated move is one generator call. Each tree
-node stores the discounted returns from its move onward (for the t-test). The UCB1 constant is
-``exploration`` times the spread of the returns seen so far in this plan (as the predecessor scaled it
-by the range of root returns), so one setting suits entropy, EI and PI alike.
-
-Differences from the predecessor's code, all deliberate: the root starts expanded (its first simulation
-is not spent on an unattributed rollout); rollouts and UCB only consider legal moves; the horizon is a
-depth in generator calls, not a discount cutoff. The planner reads only the belief, the pose, the
-lattice, ``world.move_locations``, the objective, the budgets and the episode's RNG -- never the truth.
-
-Planning belief (``POMCPConfig.belief``): ``exact`` plans on the episode's GP belief itself (the
-reference path's numbers to 1e-8); ``binned`` plans on :class:`~rlpomcp.belief.summary.BinnedBelief`
-(the samples averaged per sub-cell, :data:`SCORE_SPLIT` x :data:`SCORE_SPLIT` per lattice cell), a
-simulated move conditions on its cell (a rank-1 update where a camera move is rank 25) and is scored at
-its sub-cells (a weighted quadrature of its points); ``local`` plans on
-:class:`~rlpomcp.planner.local.LocalBelief` (each footprint's exact mean and local covariance, a move
-conditioned on its own footprint and its neighbours', scored at every pixel; mean observations only).
-``auto`` (the default) is ``exact`` unless a move senses more than :data:`AUTO_BINNED_POINTS` points
-(every along-path and point sensor stays exact); on the camera worlds it is ``local`` for a plan whose
-kernel's lengthscales are all at most :data:`AUTO_LOCAL_FRACTION` of the lattice spacing (srtm after its
-first refits) and ``binned`` otherwise (topobathy, whose lengthscale spans several poses, and srtm's
-first plans). Why, and the paired effect on decisions: ``docs/design/planner.md``
-(``rlpomcp bench approx`` measures it).
+A simulated move senses the edge's locations; its reward is the objective there under the belief
+conditioned on the simulation's earlier fantasised observations, and its observations are the posterior
+mean (the default) or a posterior-predictive draw (``observations="sample"``), so the tree branches on
+moves only. UCB1 runs over legal moves (unvisited first, in move order), a new node gets a uniformly random
+legal rollout to depth ``min(max_depth, remaining steps)``, and every simulated move is one generator call.
+The UCB constant is ``exploration`` times the spread of this plan's returns. The planner never reads the
+truth. ``POMCPConfig.belief`` picks the planning belief (``exact``, ``binned``, ``local`` or ``auto``, the
+default: exact unless a move senses more than :data:`AUTO_BINNED_POINTS` points); why, and the measured
+effect on decisions: ``docs/design/planner.md``.
 """
 
 from __future__ import annotations

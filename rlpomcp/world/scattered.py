@@ -15,13 +15,7 @@ dominated by near-duplicate points, and a nearest-neighbour RBF whose neighbours
    ``-r``, constant term, a small ``smoothing``): continuous, defined everywhere, no overshoot between
    distant profiles. Values are clipped to [0, 1].
 
-Why this one (measured on the shipped temperature windows, leaving out one 100 m slab of profiles and
-predicting it; RMSE in rescaled units, mean over slabs; whoi_406 / VOTO / SG542):
-linear kernel, horizontal x4: 0.128 / 0.135 / 0.019; thin-plate spline x4: 0.292 / 0.141 / 0.019;
-thin-plate spline x1: 0.313 / 0.141 / 0.019; Gaussian x4: 0.177 / 0.130 / 0.024; inverse-distance
-(8 neighbours) x4: 0.109 / 0.173 / 0.041; nearest neighbour (discontinuous) x4: 0.094 / 0.160 / 0.062.
-The thin-plate spline extrapolates wildly between profiles a kilometre apart. Build time 1 ms for
-100 centres, evaluation of 3,000 points 3 ms (one core).
+Why this kernel and scaling: ``docs/design/data.md`` (held-out slabs of real profiles).
 """
 
 from __future__ import annotations
