@@ -1,12 +1,14 @@
 """Ship a trained policy as the package's default: ``python scripts/ship_policy.py local gnn-rl-pomcp``.
 
-Copies the newest checkpoint of experiment NAME's trial of METHOD (its policy as data, no pickle: the run
-settings, module description and safetensors weights of :mod:`rlpomcp.rl.checkpoint`) into
+Copies the checkpoint of experiment NAME's METHOD with the best validation point (each trial's best, then
+the best trial's; the newest where no checkpoint was validated), as data, no pickle (the run settings,
+module description and safetensors weights of :mod:`rlpomcp.rl.checkpoint`), into
 ``rlpomcp/assets/policies/METHOD/``, with ``record.json`` (the experiment config, commit, updates, env
-steps, training wall time, the learning curve's summary and the paired evaluation rows of the method) and
-the evaluation's ``report.md`` with every figure it links (``evaluation/``), then writes the ``SHA256SUMS``
-manifest that the tests check. The folder is
-built beside the destination and renamed into place, so a failed run leaves the old policy whole.
+steps, training wall time, the learning curve's summary, the validation point that chose it and the paired
+evaluation rows of the method) and the evaluation's ``report.md`` with every figure it links
+(``evaluation/``, paths relative to the project root), then writes the ``SHA256SUMS`` manifest that the
+tests check. The folder is built beside the destination and renamed into place, so a failed run leaves the
+old policy whole.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from rlpomcp.evaluation.report import REPORT_FILE, copy_report
 from rlpomcp.evaluation.run import ROWS_FILE, read_rows
 from rlpomcp.evaluation.run import SETTINGS_FILE as SETTINGS_FILE_EVAL
 from rlpomcp.experiments.config import load_experiment
-from rlpomcp.rl.checkpoint import copy_safe_checkpoint
+from rlpomcp.rl.checkpoint import chosen_checkpoint, copy_safe_checkpoint, read_checkpoint_record
 from rlpomcp.rl.policies import MODULE_DIRNAME, RECORD, SHIPPED_DIR, write_manifest
 from rlpomcp.rl.settings import read_settings
 
@@ -106,7 +108,8 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
     checkpoints = [c for c in experiment_checkpoints(exp_dir) if read_settings(c).method == method]
     if not checkpoints:
         raise UsageError(f"no checkpoint of {method} under {exp_dir}: run `make experiment NAME={name}`")
-    checkpoint = checkpoints[-1]
+    # each trial's checkpoint is its best-validated one; of those, the trial whose validation point is best
+    checkpoint = chosen_checkpoint(checkpoints)
     eval_dir = Path(eval_dir) if eval_dir is not None else exp_dir / "eval"
     if not (eval_dir / REPORT_FILE).exists():
         raise UsageError(f"{eval_dir} has no report.md: run `make report NAME={name} SIZE=full`")
@@ -115,6 +118,8 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
     shutil.rmtree(tmp, ignore_errors=True)
     copy_safe_checkpoint(checkpoint, tmp / MODULE_DIRNAME)
     copy_report(eval_dir, tmp / "evaluation")
+    report = tmp / "evaluation" / REPORT_FILE
+    report.write_text(report.read_text().replace(f"{root}/", ""))  # paths relative to the project root
     settings = read_settings(checkpoint)
     record = {
         "method": method,
@@ -124,6 +129,7 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
         "commit": settings.commit,
         "trained": settings.created,
         "training": curve_summary(checkpoint.parent / "result.json"),
+        "chosen_by_validation": read_checkpoint_record(checkpoint),
         "evaluation": {
             "command": f"make report NAME={name} SIZE={_size(eval_dir)}",
             "folder": str(eval_dir.relative_to(root)) if eval_dir.is_relative_to(root) else str(eval_dir),
