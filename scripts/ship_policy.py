@@ -1,15 +1,14 @@
 """Ship a trained policy as the package's default: ``python scripts/ship_policy.py local gnn-rl-pomcp``.
 
-Copies the checkpoint of experiment NAME's METHOD with the best validation point (each trial's best, then
-the best trial's; the newest where no checkpoint was validated), as data, no pickle (the run settings,
-module description and safetensors weights of :mod:`rlpomcp.rl.checkpoint`), into
-``rlpomcp/assets/policies/METHOD/``, with ``record.json`` (the experiment config, commit, updates, env
-steps, training wall time, the learning curve's summary, the validation point that chose it and the paired
-evaluation rows of the method) and the evaluation's ``report.md`` with every figure it links
-(``evaluation/``, paths relative to the project root), then writes the ``SHA256SUMS`` manifest that the
-tests check. The folder is built beside the destination and renamed into place, so a failed run leaves the
-old policy whole.
-"""
+Copies the checkpoint of experiment NAME's METHOD with the best validation point (each trial's best, then the
+best trial's; the newest where no checkpoint was validated), as data, no pickle (the run settings, module
+description and safetensors weights of :mod:`rlpomcp.rl.checkpoint`), into
+``rlpomcp/assets/policies/METHOD/``, with ``record.json`` (the experiment config, commit, updates, env steps,
+training wall time, the learning curve's summary, the validation point that chose it and the paired evaluation
+rows of the method) and the evaluation's ``report.md`` with every figure it links (``evaluation/``, paths
+relative to the project root) and the validation curves' figure, then writes the ``SHA256SUMS`` manifest that
+the tests check. The folder is built beside the destination and renamed into place, so a failed run leaves the
+old policy whole."""
 
 from __future__ import annotations
 
@@ -120,6 +119,8 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
     copy_report(eval_dir, tmp / "evaluation")
     report = tmp / "evaluation" / REPORT_FILE
     report.write_text(report.read_text().replace(f"{root}/", ""))  # paths relative to the project root
+    if (exp_dir / "validation.png").is_file():  # the trials' validation curves, which chose the checkpoint
+        shutil.copy2(exp_dir / "validation.png", tmp / "evaluation" / "validation.png")
     settings = read_settings(checkpoint)
     record = {
         "method": method,
