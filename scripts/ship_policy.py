@@ -93,10 +93,18 @@ def paired_rows(eval_dir: Path, label: str) -> list[dict[str, Any]]:
     return out
 
 
-def _size(eval_dir: Path) -> str:
-    """The protocol size the evaluation in ``eval_dir`` ran at (its settings file)."""
+def _command(eval_dir: Path, method: str) -> str:
+    """The command that reruns the evaluation in ``eval_dir`` on the shipped policy (from its settings)."""
     settings = eval_dir / SETTINGS_FILE_EVAL
-    return json.loads(settings.read_text())["config"]["size"] if settings.is_file() else "paper"
+    if not settings.is_file():
+        return "rlpomcp evaluate --size paper"
+    cfg = json.loads(settings.read_text())["config"]
+    parts = ["rlpomcp evaluate", f"--size {cfg.get('size', 'paper')}"]
+    for flag in ("environments", "objectives", "methods"):
+        if cfg.get(flag):
+            parts.append(f"--{flag} {','.join([*cfg[flag], method] if flag == 'methods' else cfg[flag])}")
+    parts += [f"--{flag} {cfg[flag]}" for flag in ("worlds", "seeds", "steps") if cfg.get(flag)]
+    return " ".join(parts)
 
 
 def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Path:
@@ -132,7 +140,7 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
         "training": curve_summary(checkpoint.parent / "result.json"),
         "chosen_by_validation": read_checkpoint_record(checkpoint),
         "evaluation": {
-            "command": f"make report NAME={name} SIZE={_size(eval_dir)}",
+            "command": _command(eval_dir, method),
             "folder": str(eval_dir.relative_to(root)) if eval_dir.is_relative_to(root) else str(eval_dir),
             "episodes": int(len(pd.read_parquet(eval_dir / "episodes.parquet"))),
             "paired": paired_rows(eval_dir, method),
