@@ -141,7 +141,8 @@ def ship(name: str, method: str, root: Path, eval_dir: Path | None = None) -> Pa
         "chosen_by_validation": read_checkpoint_record(checkpoint),
         "evaluation": {
             "command": _command(eval_dir, method),
-            "folder": str(eval_dir.relative_to(root)) if eval_dir.is_relative_to(root) else str(eval_dir),
+            # no machine path in a shipped file: the folder under the root, else its name
+            "folder": str(eval_dir.relative_to(root)) if eval_dir.is_relative_to(root) else eval_dir.name,
             "episodes": int(len(pd.read_parquet(eval_dir / "episodes.parquet"))),
             "paired": paired_rows(eval_dir, method),
         },

@@ -95,6 +95,8 @@ class RunSettings:
         from rlpomcp.rl.reward import DEFAULT_STATS_PATH, RewardStats
 
         env = EnvConfig.from_dict(dict(env_config))
+        # the control cache is where this machine kept control episodes, not a setting of the episodes
+        env = replace(env, reward=replace(env.reward, cache=""))
         stats_path = Path(env.reward_stats) if env.reward_stats else DEFAULT_STATS_PATH
         stats = RewardStats.load(env.reward_stats or None)
         return cls(

@@ -56,7 +56,8 @@ def test_full_size_runs_every_held_out_glider_window_counted_from_the_split():
     assert SIZES["full"][0][0] == EnvironmentSize("ocean-ctd", ALL_WORLDS, 2)
     for spec in ("ocean-ctd", "lake-chlorophyll"):
         assert sizes[spec].worlds == len(list_windows(spec, "test")) > 0
-    assert sizes["ocean-ctd"].seeds >= 2 and sizes["lake-chlorophyll"].seeds >= 3
+    # lake: every held-out window (166 today) once, more units than the paper size's 5 windows x 3 seeds
+    assert sizes["ocean-ctd"].seeds >= 2 and sizes["lake-chlorophyll"].seeds >= 1
     for spec in ("bay-camera:srtm", "bay-camera:topobathy", "light-field"):
         assert sizes[spec].worlds >= 10
     narrowed = {e.spec: e.worlds for e in EvalConfig(size="full", worlds=3).environment_sizes()}
