@@ -2,7 +2,7 @@
 
 The commands are read from the README's code blocks (so an edit of the README is what gets tested) and run
 in a fresh-clone stand-in: a temporary folder with the checkout's ``Makefile``, ``pyproject.toml``,
-``tune_configs/`` and ``.venv`` linked in, and nothing else, so that ``runs/``, ``mlruns/`` and the corpus
+``tune_configs/``, ``tests/`` (the real files the README ingests) and ``.venv`` linked in, and nothing else, so that ``runs/``, ``mlruns/`` and the corpus
 store ``corpus/`` land there (``RLPOMCP_STORE`` is unset for them). ``PYTHONPATH`` names this checkout, so
 ``.venv/bin/rlpomcp`` runs the code under test even where several checkouts share one virtual environment.
 
@@ -11,8 +11,8 @@ What the test adds to a command, each for a stated reason:
 * ``make`` gets ``-o .venv/.installed``: the test never reinstalls the environment it runs in (``make test``
   installed it already);
 * the inputs a user brings are put in the folder first: ``my_raster.npy`` (matplotlib's real topobathy
-  sample) and ``my_glider.nc`` (the real VOTO glider file of ``tests/data/real`` under the id
-  ``my_glider``, since its own id is a shipped deployment's);
+  sample) and ``my_glider.nc`` (the first 80 % of the real VOTO glider file of ``tests/data/real`` under
+  the id ``my_glider``: the whole file is a shipped deployment, which the store refuses to take twice);
 * ``data fetch --server ioos-gliders`` talks to the tests' loopback ERDDAP (real whoi_406 rows) instead of
   the preset's server: nothing downloads at test time;
 * a ``deploy`` line gets a robot on its stdin and stdout: the simulated robot of ``sim-robot``;
@@ -103,12 +103,15 @@ def clone(tmp_path_factory):
     from matplotlib import cbook
 
     folder = tmp_path_factory.mktemp("clone")
-    for name in ("Makefile", "pyproject.toml", "tune_configs", ".venv"):
+    for name in ("Makefile", "pyproject.toml", "tune_configs", ".venv", "tests"):
         (folder / name).symlink_to(REPO / name)
     with cbook.get_sample_data("topobathy.npz") as data:
         np.save(folder / "my_raster.npy", np.asarray(data["topo"], dtype=np.float64)[::-1])
+    # the first 80 % of a shipped real deployment's rows, under an id the corpus lacks: whole, the store
+    # would refuse it as a copy of the shipped one
     voto = xr.open_dataset(REPO / "tests" / "data" / "real" / "voto_nrt.nc")
-    voto.attrs |= {"id": "my_glider", "title": "my_glider"}  # a deployment the shipped corpus lacks
+    voto = voto.isel(time=slice(0, int(0.8 * voto.sizes["time"])))
+    voto.attrs |= {"id": "my_glider", "title": "my_glider"}
     voto.to_netcdf(folder / "my_glider.nc")
     env = {
         k: v

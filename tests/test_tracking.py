@@ -76,7 +76,8 @@ def test_a_copied_store_serves_its_artifacts_from_its_new_place(tmp_path):
     assert client.get_experiment(experiment_id).artifact_location == (new / "mlruns" / "artifacts").as_uri()
 
 
-def test_mlflow_ui_lists_each_experiment_with_its_runs_table_address(tmp_path, capsys):
+def test_mlflow_ui_lists_each_experiment_with_its_runs_table_address(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)  # MLflow's set_tracking_uri leaves it set
     uri = _store(tmp_path)
     experiment_id, _ = _run_with_artifact(uri, tmp_path)
     capsys.readouterr()
@@ -123,4 +124,5 @@ def test_a_trials_algorithm_config_becomes_parameters_under_rllibs_names():
         "policies": '["default_policy"]',
         "module_class": "rlpomcp.rl.modules.mlp.MLPModule",
         "model_config/hiddens": "[32]",  # the module's typed config, defaults filled in
+        "model_config/action_dist": "gaussian",
     }
