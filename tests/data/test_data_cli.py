@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import socket
 from pathlib import Path
@@ -408,9 +409,16 @@ def test_the_readme_ingest_examples_run_as_written(
         for line in text.splitlines()
         if line.startswith(".venv/bin/rlpomcp data ingest tests/data/real/")
     ]
-    assert len(commands) == 4
+    assert len(commands) == 3
     codes = [main([*argv, "--store", str(store)]) for argv in commands]
-    assert codes == [0, 0, 0, 2]
+    assert codes == [0, 0, 0]
+    # the README's prose: the same files again under another id are refused
+    again = re.search(r"\(`data ingest (tests/data/real/\S+)\s+--cache (\S+) --as rosie-again`\)", text)
+    assert again is not None
+    assert (
+        main(["data", "ingest", again[1], "--cache", again[2], "--as", "rosie-again", "--store", str(store)])
+        == 2
+    )
     landed = set(CorpusStore(store).load_manifest().datasets)
     assert {"rosie_713-20190620T0623", "sea019-M54", "osu684-20250208T0615"} <= landed
     assert "rosie-again" not in landed
