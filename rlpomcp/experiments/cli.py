@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -174,10 +175,11 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             print(f"{t.method} seed={t.seed}: {state}")
             if t.validation:
                 it, steps, p = max(t.validation, key=lambda v: (v[2].paired_change, v[0]))
+                finite = math.isfinite(p.ci_low) and math.isfinite(p.ci_high)
+                ci = f"[{p.ci_low:+.1f}, {p.ci_high:+.1f}]" if finite else "[n/a: too few windows]"
                 print(
                     f"  chosen by validation: iteration {it} ({steps} env steps), {p.paired_change:+.1f} % "
-                    f"vs the control [{p.ci_low:+.1f}, {p.ci_high:+.1f}] on {int(p.windows)} training-side "
-                    "windows"
+                    f"vs the control {ci} on {int(p.windows)} training-side windows"
                 )
         if any(t.validation for t in report.trials):
             print(f"validation:  {report.experiment_dir / 'validation.png'}")
