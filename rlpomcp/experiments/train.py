@@ -77,18 +77,18 @@ def learner_threads(scale: ScaleConfig) -> int:
 
 class ThreadedPPOTorchLearner(PPOTorchLearner):
     """PPO's torch learner with ``learner_config_dict["torch_threads"]`` intra-op threads (0: unchanged),
-    capped at the CPUs of its machine, and the GNN's k-NN graph computed once per train batch
-    (:class:`rlpomcp.rl.modules.gnn.KNNColumn`)."""
+    capped at the CPUs of its machine, and for the GNN its k-NN graph computed once per train batch and its
+    GMMConv layers on those threads (:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner`)."""
 
     def build(self) -> None:
         """Set the threads, build as PPO does, then add the GNN's once-per-batch k-NN column."""
-        from rlpomcp.rl.modules.gnn import add_knn_column
+        from rlpomcp.rl.modules.gnn import prepare_gnn_learner
 
         threads = int(self.config.learner_config_dict.get("torch_threads", 0))
         if threads > 0:
             torch.set_num_threads(min(threads, os.cpu_count() or threads))
         super().build()
-        add_knn_column(self)
+        prepare_gnn_learner(self)
 
 
 #: Tag of the overlapped mode's train-batch request to the env runners (RLlib's async request bookkeeping).

@@ -307,3 +307,117 @@ def test_gaussian_weights_kernel_equals_torch_ops_and_passes_gradcheck():
     for a, b in zip(got_grads, torch.autograd.grad(want, (mu, inv), grad), strict=True):
         assert torch.allclose(a, b, rtol=1e-10, atol=1e-12)
     assert torch.autograd.gradcheck(lambda m, i: GaussianWeights.apply(e, m, i, scale), (mu, inv))
+
+
+def _reference_relu_conv(x, nbr, weight, gmat, root_w, bias):
+    return torch.relu(_reference_conv(x, nbr, weight, gmat, root_w, bias))
+
+
+@pytest.mark.parametrize("threads", [1, 2, 3])
+@pytest.mark.parametrize("relu", [False, True])
+@pytest.mark.parametrize(("K", "F"), [(3, 1), (2, 2), (3, 5)])
+def test_gmm_conv_on_layer_threads_with_a_fused_relu_equals_torch_ops(threads, relu, K, F):
+    """Output and every gradient in float64 over several node blocks, on 1-3 layer threads, with and without
+    the fused ReLU; ``F = 1`` and ``(K, F) = (2, 2)`` take the narrow node-by-node kernels (the first layer's
+    one channel), ``F = 5`` the blocked matmuls."""
+    from rlpomcp.rl.modules.gmm import BLOCK_NODES, NARROW_WIDTH, GMMConvFunction
+    from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    assert ((K + 1) * F <= NARROW_WIDTH) == (F < 5)
+    n = 2 * BLOCK_NODES + 37
+    inputs = _conv_inputs(n, 6, K, F, 4, seed=10 * K + F)
+    grad = torch.randn(n, 4, dtype=torch.float64, generator=torch.Generator().manual_seed(9))
+    diff = [t for t in inputs if t.requires_grad]
+    reference = _reference_relu_conv if relu else _reference_conv
+    want = reference(*inputs)
+    with using_layer_threads(threads):
+        got = GMMConvFunction.apply(*inputs, relu)
+        got_grads = torch.autograd.grad(got, diff, grad)
+    assert torch.allclose(got, want, rtol=1e-12, atol=1e-12)
+    if relu:
+        assert (got == 0).any() and (got > 0).any()
+    for a, b in zip(got_grads, torch.autograd.grad(want, diff, grad), strict=True):
+        assert torch.allclose(a, b, rtol=1e-12, atol=1e-11)
+
+
+def test_gmm_conv_on_two_threads_repeats_itself_and_matches_one_thread():
+    """A given thread count gives the same answer every time; another count differs by rounding only."""
+    from rlpomcp.rl.modules.gmm import GMMConvFunction
+    from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    x, nbr, weight, gmat, root_w, bias = (
+        t.detach().float().requires_grad_(t.is_floating_point()) if t.is_floating_point() else t
+        for t in _conv_inputs(5000, 6, 3, 16, 8, seed=4)
+    )
+
+    def run() -> list[torch.Tensor]:
+        out = GMMConvFunction.apply(x, nbr, weight, gmat, root_w, bias, True)
+        return [out, *torch.autograd.grad(out.sum(), (x, weight, gmat, root_w, bias))]
+
+    with using_layer_threads(2):
+        first, again = run(), run()
+    with using_layer_threads(1):
+        one = run()
+    for a, b, c in zip(first, again, one, strict=True):
+        assert torch.equal(a, b)
+        assert torch.allclose(a, c, rtol=1e-4, atol=1e-4)
+
+
+def test_layer_threads_restore_torch_threads_and_split_nodes_evenly():
+    from rlpomcp.rl.modules.parallel import layer_threads, ranges, using_layer_threads
+
+    assert ranges(10, 3) == [(0, 3), (3, 6), (6, 10)]
+    assert ranges(2, 4) == [(0, 1), (1, 2)] and ranges(0, 2) == [(0, 0)]
+    before = torch.get_num_threads()
+    with using_layer_threads(2):
+        assert layer_threads() == 2 and torch.get_num_threads() == 1
+    assert layer_threads() == 1 and torch.get_num_threads() == before
+
+
+def test_gaussian_weights_on_two_threads_equal_one_thread():
+    from rlpomcp.rl.modules.gmm import GaussianWeights
+    from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    gen = torch.Generator().manual_seed(1)
+    e = torch.randn(1001, 3, dtype=torch.float64, generator=gen)
+    scale = torch.rand(1001, dtype=torch.float64, generator=gen)
+    mu = torch.randn(3, 3, dtype=torch.float64, generator=gen, requires_grad=True)
+    inv = (torch.rand(3, 3, dtype=torch.float64, generator=gen) + 0.1).requires_grad_(True)
+    grad = torch.randn(1001, 3, dtype=torch.float64, generator=gen)
+    runs = []
+    for threads in (1, 2):
+        with using_layer_threads(threads):
+            out = GaussianWeights.apply(e, mu, inv, scale)
+            runs.append([out, *torch.autograd.grad(out, (mu, inv), grad)])
+    assert torch.equal(runs[0][0], runs[1][0])
+    for a, b in zip(runs[0][1:], runs[1][1:], strict=True):
+        assert torch.allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def test_dense_gmm_conv_with_fused_relu_equals_relu_of_pyg_gmm_conv():
+    pyg, dense = _pyg_and_dense_gmm(5, 3)
+    pos = torch.rand(3, 12, 3) * 4
+    mask = torch.rand(3, 12) > 0.2
+    nbr, valid, offset, _ = knn_neighbours(pos, mask, k=6)
+    edge_index, edge_attr, _ = knn_graph_batch(pos, mask, k=6)
+    x = torch.randn(len(nbr), 5)
+    expected = torch.relu(pyg(x, edge_index, edge_attr))
+    assert torch.allclose(dense(x, nbr, valid, offset, relu=True), expected, atol=1e-5, rtol=1e-5)
+
+
+def test_knn_compaction_kernel_equals_the_torch_ops():
+    """The CPU kernel and the torch formula (used off the CPU) give the same slots, validity, offsets and
+    graph ids, empty and tiny graphs included."""
+    from rlpomcp.rl.modules.gnn import _compact_cpu, _compact_torch, knn_local
+
+    rng = np.random.default_rng(5)
+    pos = torch.tensor(rng.integers(0, 20, (9, 16, 3)) / 10.0, dtype=torch.float32)
+    mask = torch.tensor(rng.random((9, 16)) > 0.4)
+    mask[0] = False
+    mask[1] = False
+    mask[1, 3] = True
+    mask[2, :2] = True
+    mask[2, 2:] = False
+    local = knn_local(pos, mask, 6)
+    for a, b in zip(_compact_cpu(pos, mask, local), _compact_torch(pos, mask, local), strict=True):
+        assert a.dtype == b.dtype and torch.equal(a, b)

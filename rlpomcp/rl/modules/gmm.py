@@ -15,9 +15,10 @@ equal up to float rounding.
 On the CPU the layer is :class:`GMMConvFunction`: numba kernels for the neighbour sum ``sum_j w_K(e_ij)
 x_j`` (reading ``x_j`` in place, both gradients in one pass over the edges; the gather, the batched
 ``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter they replace were ~42 % of an SGD
-step), and the sum and its matmul with ``g`` done block by block so that their intermediates stay in
-cache. The Gaussian weights are :class:`GaussianWeights`, a vectorised pass. Elsewhere (a GPU) both are
-the same formulas in torch ops.
+step), written beside ``x_i`` into one matmul input per block of nodes so that the root term and the
+neighbour term are one product, in cache; the ReLU after the layer can be fused into its blocks; the node
+ranges run side by side on the layer threads (:mod:`rlpomcp.rl.modules.parallel`). The Gaussian weights
+are :class:`GaussianWeights`, a vectorised pass. Elsewhere (a GPU) both are the same formulas in torch ops.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ import torch
 from torch import nn
 from torch.nn import functional
 
+from rlpomcp.rl.modules.parallel import layer_threads, ranges, run_ranges, scratch
+
 #: PyG's guard against a zero ``sigma``.
 _EPS = 1e-15
 
@@ -41,52 +44,85 @@ _FAST = {"reassoc", "contract", "nsz", "arcp", "afn"}
 
 
 @nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
-def _mix_forward(x: np.ndarray, nbr: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
-    """``out[i, c] = sum_j w[i, j, c] x[nbr[i, j]]`` for every row ``i`` of ``nbr`` (a block of the nodes).
+def _gather(x: np.ndarray, nbr: np.ndarray, w: np.ndarray, lo: int, out: np.ndarray, zero: Any) -> None:
+    """A block's matmul input: ``out[i, 0] = x[lo + i]`` (the root term's) and ``out[i, 1 + c] = sum_j
+    w[i, j, c] x[nbr[i, j]]`` for the block's rows ``i`` (node ``lo + i``). ``zero`` is a 0 of the data's
+    dtype.
 
-    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(b, k)``, ``w`` ``(b, k, K)``, ``out`` ``(b, K, F)``.
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(b, k)``, ``w`` ``(b, k, K)``, ``out`` ``(b, K + 1, F)``.
     """
     k, K, F = nbr.shape[1], w.shape[2], x.shape[1]
     for i in range(nbr.shape[0]):
-        oi = out[i]
-        oi[:] = 0.0
+        oi, xi = out[i], x[lo + i]
+        for f in range(F):
+            oi[0, f] = xi[f]
+        for c in range(1, K + 1):
+            for f in range(F):
+                oi[c, f] = zero
         for j in range(k):
             xs = x[nbr[i, j]]
             for c in range(K):
-                wc = w[i, j, c]
-                oc = oi[c]
+                wc, oc = w[i, j, c], oi[c + 1]
                 for f in range(F):
                     oc[f] += wc * xs[f]
 
 
 @nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
-def _mix_backward(
+def _gather3(x: np.ndarray, nbr: np.ndarray, w: np.ndarray, lo: int, out: np.ndarray, zero: Any) -> None:
+    """:func:`_gather` for ``K = 3`` (the paper's kernel size): each neighbour's row read once for the three
+    sums."""
+    k, F = nbr.shape[1], x.shape[1]
+    for i in range(nbr.shape[0]):
+        oi, xi = out[i], x[lo + i]
+        r, m0, m1, m2 = oi[0], oi[1], oi[2], oi[3]
+        for f in range(F):
+            r[f] = xi[f]
+            m0[f] = zero
+            m1[f] = zero
+            m2[f] = zero
+        for j in range(k):
+            xs = x[nbr[i, j]]
+            w0, w1, w2 = w[i, j, 0], w[i, j, 1], w[i, j, 2]
+            for f in range(F):
+                v = xs[f]
+                m0[f] += w0 * v
+                m1[f] += w1 * v
+                m2[f] += w2 * v
+
+
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _scatter(
     x: np.ndarray,
     nbr: np.ndarray,
     w: np.ndarray,
     g: np.ndarray,
+    lo: int,
     gx: np.ndarray,
     gw: np.ndarray,
     want_x: bool,
     zero: Any,
 ) -> None:
-    """Gradients of :func:`_mix_forward` for the output gradient ``g`` of a block of nodes:
-    ``gw[i, j, c] = <g[i, c], x[nbr[i, j]]>`` and, if ``want_x``, ``gx[s] += sum_c w[i, j, c] g[i, c]`` for
-    every edge ``s = nbr[i, j]`` (``gx`` is added to: it holds every node, ``nbr`` indexes it). ``zero`` is
-    a 0 of the arrays' dtype: the dot products accumulate in it (a float64 accumulator over float32 data
-    would convert every term and halve the vector width).
+    """Gradients of :func:`_gather` for the gradient ``g`` of its output: ``gw[i, j, c] = <g[i, 1 + c],
+    x[nbr[i, j]]>`` and, if ``want_x``, ``gx[lo + i] += g[i, 0]`` and ``gx[s] += sum_c w[i, j, c]
+    g[i, 1 + c]`` for every edge ``s = nbr[i, j]`` (``gx`` is added to: it holds every node). The dot
+    products accumulate in ``zero``, a 0 of the data's dtype (a float64 accumulator over float32 data would
+    convert every term and halve the vector width).
 
     Shapes: ``x`` and ``gx`` ``(n, F)``, ``nbr`` ``(b, k)``, ``w`` and ``gw`` ``(b, k, K)``, ``g``
-    ``(b, K, F)``.
+    ``(b, K + 1, F)``.
     """
     k, K, F = nbr.shape[1], w.shape[2], x.shape[1]
     for i in range(nbr.shape[0]):
         gi = g[i]
+        if want_x:
+            gxi, gr = gx[lo + i], gi[0]
+            for f in range(F):
+                gxi[f] += gr[f]
         for j in range(k):
             s = nbr[i, j]
             xs = x[s]
             for c in range(K):
-                gc = gi[c]
+                gc = gi[c + 1]
                 acc = zero
                 for f in range(F):
                     acc += gc[f] * xs[f]
@@ -94,28 +130,32 @@ def _mix_backward(
             if want_x:
                 gxs = gx[s]
                 for c in range(K):
-                    wc = w[i, j, c]
-                    gc = gi[c]
+                    wc, gc = w[i, j, c], gi[c + 1]
                     for f in range(F):
                         gxs[f] += wc * gc[f]
 
 
 @nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
-def _mix_backward3(
+def _scatter3(
     x: np.ndarray,
     nbr: np.ndarray,
     w: np.ndarray,
     g: np.ndarray,
+    lo: int,
     gx: np.ndarray,
     gw: np.ndarray,
     want_x: bool,
     zero: Any,
 ) -> None:
-    """:func:`_mix_backward` for ``K = 3`` (the paper's kernel size): the three dot products and the input
-    gradient's update in one pass over each edge's channels (~1.6x the general loop's speed)."""
+    """:func:`_scatter` for ``K = 3``: the three dot products and the input gradient's update in one pass
+    over each edge's channels (~1.6x the general loop's speed)."""
     k, F = nbr.shape[1], x.shape[1]
     for i in range(nbr.shape[0]):
-        g0, g1, g2 = g[i, 0], g[i, 1], g[i, 2]
+        gr, g0, g1, g2 = g[i, 0], g[i, 1], g[i, 2], g[i, 3]
+        if want_x:
+            gxi = gx[lo + i]
+            for f in range(F):
+                gxi[f] += gr[f]
         for j in range(k):
             s = nbr[i, j]
             xs, gxs = x[s], gx[s]
@@ -137,27 +177,155 @@ def _mix_backward3(
             gw[i, j, 0], gw[i, j, 1], gw[i, j, 2] = a0, a1, a2
 
 
-#: Nodes per block of :class:`GMMConvFunction`: a block's ``(nodes, K F)`` neighbour sum (1.5 MB at
-#: ``K F = 192``) and its gradient stay in a core's L2 cache (2 MB here) between the kernel and the matmul.
-#: Measured on a 13,232-node minibatch, one 64-channel layer forward and backward: 27.4 ms unblocked,
-#: 22.3 ms in blocks of 1,024 nodes, 21.9 ms of 2,048, 23.9 ms of 4,096.
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _narrow_forward(
+    x: np.ndarray,
+    nbr: np.ndarray,
+    w: np.ndarray,
+    wcat: np.ndarray,
+    bias: np.ndarray,
+    lo: int,
+    out: np.ndarray,
+    relu: bool,
+    zero: Any,
+) -> None:
+    """The whole layer for a narrow input (``(K + 1) F <=`` :data:`NARROW_WIDTH`, the first layer's one
+    channel): ``out[i] = bias + [x_i, mix_i] @ wcat`` node by node (then its ReLU if ``relu``), where a
+    matmul with an inner dimension of 4 would run far below its rate.
+
+    Shapes: ``x`` ``(n, F)``, ``nbr`` ``(b, k)``, ``w`` ``(b, k, K)``, ``wcat`` ``((K + 1) F, M)``,
+    ``bias`` ``(M,)``, ``out`` ``(b, M)`` (the block's rows).
+    """
+    k, K, F, M = nbr.shape[1], w.shape[2], x.shape[1], wcat.shape[1]
+    xm = np.empty(wcat.shape[0], dtype=x.dtype)
+    for i in range(nbr.shape[0]):
+        for f in range(F):
+            xm[f] = x[lo + i, f]
+        for q in range(F, xm.shape[0]):
+            xm[q] = zero
+        for j in range(k):
+            s = nbr[i, j]
+            for c in range(K):
+                wc = w[i, j, c]
+                for f in range(F):
+                    xm[F + c * F + f] += wc * x[s, f]
+        oi = out[i]
+        for m in range(M):
+            oi[m] = bias[m]
+        for q in range(xm.shape[0]):
+            v, wq = xm[q], wcat[q]
+            for m in range(M):
+                oi[m] += v * wq[m]
+        if relu:
+            for m in range(M):
+                oi[m] = max(oi[m], zero)
+
+
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _narrow_backward(
+    x: np.ndarray,
+    nbr: np.ndarray,
+    w: np.ndarray,
+    wcat: np.ndarray,
+    g: np.ndarray,
+    lo: int,
+    gx: np.ndarray,
+    gw: np.ndarray,
+    gwcat: np.ndarray,
+    want_x: bool,
+    zero: Any,
+) -> None:
+    """Gradients of :func:`_narrow_forward` for the output gradient ``g`` of a block's rows: ``gwcat +=
+    [x_i, mix_i]^T g_i``, ``gw`` and (if ``want_x``) ``gx`` as in :func:`_scatter` (both added to but
+    ``gw``).
+
+    Shapes: as :func:`_narrow_forward`; ``g`` ``(b, M)``, ``gx`` ``(n, F)``, ``gw`` ``(b, k, K)``,
+    ``gwcat`` ``((K + 1) F, M)``.
+    """
+    k, K, F, M = nbr.shape[1], w.shape[2], x.shape[1], wcat.shape[1]
+    Q = wcat.shape[0]
+    xm = np.empty(Q, dtype=x.dtype)
+    gxm = np.empty(Q, dtype=x.dtype)
+    for i in range(nbr.shape[0]):
+        for f in range(F):
+            xm[f] = x[lo + i, f]
+        for q in range(F, Q):
+            xm[q] = zero
+        for j in range(k):
+            s = nbr[i, j]
+            for c in range(K):
+                wc = w[i, j, c]
+                for f in range(F):
+                    xm[F + c * F + f] += wc * x[s, f]
+        gi = g[i]
+        for q in range(Q):
+            v, wq, gq = xm[q], wcat[q], gwcat[q]
+            acc = zero
+            for m in range(M):
+                gq[m] += v * gi[m]
+                acc += gi[m] * wq[m]
+            gxm[q] = acc
+        if want_x:
+            for f in range(F):
+                gx[lo + i, f] += gxm[f]
+        for j in range(k):
+            s = nbr[i, j]
+            for c in range(K):
+                acc = zero
+                for f in range(F):
+                    acc += gxm[F + c * F + f] * x[s, f]
+                gw[i, j, c] = acc
+                if want_x:
+                    wc = w[i, j, c]
+                    for f in range(F):
+                        gx[s, f] += wc * gxm[F + c * F + f]
+
+
+@nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
+def _relu_grad(g: np.ndarray, out: np.ndarray, dst: np.ndarray, g_bias: np.ndarray, zero: Any) -> None:
+    """The gradient through a ReLU whose output is ``out``: ``dst = g`` where ``out > 0``, else ``zero``
+    (a 0 of the data's dtype), and its column sums added to ``g_bias`` (the bias's gradient).
+
+    Shapes: ``g``, ``out``, ``dst`` ``(b, M)``, ``g_bias`` ``(M,)``.
+    """
+    for i in range(g.shape[0]):
+        gi, oi, di = g[i], out[i], dst[i]
+        for m in range(g.shape[1]):
+            v = gi[m] if oi[m] > zero else zero
+            di[m] = v
+            g_bias[m] += v
+
+
+#: Nodes per block of :class:`GMMConvFunction`: a block's ``(nodes, (K + 1) F)`` matmul input and its
+#: gradient are written by a kernel and read by a matmul at once, while they are still in cache.
 BLOCK_NODES = 2048
+#: Widest matmul input ``(K + 1) F`` the layer computes node by node (:func:`_narrow_forward`) instead.
+NARROW_WIDTH = 8
 
 
 class GMMConvFunction(torch.autograd.Function):
-    """One GMMConv layer on the CPU: ``x root_w^T + bias + mix(x).reshape(n, K F) @ gmat``, where
-    ``mix(x)[i, c] = sum_j weight[i, j, c] x[nbr[i, j]]``, computed block by block of :data:`BLOCK_NODES`.
+    """One GMMConv layer on the CPU: ``[x, mix(x)] @ [root_w^T; gmat] + bias``, where ``mix(x)[i, c] =
+    sum_j weight[i, j, c] x[nbr[i, j]]``, computed block by block of :data:`BLOCK_NODES` nodes, the node
+    ranges of :func:`~rlpomcp.rl.modules.parallel.run_ranges` side by side on the layer threads.
 
-    Why blocks: unblocked, the ``(n, K F)`` neighbour sum and its gradient (10 MB each for a 13,000-node
-    minibatch) went to memory between the kernels and the matmuls, which ran at about half their in-cache
-    rate (MKL_VERBOSE: 5.97 vs 2.58 ms for the same product). In blocks each stays in cache; the backward
-    recomputes a block's sum (cheaper than keeping and re-reading it). The neighbour sum's kernels read
-    ``x_j`` in place (no ``(n, k, F)`` gathered copy) and its backward forms both gradients in one pass over
-    the edges (no scatter-add). The kernels run on the calling thread; the matmuls on torch's intra-op
-    threads.
+    Why this shape: the root term shares the neighbour sum's matmul (one ``(b, (K + 1) F) x ((K + 1) F, M)``
+    product per block forward, two backward, instead of two and four products with smaller inner
+    dimensions); in blocks, a block's matmul input and its gradient stay in cache between the kernel that
+    writes it and the matmul that reads it (unblocked, the ``(n, K F)`` intermediates of a 13,000-node
+    minibatch went to memory and the products ran at about half their in-cache rate); the backward
+    recomputes a block's input (cheaper than keeping and re-reading it). The kernels read ``x_j`` in place
+    (no ``(n, k, F)`` gathered copy) and the backward forms both gradients in one pass over the edges (no
+    scatter-add); each range adds its input gradient and its weight gradient to buffers of its own, summed
+    in range order at the end. A narrow input (``(K + 1) F <=`` :data:`NARROW_WIDTH`: the first layer's
+    one channel) is one kernel node by node, forward and backward, whose products
+    ``torch.utils.flop_counter`` does not see (~0.2 % of the paper GNN's matmul work).
     Accumulating products are written ``torch.addmm(a, b, c, out=a)``, not ``a.addmm_(b, c)``:
     ``torch.utils.flop_counter`` (the roofline's work count, :mod:`rlpomcp.experiments.roofline`) does
     not count ``addmm_``.
+
+    With ``relu`` the layer's ReLU is applied to each block as it is written, and its gradient taken block by
+    block in the backward (one pass over the output and its gradient fewer each way, and on the layer
+    threads).
 
     Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)`` int64, ``weight`` ``(n, k, K)``, ``gmat`` ``(K F, M)``,
     ``root_w`` ``(M, F)``, ``bias`` ``(M,)`` -> ``(n, M)``.
@@ -172,44 +340,101 @@ class GMMConvFunction(torch.autograd.Function):
         gmat: torch.Tensor,
         root_w: torch.Tensor,
         bias: torch.Tensor,
+        relu: bool = False,
     ) -> torch.Tensor:
         x, nbr, weight = x.detach().contiguous(), nbr.contiguous(), weight.detach().contiguous()
-        gmat, root_w = gmat.detach(), root_w.detach()
-        n, F, K = x.shape[0], x.shape[1], weight.shape[2]
-        out = torch.addmm(bias.detach(), x, root_w.t())
-        block = x.new_empty((min(BLOCK_NODES, n), K * F))
-        xa, na, wa = x.numpy(), nbr.numpy(), weight.numpy()
-        for lo in range(0, n, BLOCK_NODES):
-            hi = min(lo + BLOCK_NODES, n)
-            mixed = block[: hi - lo]
-            _mix_forward(xa, na[lo:hi], wa[lo:hi], mixed.view(hi - lo, K, F).numpy())
-            rows = out[lo:hi]
-            torch.addmm(rows, mixed, gmat, out=rows)
-        ctx.save_for_backward(x, nbr, weight, gmat, root_w)
+        wcat = torch.cat([root_w.detach().t(), gmat.detach()]).to(x.dtype).contiguous()
+        bias = bias.detach().to(x.dtype).contiguous()
+        n, F, K, M = x.shape[0], x.shape[1], weight.shape[2], wcat.shape[1]
+        out = x.new_empty((n, M))
+        xa, na, wa, oa = x.numpy(), nbr.numpy(), weight.numpy(), out.numpy()
+        zero = xa.dtype.type(0)
+        gather = _gather3 if K == 3 else _gather
+
+        def part(_: int, lo: int, hi: int) -> None:
+            if (K + 1) * F <= NARROW_WIDTH:
+                _narrow_forward(
+                    xa, na[lo:hi], wa[lo:hi], wcat.numpy(), bias.numpy(), lo, oa[lo:hi], relu, zero
+                )
+                return
+            block = scratch("input", (min(BLOCK_NODES, hi - lo), K + 1, F), x.dtype)
+            for blo in range(lo, hi, BLOCK_NODES):
+                bhi = min(blo + BLOCK_NODES, hi)
+                xm = block[: bhi - blo]
+                gather(xa, na[blo:bhi], wa[blo:bhi], blo, xm.numpy(), zero)
+                rows = out[blo:bhi]
+                torch.addmm(bias, xm.view(bhi - blo, -1), wcat, out=rows)
+                if relu:
+                    rows.clamp_min_(0)
+
+        run_ranges(part, n)
+        ctx.save_for_backward(x, nbr, weight, wcat, out if relu else out.new_empty(0))
+        ctx.relu = relu
         return out
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, None, torch.Tensor, ...]:
-        x, nbr, weight, gmat, root_w = ctx.saved_tensors
-        want_x = bool(ctx.needs_input_grad[0])
+        x, nbr, weight, wcat, out = ctx.saved_tensors
+        want_x, relu = bool(ctx.needs_input_grad[0]), ctx.relu
         grad = grad.contiguous()
-        n, F, K = x.shape[0], x.shape[1], weight.shape[2]
-        g_gmat, g_weight = torch.zeros_like(gmat), torch.empty_like(weight)
-        g_x = torch.zeros_like(x) if want_x else x.new_empty((0, F))
-        block, g_block = x.new_empty((2, min(BLOCK_NODES, n), K * F)).unbind(0)
-        xa, na, wa, gwa, gxa = x.numpy(), nbr.numpy(), weight.numpy(), g_weight.numpy(), g_x.numpy()
-        kernel, zero = (_mix_backward3 if K == 3 else _mix_backward), xa.dtype.type(0)
-        for lo in range(0, n, BLOCK_NODES):
-            hi = min(lo + BLOCK_NODES, n)
-            mixed, g_mixed, rows = block[: hi - lo], g_block[: hi - lo], grad[lo:hi]
-            _mix_forward(xa, na[lo:hi], wa[lo:hi], mixed.view(hi - lo, K, F).numpy())
-            torch.addmm(g_gmat, mixed.t(), rows, out=g_gmat)
-            torch.mm(rows, gmat.t(), out=g_mixed)
-            g_rows = g_mixed.view(hi - lo, K, F).numpy()
-            kernel(xa, na[lo:hi], wa[lo:hi], g_rows, gxa, gwa[lo:hi], want_x, zero)
-        if want_x:
-            torch.addmm(g_x, grad, root_w, out=g_x)
-        return (g_x if want_x else None), None, g_weight, g_gmat, grad.t() @ x, grad.sum(0)
+        n, F, K, M = x.shape[0], x.shape[1], weight.shape[2], wcat.shape[1]
+        g_weight = torch.empty_like(weight)
+        parts = len(ranges(n, layer_threads()))
+        g_xs: list[torch.Tensor] = [x.new_empty((0, F))] * parts
+        g_wcats = [torch.zeros_like(wcat) for _ in range(parts)]
+        g_biases = [x.new_zeros(M) for _ in range(parts)]
+        xa, na, wa, gwa = x.numpy(), nbr.numpy(), weight.numpy(), g_weight.numpy()
+        zero = xa.dtype.type(0)
+        gather, scatter = (_gather3, _scatter3) if K == 3 else (_gather, _scatter)
+
+        def part(p: int, lo: int, hi: int) -> None:
+            if want_x:
+                g_xs[p] = torch.zeros_like(x)  # written by this range's thread, first touched there
+            gx, gwcat, g_bias = g_xs[p].numpy(), g_wcats[p], g_biases[p].numpy()
+            size = (min(BLOCK_NODES, hi - lo), K + 1, F)
+            g_out = scratch("relu", (size[0], M), x.dtype) if relu else None
+            narrow = (K + 1) * F <= NARROW_WIDTH
+            if not narrow:
+                block, g_block = scratch("input", size, x.dtype), scratch("grad", size, x.dtype)
+            for blo in range(lo, hi, BLOCK_NODES):
+                bhi = min(blo + BLOCK_NODES, hi)
+                rows = grad[blo:bhi]
+                if relu:
+                    rows = g_out[: bhi - blo]
+                    _relu_grad(grad[blo:bhi].numpy(), out[blo:bhi].numpy(), rows.numpy(), g_bias, zero)
+                if narrow:
+                    _narrow_backward(
+                        xa, na[blo:bhi], wa[blo:bhi], wcat.numpy(), rows.numpy(), blo, gx, gwa[blo:bhi],
+                        gwcat.numpy(), want_x, zero,
+                    )  # fmt: skip
+                    continue
+                xm, gxm = block[: bhi - blo], g_block[: bhi - blo]
+                gather(xa, na[blo:bhi], wa[blo:bhi], blo, xm.numpy(), zero)
+                torch.addmm(gwcat, xm.view(bhi - blo, -1).t(), rows, out=gwcat)
+                torch.mm(rows, wcat.t(), out=gxm.view(bhi - blo, -1))
+                scatter(xa, na[blo:bhi], wa[blo:bhi], gxm.numpy(), blo, gx, gwa[blo:bhi], want_x, zero)
+
+        run_ranges(part, n)
+        g_x, g_wcat, g_bias = g_xs[0], g_wcats[0], g_biases[0]
+        for more_w, more_b in zip(g_wcats[1:], g_biases[1:], strict=True):
+            g_wcat += more_w
+            g_bias += more_b
+        if want_x and parts > 1:
+
+            def add_rows(_: int, lo: int, hi: int) -> None:
+                for more_x in g_xs[1:]:
+                    g_x[lo:hi] += more_x[lo:hi]
+
+            run_ranges(add_rows, n)
+        return (
+            g_x if want_x else None,
+            None,
+            g_weight,
+            g_wcat[F:],
+            g_wcat[:F].t().contiguous(),
+            g_bias if relu else grad.sum(0),
+            None,
+        )
 
 
 def gmm_conv(
@@ -219,15 +444,17 @@ def gmm_conv(
     gmat: torch.Tensor,
     root_w: torch.Tensor,
     bias: torch.Tensor,
+    relu: bool = False,
 ) -> torch.Tensor:
     """:class:`GMMConvFunction` on the CPU; elsewhere (a GPU) the same function in torch ops (``index_select``
-    + ``bmm`` for the neighbour sum, one ``addmm``). Shapes: see the class."""
+    + ``bmm`` for the neighbour sum, one ``addmm``, then ``relu`` if asked). Shapes: see the class."""
     if x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64) and x.dtype == weight.dtype:
-        return GMMConvFunction.apply(x, nbr.long(), weight, gmat, root_w, bias)
+        return GMMConvFunction.apply(x, nbr.long(), weight, gmat, root_w, bias, relu)
     n, k = nbr.shape
     x_j = torch.index_select(x, 0, nbr.reshape(-1)).view(n, k, x.shape[1])
     mixed = torch.bmm(weight.transpose(1, 2), x_j).reshape(n, -1)
-    return torch.addmm(functional.linear(x, root_w, bias), mixed, gmat)
+    out = torch.addmm(functional.linear(x, root_w, bias), mixed, gmat)
+    return torch.relu(out) if relu else out
 
 
 @nb.njit(cache=True, fastmath=_FAST, boundscheck=False, nogil=True)
@@ -299,14 +526,15 @@ class GaussianWeights(torch.autograd.Function):
         e = e.detach().contiguous()
         dtype = e.dtype
         out = e.new_empty((e.shape[0], mu.shape[0]))
-        _gauss_exponent(
-            e.numpy(),
-            mu.detach().to(dtype).contiguous().numpy(),
-            inv.detach().to(dtype).contiguous().numpy(),
-            scale.detach().to(dtype).log().numpy(),
-            out.numpy(),
-        )
-        out.exp_()
+        ea, oa, log_scale = e.numpy(), out.numpy(), scale.detach().to(dtype).log().numpy()
+        mua = mu.detach().to(dtype).contiguous().numpy()
+        inva = inv.detach().to(dtype).contiguous().numpy()
+
+        def part(_: int, lo: int, hi: int) -> None:
+            _gauss_exponent(ea[lo:hi], mua, inva, log_scale[lo:hi], oa[lo:hi])
+            out[lo:hi].exp_()
+
+        run_ranges(part, e.shape[0])
         ctx.save_for_backward(e, mu.detach().double().contiguous(), inv.detach().double().contiguous(), out)
         ctx.dtypes = (mu.dtype, inv.dtype)
         return out
@@ -314,16 +542,18 @@ class GaussianWeights(torch.autograd.Function):
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[None, torch.Tensor, torch.Tensor, None]:
         e, mu64, inv64, out = ctx.saved_tensors
-        gmu, ginv = torch.empty_like(mu64), torch.empty_like(inv64)
-        _gauss_backward(
-            e.numpy(),
-            mu64.numpy(),
-            inv64.numpy(),
-            out.numpy(),
-            grad.contiguous().numpy(),
-            gmu.numpy(),
-            ginv.numpy(),
-        )
+        ea, mua, inva, oa, ga = e.numpy(), mu64.numpy(), inv64.numpy(), out.numpy(), grad.contiguous().numpy()
+
+        def part(_: int, lo: int, hi: int) -> tuple[torch.Tensor, torch.Tensor]:
+            gmu, ginv = torch.empty_like(mu64), torch.empty_like(inv64)
+            _gauss_backward(ea[lo:hi], mua, inva, oa[lo:hi], ga[lo:hi], gmu.numpy(), ginv.numpy())
+            return gmu, ginv
+
+        sums = run_ranges(part, e.shape[0])
+        gmu, ginv = sums[0]
+        for more_mu, more_inv in sums[1:]:
+            gmu += more_mu
+            ginv += more_inv
         return None, gmu.to(ctx.dtypes[0]), ginv.to(ctx.dtypes[1]), None
 
 
@@ -365,9 +595,14 @@ class DenseGMMConv(nn.Module):
         nn.init.zeros_(self.bias)
 
     def forward(
-        self, x: torch.Tensor, nbr: torch.Tensor, valid: torch.Tensor, edge_attr: torch.Tensor
+        self,
+        x: torch.Tensor,
+        nbr: torch.Tensor,
+        valid: torch.Tensor,
+        edge_attr: torch.Tensor,
+        relu: bool = False,
     ) -> torch.Tensor:
-        """Shapes: see the class docstring."""
+        """The layer, followed by a ReLU if ``relu`` (fused on the CPU). Shapes: see the class docstring."""
         n, k = nbr.shape
         F, M, K = self.in_channels, self.out_channels, self.kernel_size
         # w_K(e_ij) / |N(i)| for every slot (0 in an empty one): :class:`GaussianWeights`.
@@ -377,4 +612,4 @@ class DenseGMMConv(nn.Module):
         e = edge_attr.reshape(n * k, -1).to(x.dtype)
         weight = gaussian_weights(e, self.mu, inv, scale).view(n, k, K)  # (n, k, K)
         g = self.g.view(F, K, M).transpose(0, 1).reshape(K * F, M)
-        return gmm_conv(x, nbr, weight, g, self.root.weight, self.bias)
+        return gmm_conv(x, nbr, weight, g, self.root.weight, self.bias, relu)

@@ -7,7 +7,8 @@ dense 192. Metadata side: dense 92. Both concatenated, dense 256, then the polic
 
 The GMMConv layers are :class:`~rlpomcp.rl.modules.gmm.DenseGMMConv`: PyG's ``GMMConv`` (same parameters
 and state-dict keys, same function) on the fixed-degree k-NN rows, about 3x faster on CPU than PyG's
-gather/scatter over an edge list.
+gather/scatter over an edge list, each with its ReLU fused in. A learner runs them on its threads
+(:func:`prepare_gnn_learner`); the per-minibatch compaction of the k-NN rows is one numba pass.
 
 Padding rows (``mask == 0``) are removed before message passing (and padding columns no sample of the
 batch uses are cut first, which saves the k-NN search most of its work), so padding changes nothing; distance
@@ -20,6 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numba as nb
+import numpy as np
 import torch
 from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.core.columns import Columns
@@ -37,6 +40,7 @@ from rlpomcp.rl.modules.common import (
     set_action_dist,
 )
 from rlpomcp.rl.modules.gmm import DenseGMMConv
+from rlpomcp.rl.modules.parallel import set_layer_threads
 
 _TIE_BREAK = torch.tensor([0.5773, 0.3183, 0.7548])
 _TIE_EPS = 1e-5
@@ -122,9 +126,18 @@ def knn_neighbours(
     ``valid`` ``(n_real, kk)`` bool, ``offset`` ``(n_real, kk, 3)`` ``pos[neighbour] - pos[node]`` (0 in
     an invalid slot), and ``batch`` ``(n_real,)`` graph index of each real node.
     """
-    B, N, _ = pos.shape
     if local is None:
         local = knn_local(pos, mask, k)
+    if pos.device.type == "cpu":
+        return _compact_cpu(pos, mask, local)
+    return _compact_torch(pos, mask, local)
+
+
+def _compact_torch(
+    pos: torch.Tensor, mask: torch.Tensor, local: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`knn_neighbours`'s compaction as torch ops (any device). Shapes: as :func:`knn_neighbours`."""
+    B, N, _ = pos.shape
     kk = local.shape[-1]
     found = local >= 0
     flat_mask = mask.reshape(-1)
@@ -136,6 +149,73 @@ def knn_neighbours(
     offset = flat_pos[src] - flat_pos[flat_mask][:, None, :]
     batch = torch.arange(B, device=pos.device).repeat_interleave(N)[flat_mask]
     return new_id[src], valid, offset, batch
+
+
+def _compact_cpu(
+    pos: torch.Tensor, mask: torch.Tensor, local: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`_compact_torch` on the CPU in one numba pass (:func:`_compact`; the torch ops' boolean
+    indexing, gathers and cumsum took ~5 ms of a 128-observation minibatch). Shapes: as
+    :func:`knn_neighbours`."""
+    B, N, D = pos.shape
+    kk = local.shape[-1]
+    flat_mask = mask.reshape(-1).contiguous()
+    n_real = int(flat_mask.sum())
+    nbr = torch.empty((n_real, kk), dtype=torch.long)
+    valid = torch.empty((n_real, kk), dtype=torch.bool)
+    offset = torch.empty((n_real, kk, D), dtype=pos.dtype)
+    batch = torch.empty(n_real, dtype=torch.long)
+    flat_pos = pos.detach().reshape(B * N, D).contiguous()
+    flat_local = local.reshape(B * N, kk).contiguous()
+    _compact(flat_local.numpy(), flat_mask.numpy(), flat_pos.numpy(), N, nbr.numpy(), valid.numpy(),
+             offset.numpy(), batch.numpy())  # fmt: skip
+    return nbr, valid, offset, batch
+
+
+@nb.njit(cache=True, boundscheck=False, nogil=True)
+def _compact(
+    local: np.ndarray,
+    mask: np.ndarray,
+    pos: np.ndarray,
+    N: int,
+    nbr: np.ndarray,
+    valid: np.ndarray,
+    offset: np.ndarray,
+    batch: np.ndarray,
+) -> None:
+    """:func:`knn_neighbours` on the CPU in one pass: each real node's slots as compacted node ids (the node
+    itself in an invalid slot), their validity and offsets ``pos[neighbour] - pos[node]``, and its graph.
+
+    Shapes: ``local`` ``(B N, kk)`` (-1: no neighbour), ``mask`` ``(B N,)`` bool, ``pos`` ``(B N, D)``;
+    outputs ``nbr``, ``valid`` ``(n_real, kk)``, ``offset`` ``(n_real, kk, D)``, ``batch`` ``(n_real,)``.
+    """
+    new_id = np.empty(mask.shape[0], dtype=np.int64)
+    count = 0
+    for r in range(mask.shape[0]):
+        new_id[r] = count
+        if mask[r]:
+            count += 1
+    kk, D = local.shape[1], pos.shape[1]
+    node = 0
+    for r in range(mask.shape[0]):
+        if not mask[r]:
+            continue
+        base = (r // N) * N
+        batch[node] = r // N
+        for j in range(kk):
+            c = local[r, j]
+            if c >= 0:
+                src = base + c
+                nbr[node, j] = new_id[src]
+                valid[node, j] = True
+                for d in range(D):
+                    offset[node, j, d] = pos[src, d] - pos[r, d]
+            else:
+                nbr[node, j] = node
+                valid[node, j] = False
+                for d in range(D):
+                    offset[node, j, d] = pos[r, d] - pos[r, d]
+        node += 1
 
 
 def knn_graph_batch(
@@ -192,7 +272,7 @@ class GNNModule(EmbeddingHeadsModule):
         nbr, valid, offset, graph = knn_neighbours(pos, mask, self._k, local)
         h = points[..., 3:4].reshape(-1, 1)[mask.reshape(-1)]
         for conv in self._convs:
-            h = torch.relu(conv(h, nbr, valid, offset))
+            h = conv(h, nbr, valid, offset, relu=True)
         pooled = global_add_pool(h, graph, size=points.shape[0])
         joint = torch.cat([self._graph_dense(pooled), self._meta_dense(obs["meta"].float())], dim=-1)
         return self._dense(joint)
@@ -226,6 +306,17 @@ class KNNColumn(ConnectorV2):
             if isinstance(module, GNNModule) and Columns.OBS in module_batch:
                 module_batch[KNN_COLUMN] = module.knn_column(module_batch[Columns.OBS])
         return batch
+
+
+def prepare_gnn_learner(learner: Any) -> bool:
+    """For a learner with a :class:`GNNModule`: :func:`add_knn_column`, and its GMMConv layers on the
+    learner's torch threads (:func:`~rlpomcp.rl.modules.parallel.set_layer_threads`; torch itself then
+    keeps one). True if the learner has a GNN."""
+    if not any(isinstance(m, GNNModule) for m in learner.module.values()):
+        return False
+    add_knn_column(learner)
+    set_layer_threads(torch.get_num_threads())
+    return True
 
 
 def add_knn_column(learner: Any) -> bool:
