@@ -36,10 +36,26 @@ runners. Figures:
   rate of the GNN's own kind of product with its operands out of cache (the roof this architecture can
   reach), ``skinny_fraction_*`` the SGD step's rate against it.
 
+* CPU-time figures, robust when the machine is shared (wall time is then whatever the other jobs leave):
+  ``driver_cpu_s_per_update`` the trial process's CPU time per update (the learner on all its threads and
+  RLlib's loop around it; the process only waits while the runners sample), ``learn_cpu_ms_per_sample_epoch``
+  that per sample and epoch, ``learner_gflops_per_cpu_s`` the counted work per CPU second and
+  ``roofline_fraction_cpu`` its ratio to one thread's matmul rate (``matmul_gflops_1thread_cpu``): the
+  learner's efficiency per core, which is ``roofline_fraction`` when its threads never wait;
+* ``step_cost`` (:mod:`rlpomcp.experiments.step_cost`): an env step's CPU milliseconds broken down into
+  planning, the GP's update and refit, the rest of executing the moves, encoding, the environment's own
+  bookkeeping, the module's forward pass and RLlib's loop, with ``planning_share`` and
+  ``non_planning_share``; and ``projected_paper_h_cpu_bound``, the paper run's CPU seconds here (its
+  steps at ``step_cost``'s CPU per step, its learning at ``learn_cpu_ms_per_sample_epoch``) over the
+  machine's cores: its wall time if no core ever waited.
+
 Sampling and learning time are each update's own: RLlib's timers are moving averages seeded by the
 warm-up update (whose sampling includes numba's compilation), so they are dropped before every measured
 update. (Before this was done the bench reported ~5x the real sampling time: 3.8 h instead of ~0.7 h for
 the paper's sampling here.)
+
+Every trainable method can be measured (``--method``: the GNN, LSTM, metadata and fixed-length encoders
+with their modules); the roofline's synthetic minibatch takes each module's own observation shape.
 """
 
 from __future__ import annotations
@@ -69,18 +85,25 @@ def _rounded(value: float | None, digits: int) -> float | None:
 
 
 def bench_train(
-    config: str = "quickstart", method: str = "gnn-rl-pomcp", iterations: int = 3, overlap: bool | None = None
+    config: str = "quickstart",
+    method: str = "gnn-rl-pomcp",
+    iterations: int = 3,
+    overlap: bool | None = None,
+    step_cost_steps: int = 100,
 ) -> dict[str, Any]:
     """Measure and project; starts and stops its own Ray session. ``overlap``: sample the next batch while
-    learning (None: the experiment's ``scale.overlap_sampling``)."""
+    learning (None: the experiment's ``scale.overlap_sampling``); ``step_cost_steps``: env steps of the
+    step-cost breakdown (0: none)."""
     import ray
     import torch
 
     from rlpomcp.experiments.config import load_experiment
     from rlpomcp.experiments.roofline import roofline
     from rlpomcp.experiments.session import init_ray
+    from rlpomcp.experiments.step_cost import env_step_cost
     from rlpomcp.experiments.train import ppo_config
     from rlpomcp.rl.envs import register_envs
+    from rlpomcp.rl.modules.parallel import layer_threads
 
     exp = load_experiment(config)
     fragment = exp.scale.rollout_fragment_length
@@ -97,10 +120,11 @@ def bench_train(
     try:
         register_envs()
         algo = ppo_config(exp, method, 0).build_algo()
-        threads = torch.get_num_threads()
+        # The learner's threads: torch's, or a GNN's GMMConv layers' with torch on one.
+        threads = max(torch.get_num_threads(), layer_threads())
         algo.train()
         steps0 = algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0)
-        t0 = time.monotonic()
+        t0, cpu0 = time.monotonic(), time.process_time()
         sample_s = learn_s = 0.0
         results = []
         for _ in range(max(iterations, 1)):
@@ -113,8 +137,9 @@ def bench_train(
             results.append(result)
             sample_s += _timer(result, _TIMERS[0]) or 0.0
             learn_s += _timer(result, _TIMERS[1]) or 0.0
-        wall = time.monotonic() - t0
+        wall, driver_cpu = time.monotonic() - t0, time.process_time() - cpu0
         steps = float(results[-1].get("num_env_steps_sampled_lifetime", 0)) - float(steps0 or 0)
+        step_cost = env_step_cost(algo, step_cost_steps) if step_cost_steps > 0 else None
         # A full (not inference-only) copy of the trained architecture, for the roofline's SGD step.
         runner_module = algo.get_module()
         module = (
@@ -145,9 +170,19 @@ def bench_train(
     workers_h = None if per_runner is None else PAPER_STEPS / (32 * per_runner) / 3600.0 + learn_h
     roof = roofline(module, threads, min(s.minibatch_size, 128)) if module is not None else {}
     matmul = roof.get(f"matmul_gflops_{threads}threads_wall", 0.0)
+    matmul_cpu = roof.get("matmul_gflops_1thread_cpu", 0.0)
     flops = roof.get("mflop_per_sample_epoch", 0.0) * 1e6
     learner_gflops = flops / (learn_ms / 1000.0) / 1e9 if learn_ms > 0 else 0.0
     floor_h = PAPER_STEPS * paper.scale.num_epochs * flops / (matmul * 1e9) / 3600.0 if matmul > 0 else 0.0
+    # CPU-time figures (robust when the machine is shared): the trial process's CPU per sample-epoch is
+    # the learner's (its threads, and RLlib's loop around it; the process only waits while runners sample).
+    cpu_ms = 1000.0 * driver_cpu / (steps * s.num_epochs)
+    cpu_gflops = flops / (cpu_ms / 1000.0) / 1e9 if cpu_ms > 0 else 0.0
+    cores = os.cpu_count() or 1
+    cpu_bound_h = None
+    if step_cost is not None:
+        cpu_s = PAPER_STEPS * (step_cost["cpu_ms_per_step"] + paper.scale.num_epochs * cpu_ms) / 1000.0
+        cpu_bound_h = cpu_s / cores / 3600.0
     return {
         "config": config,
         "method": method,
@@ -176,5 +211,11 @@ def bench_train(
         "learner_gflops": round(learner_gflops, 2),
         "roofline_fraction": round(learner_gflops / matmul, 4) if matmul > 0 else 0.0,
         "projected_paper_learn_h_at_roofline": round(floor_h, 3),
+        "driver_cpu_s_per_update": round(driver_cpu / updates, 3),
+        "learn_cpu_ms_per_sample_epoch": round(cpu_ms, 3),
+        "learner_gflops_per_cpu_s": round(cpu_gflops, 2),
+        "roofline_fraction_cpu": round(cpu_gflops / matmul_cpu, 4) if matmul_cpu > 0 else 0.0,
+        "projected_paper_h_cpu_bound": _rounded(cpu_bound_h, 2),
+        "step_cost": step_cost,
         **roof,
     }

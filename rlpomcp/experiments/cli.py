@@ -90,6 +90,13 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         default=None,
         help="sample the next batch while learning (scale.overlap_sampling; default: the experiment's)",
     )
+    p.add_argument(
+        "--step-cost-steps",
+        type=argtypes.bounded_int(0, 100_000),
+        default=100,
+        help="env steps of the step-cost breakdown (plan, GP update, encoder, module, RLlib), 0: none "
+        "(default 100)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=cmd_bench_train)
 
@@ -164,7 +171,9 @@ def cmd_bench_train(args: argparse.Namespace) -> int:
     if args.method not in METHODS or not METHODS.get(args.method).trainable:
         trainable = [m for m in METHODS.names() if METHODS.get(m).trainable]
         raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
-    figures = bench_train(args.config, args.method, args.iterations, overlap=args.overlap)
+    figures = bench_train(
+        args.config, args.method, args.iterations, overlap=args.overlap, step_cost_steps=args.step_cost_steps
+    )
     if args.json:
         json.dump(figures, sys.stdout, indent=2)
         sys.stdout.write("\n")

@@ -7,18 +7,19 @@ do. Two measurements on the learner's threads:
   torch reaches here (MKL/oneDNN sgemm); and :func:`skinny_gflops`, the product the GNN's layers are made
   of (``(nodes, K F) x (K F, M)``, 16,384 x 192 x 64) with its first operand just written and the cache
   flushed, as in the learner, where every layer's input was written by the layer before: the roof this
-  architecture's arithmetic could reach (here ~141 GFLOP/s on one thread against ~164 for the square
-  product, ~240 against ~320 on two);
+  architecture's arithmetic could reach (a little below the square product's);
 * :func:`module_step` -- one SGD step (forward, a loss on the policy and value outputs, backward,
   Adam) of the RLModule on a synthetic minibatch shaped like training's (graph observations hold
-  ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves), with its
-  floating-point operations counted by ``torch.utils.flop_counter.FlopCounterMode`` (matmuls,
-  forward and backward; the elementwise work is not counted, so the rate is a matmul-equivalent one).
-  A GNN's minibatch carries its k-NN column, as the learner's connector adds it once per train batch.
+  ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves; a stateful
+  module gets whole training sequences), with its floating-point operations counted by
+  ``torch.utils.flop_counter.FlopCounterMode`` (matmuls, forward and backward; the elementwise work is not
+  counted, so the rate is a matmul-equivalent one). A GNN's minibatch carries its k-NN column, as the
+  learner's connector adds it once per train batch.
 
-Each is timed both in CPU time of the calling thread with one torch thread (``*_1thread_cpu``: robust
-when the machine is shared, as it is here) and in wall time with ``threads`` threads (the learner's
-setting; noisy under load). Medians of ``repeats`` runs.
+Each is timed both in CPU time of the calling thread on one thread (``*_1thread_cpu``: robust when the
+machine is shared) and in wall time on ``threads`` threads (the learner's setting; noisy under load):
+torch's intra-op threads, or for a GNN its GMMConv layers' threads with torch on one, as its learner runs
+(:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner`). Medians of ``repeats`` runs.
 """
 
 from __future__ import annotations
@@ -43,17 +44,29 @@ def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None) -> float:
     return float(np.median(out))
 
 
-def _one_and_many(fn: Any, threads: int, repeats: int, prepare: Any = None) -> tuple[float, float]:
-    """:func:`_timed` seconds of ``fn`` on one torch thread in CPU time and on ``threads`` in wall time
-    (torch's thread count restored after)."""
+def _one_and_many(
+    fn: Any, threads: int, repeats: int, prepare: Any = None, layers: bool = False
+) -> tuple[float, float]:
+    """:func:`_timed` seconds of ``fn`` on one thread in CPU time and on ``threads`` in wall time (torch's
+    and the GMMConv layers' thread counts restored after). ``layers``: the ``threads`` run the GMMConv
+    layers and torch keeps one, as a GNN learner does (:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner`);
+    otherwise they are torch's."""
     import torch
+
+    from rlpomcp.rl.modules.parallel import using_layer_threads
 
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(1)
-        one = _timed(fn, repeats, cpu=True, prepare=prepare)
-        torch.set_num_threads(threads)
-        many = _timed(fn, repeats, cpu=False, prepare=prepare)
+        with using_layer_threads(1):
+            one = _timed(fn, repeats, cpu=True, prepare=prepare)
+        if layers:
+            with using_layer_threads(threads):
+                many = _timed(fn, repeats, cpu=False, prepare=prepare)
+        else:
+            torch.set_num_threads(threads)
+            with using_layer_threads(1):
+                many = _timed(fn, repeats, cpu=False, prepare=prepare)
     finally:
         torch.set_num_threads(before)
     return one, many
@@ -95,16 +108,33 @@ def skinny_gflops(
     }
 
 
+def _sequence_length(module: Any) -> int:
+    """Training sequence length of a stateful module (0: stateless)."""
+    if not module.get_initial_state():
+        return 0
+    return int((module.model_config or {}).get("max_seq_len", 50))
+
+
 def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> dict[str, Any]:
-    """A minibatch of ``size`` observations of ``module.observation_space`` (module docstring)."""
+    """A minibatch of ``size`` observations of ``module.observation_space`` (module docstring); for a
+    stateful module (the LSTM) ``ceil(size / T)`` sequences of its training length ``T`` with zero initial
+    states, the shape RLlib trains it on.
+
+    Shapes: each observation entry ``(size, ...)``, or ``(ceil(size / T), T, ...)`` when stateful.
+    """
     import torch
     from ray.rllib.core.columns import Columns
 
     rng = np.random.default_rng(seed)
     space = module.observation_space
+    T = _sequence_length(module)
+    lead = (size,) if not T else (-(-size // T), T)
     obs: dict[str, torch.Tensor] = {}
     for key, sub in space.spaces.items():
-        obs[key] = torch.tensor(rng.random((size, *sub.shape)).astype(np.float32))
+        obs[key] = torch.tensor(rng.random((*lead, *sub.shape)).astype(np.float32))
+    if T:
+        state = {k: torch.zeros((lead[0], *np.shape(v))) for k, v in module.get_initial_state().items()}
+        return {Columns.OBS: obs, Columns.STATE_IN: state}
     if "points" in obs and "mask" in obs:
         n_max = int(space["points"].shape[0])
         points = np.zeros((size, n_max, 4), np.float32)
@@ -121,7 +151,8 @@ def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> d
 
 
 def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) -> dict[str, float]:
-    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall)."""
+    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall), per
+    sample of a ``size`` minibatch (a stateful module's sequence padding counted as its samples' work)."""
     import torch
     from ray.rllib.core.columns import Columns
     from torch.utils.flop_counter import FlopCounterMode
@@ -143,10 +174,13 @@ def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) ->
         loss.backward()
         opt.step()
 
-    with FlopCounterMode(display=False) as counter:
+    from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    # The flop counter sees the calling thread's ops only: count on one layer thread (the same products).
+    with using_layer_threads(1), FlopCounterMode(display=False) as counter:
         step()
     flops = float(counter.get_total_flops())
-    one, many = _one_and_many(step, threads, repeats)
+    one, many = _one_and_many(step, threads, repeats, layers=hasattr(module, "knn_column"))
     return {
         "step_gflop": round(flops / 1e9, 3),
         "mflop_per_sample_epoch": round(flops / size / 1e6, 4),

@@ -7,8 +7,9 @@ import pytest
 
 def test_bench_train_on_the_smoke_settings(ray_session):
     from rlpomcp.experiments.bench import PAPER_STEPS, bench_train
+    from rlpomcp.experiments.step_cost import PARTS
 
-    figures = bench_train("smoke", "metadata-rl-pomcp", iterations=1)
+    figures = bench_train("smoke", "metadata-rl-pomcp", iterations=1, step_cost_steps=12)
     assert figures["env_runners"] == 2 and figures["env_steps_measured"] > 0
     assert figures["env_steps_per_s"] > 0 and figures["sample_steps_per_s_per_runner"] > 0
     assert figures["paper_planning_steps"] == PAPER_STEPS
@@ -21,12 +22,20 @@ def test_bench_train_on_the_smoke_settings(ray_session):
     per_update = figures["train_batch_size"] * figures["num_epochs"]
     learn_s = figures["learn_ms_per_sample_epoch"] / 1000.0 * per_update
     assert figures["sample_wait_s_per_update"] + learn_s <= figures["wall_s_per_update"] * 1.01
+    # CPU-time figures and the env step's breakdown: its parts add up to the step, planning is most of it.
+    assert figures["learn_cpu_ms_per_sample_epoch"] > 0 and figures["roofline_fraction_cpu"] > 0
+    cost = figures["step_cost"]
+    assert cost["steps"] == 12 and cost["plan_ms"] > 0 and cost["module_forward_ms"] > 0
+    parts = sum(cost[f"{part}_ms"] for part in PARTS)
+    assert parts == pytest.approx(cost["cpu_ms_per_step"], abs=0.01)
+    assert cost["planning_share"] + cost["non_planning_share"] == pytest.approx(1.0)
+    assert figures["projected_paper_h_cpu_bound"] > 0
 
 
 def test_bench_train_overlapped_projects_from_the_wall_time_per_update(ray_session):
     from rlpomcp.experiments.bench import PAPER_STEPS, bench_train
 
-    figures = bench_train("smoke", "metadata-rl-pomcp", iterations=2, overlap=True)
+    figures = bench_train("smoke", "metadata-rl-pomcp", iterations=2, overlap=True, step_cost_steps=0)
     assert figures["overlap_sampling"] is True and figures["env_steps_measured"] == 2 * 20
     assert figures["projected_paper_h_here"] == pytest.approx(
         PAPER_STEPS / 20 * figures["wall_s_per_update"] / 3600.0, rel=0.02, abs=0.01
@@ -35,6 +44,7 @@ def test_bench_train_overlapped_projects_from_the_wall_time_per_update(ray_sessi
     # The sampling timer is only the wait for the batch when overlapped: no per-runner rate from it.
     assert figures["sample_steps_per_s_per_runner"] is None
     assert figures["projected_paper_h_32_workers"] is None
+    assert figures["step_cost"] is None and figures["projected_paper_h_cpu_bound"] is None
 
 
 def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
@@ -54,6 +64,32 @@ def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
     assert out["roofline_fraction_1thread_cpu"] == pytest.approx(
         out["step_gflops_1thread_cpu"] / out["matmul_gflops_1thread_cpu"], rel=1e-2
     )
+
+
+def test_roofline_runs_the_gnn_on_its_layer_threads_and_the_lstm_on_whole_sequences():
+    import gymnasium as gym
+    import numpy as np
+
+    from rlpomcp.experiments.roofline import module_step, synthetic_batch
+    from rlpomcp.rl.encoders import GraphEncoder, LastSampleEncoder
+    from rlpomcp.rl.modules import GNNModule, LSTMModule
+    from rlpomcp.rl.modules.parallel import layer_threads
+
+    box = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    gnn = GNNModule(observation_space=GraphEncoder(64).space(), action_space=box, model_config={})
+    one = module_step(gnn, threads=1, size=6, repeats=1)
+    two = module_step(gnn, threads=2, size=6, repeats=1)
+    assert one["step_gflop"] == two["step_gflop"] > 0 and two["step_ms_per_sample_2threads_wall"] > 0
+    assert layer_threads() == 1
+    lstm = LSTMModule(
+        observation_space=LastSampleEncoder().space(),
+        action_space=box,
+        model_config={"cell_size": 8, "dense": [8], "max_seq_len": 5},
+    )
+    batch = synthetic_batch(lstm, 12)
+    assert batch["obs"]["last"].shape == (3, 5, 4) and batch["state_in"]["h"].shape == (3, 8)
+    figures = module_step(lstm, threads=1, size=12, repeats=1)
+    assert figures["mflop_per_sample_epoch"] > 0
 
 
 def test_a_dropped_rllib_timer_reports_the_next_update_alone():
