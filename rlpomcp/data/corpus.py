@@ -27,6 +27,7 @@ import logging
 import os
 import re
 import tempfile
+import time
 from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -43,6 +44,8 @@ from rlpomcp.data.review import kept_ids
 from rlpomcp.data.split import build_record, check_not_trained_on, decide
 from rlpomcp.data.store import CorpusStore, Manifest, ManifestEntry, default_store_path, land_trajectory
 from rlpomcp.errors import DataError, UsageError
+from rlpomcp.progress import note
+from rlpomcp.roots import STORE_ENV
 
 __all__ = ["check_not_trained_on", "corpus_trajectories", "ingest_paths", "split_record"]
 
@@ -118,13 +121,23 @@ def ensure_default_corpus(store: CorpusStore) -> list[str]:
         return entry.server == EMBEDDED_SERVER and entry.landed_with != rules
 
     missing = [ds for ds in embedded_ids() if needs_landing(manifest.datasets.get(ds))]
+    if missing:
+        note(
+            f"landing the shipped corpus into {store.root} ({len(missing)} deployment(s); once per store, "
+            f"${STORE_ENV} or --root picks another) ..."
+        )
+    start = time.monotonic()
+    landed = 0
     for ds in list(missing):
         traj = read_embedded(ds)
         try:
             land_trajectory(store, traj, server=EMBEDDED_SERVER, source=traj.source, dataset_id=ds)
+            landed += 1
         except DataError as err:  # its rows are already in the store under a person's own id
             log.warning("shipped dataset %s not landed: %s", ds, err)
             missing.remove(ds)
+    if landed:
+        note(f"landed {landed} deployment(s) in {time.monotonic() - start:.0f} s")
     if missing or any(e.held_out is None for e in manifest.datasets.values()):
         record_split(store)
     return missing

@@ -31,6 +31,7 @@ import pandas as pd
 
 from rlpomcp.data.quality import QualityConfig, assess, filter_rows, read_reject_list, rules_fingerprint
 from rlpomcp.registry import load_dataclass
+from rlpomcp.roots import STORE_ENV, store_path
 
 if TYPE_CHECKING:
     from rlpomcp.data.readers import Trajectory
@@ -41,7 +42,7 @@ except ImportError:  # pragma: no cover - not POSIX
     fcntl = None  # type: ignore[assignment]
 
 MANIFEST_VERSION = 1
-ENV_STORE = "RLPOMCP_STORE"
+ENV_STORE = STORE_ENV
 #: What a dataset id may be: letters, digits, ``_ - .``, not starting with ``.``, 1 to 64 characters.
 DATASET_ID_PATTERN = r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,63}"
 _DATASET_ID = re.compile(DATASET_ID_PATTERN)
@@ -98,15 +99,9 @@ def content_sha256(table: pd.DataFrame) -> str:
 
 
 def default_store_path() -> Path:
-    """Where the store lives: ``$RLPOMCP_STORE``, else ``<checkout>/corpus``, else a user data directory."""
-    env = os.environ.get(ENV_STORE)
-    if env:
-        return Path(env).expanduser()
-    repo = Path(__file__).resolve().parents[2]
-    if (repo / "pyproject.toml").is_file() and (repo / "rlpomcp").is_dir():
-        return repo / "corpus"
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "rlpomcp" / "corpus"
+    """Where the store lives: ``$RLPOMCP_STORE``, else ``<project root>/corpus`` (:mod:`rlpomcp.roots`: the
+    ``--root`` of the command, else the current directory)."""
+    return store_path()
 
 
 def file_sha256(path: Path) -> str:

@@ -60,6 +60,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--experiment", default=None, help="also evaluate every trial of experiment NAME (from its storage)"
     )
+    p.add_argument(
+        "--dataset",
+        default=None,
+        help="run the protocol on the windows of this ingested deployment (see `rlpomcp data list`) "
+        "instead of the size's environments",
+    )
+    p.add_argument(
+        "--world",
+        type=Path,
+        default=None,
+        help="run the protocol on your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world",
+    )
+    p.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
     _add_protocol_flags(p, "quick")
     p.set_defaults(func=cmd_evaluate)
 
@@ -111,10 +124,12 @@ def _finish(result, args: argparse.Namespace) -> int:
         json.dump(out, sys.stdout, indent=2, default=float)
         sys.stdout.write("\n")
         return 0
+    from rlpomcp.evaluation.report import headline_line
+
     print(result.table)
     print()
     for h in result.headlines:
-        print(f"{h.name}: {h.change_pct:+.2f} % over {h.cells} cells (paper {h.paper_pct})")
+        print(headline_line(h))
     print(f"report:      {result.out_dir / 'report.md'}")
     print(f"episodes:    {len(result.rows)} in {result.wall_s:.0f} s")
     if result.mlflow_run:
@@ -136,7 +151,7 @@ def trained_checkpoints(name: str, root: Path) -> tuple[ExperimentConfig, list[P
 
 
 def _tracking(args: argparse.Namespace, root: Path) -> str | None:
-    from rlpomcp.experiments.train import default_tracking_uri
+    from rlpomcp.tracking import default_tracking_uri
 
     return None if args.no_mlflow else default_tracking_uri(root)
 
@@ -144,12 +159,17 @@ def _tracking(args: argparse.Namespace, root: Path) -> str | None:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run the protocol on the given methods and checkpoints."""
     from rlpomcp.evaluation.pipeline import evaluate
-    from rlpomcp.experiments.train import artifact_root
+    from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
     methods = _csv(args.methods)
     classical = () if methods == ("none",) else (methods or CLASSICAL_METHODS)
-    cfg = protocol_config(EvalConfig(methods=classical), args)
+    sources = {
+        "dataset": args.dataset or "",
+        "world": str(Path(args.world).resolve()) if args.world is not None else "",
+        "mask": args.mask or "",
+    }
+    cfg = protocol_config(EvalConfig(methods=classical, **sources), args)
     checkpoints = list(args.checkpoint)
     for c in checkpoints:
         if not Path(c).exists():
@@ -157,14 +177,19 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.experiment:
         checkpoints += trained_checkpoints(args.experiment, root)[1]
     entries = method_entries(cfg.methods, checkpoints)
-    out = args.out or root / "runs" / "eval" / (args.experiment or cfg.size)
+    folder = args.experiment or cfg.size
+    if cfg.dataset:
+        folder = f"dataset-{cfg.dataset}-{cfg.size}"
+    elif cfg.world:
+        folder = f"raster-{Path(cfg.world).stem}-{cfg.size}"
+    out = args.out or root / "runs" / "eval" / folder
     uri = _tracking(args, root)
     experiment = f"rlpomcp/{args.experiment}" if args.experiment else "rlpomcp/evaluate"
     result = evaluate(
         cfg,
         entries,
         out,
-        title=f"rlpomcp evaluate ({cfg.size})",
+        title=f"rlpomcp evaluate ({cfg.size}{f', {folder}' if cfg.dataset or cfg.world else ''})",
         tracking_uri=uri,
         mlflow_experiment=experiment,
         artifact_root=artifact_root(uri, root) if uri else None,
@@ -177,22 +202,24 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """Evaluate every trained policy of experiment ``name`` with its ``evaluation:`` section."""
     from rlpomcp.evaluation.pipeline import evaluate
-    from rlpomcp.experiments.train import artifact_root
+    from rlpomcp.experiments.runner import replace_stale_evaluation
+    from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
     exp, checkpoints = trained_checkpoints(args.name, root)
     cfg = protocol_config(exp.evaluation, args)
     entries = method_entries(cfg.methods, checkpoints)
     uri = _tracking(args, root)
+    out = args.out or root / "runs" / exp.name / f"report-{cfg.size}"
     result = evaluate(
         cfg,
         entries,
-        args.out or root / "runs" / exp.name / f"report-{cfg.size}",
+        out,
         title=f"rlpomcp report {exp.name} ({cfg.size})",
         tracking_uri=uri,
         mlflow_experiment=f"rlpomcp/{exp.name}",
         artifact_root=artifact_root(uri, root) if uri else None,
-        fresh=args.fresh,
+        fresh=args.fresh or replace_stale_evaluation(out, entries),
         progress=not args.quiet,
     )
     return _finish(result, args)

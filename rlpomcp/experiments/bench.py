@@ -61,8 +61,10 @@ with their modules); the roofline's synthetic minibatch takes each module's own 
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 #: Planning steps of the paper's training run: 32 workers x 50 steps x 250 updates.
@@ -101,7 +103,7 @@ def bench_train(
     from rlpomcp.experiments.roofline import roofline
     from rlpomcp.experiments.session import init_ray
     from rlpomcp.experiments.step_cost import env_step_cost
-    from rlpomcp.experiments.train import ppo_config
+    from rlpomcp.experiments.train import ppo_config, prepare_control
     from rlpomcp.rl.envs import register_envs
     from rlpomcp.rl.modules.parallel import layer_threads
 
@@ -117,7 +119,11 @@ def bench_train(
         ),
     )
     started = init_ray()
+    cache = tempfile.TemporaryDirectory(prefix="rlpomcp-bench-control-")
+    algo = None
     try:
+        # as training does: the control episodes and the reward's scales once, here, not per env runner
+        exp = prepare_control(replace(exp, methods=[method]), Path(cache.name), progress=False)
         register_envs()
         algo = ppo_config(exp, method, 0).build_algo()
         # The learner's threads: torch's, or a GNN's GMMConv layers' with torch on one.
@@ -151,10 +157,12 @@ def bench_train(
                 model_config=runner_module.model_config,
             )
         )
-        algo.stop()
     finally:
+        if algo is not None:  # its env runners hold CPUs of a Ray session that outlives this call
+            algo.stop()
         if started:
             ray.shutdown()
+        cache.cleanup()
     steps = max(steps, 1.0)
     updates = max(iterations, 1)
     rate = steps / wall

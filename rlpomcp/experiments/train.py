@@ -33,7 +33,7 @@ import torch
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.ppo import PPO, PPOConfig
 from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
-from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE
+from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
 from ray.rllib.env.env_runner import EnvRunner
 from ray.rllib.env.env_runner_group import EnvRunnerGroup
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
@@ -181,7 +181,10 @@ class SettingsPPO(PPO):
         return SettingsPPOConfig()
 
     def save_checkpoint(self, checkpoint_dir: str) -> None:
-        """Save as PPO does, then write ``rlpomcp_settings.json`` beside the algorithm state."""
+        """Save as PPO does, then write ``rlpomcp_settings.json`` and the policy as data (the module's
+        ``model_config`` and ``safetensors`` weights, :mod:`rlpomcp.rl.checkpoint`) beside the algorithm
+        state: what inference, evaluation and deployment load, so they never unpickle a checkpoint."""
+        from rlpomcp.rl.checkpoint import write_checkpoint_record, write_safe_module
         from rlpomcp.rl.settings import RunSettings, write_settings
 
         super().save_checkpoint(checkpoint_dir)
@@ -189,6 +192,25 @@ class SettingsPPO(PPO):
         name = str(getattr(storage, "experiment_dir_name", "") or "")
         settings = RunSettings.from_env_config(dict(self.config.env_config), name, int(self.config.seed or 0))
         write_settings(checkpoint_dir, settings)
+        component = f"{COMPONENT_LEARNER}/{COMPONENT_RL_MODULE}/{DEFAULT_MODULE_ID}"
+        state = self.learner_group.get_state(components=component)[COMPONENT_LEARNER][COMPONENT_RL_MODULE]
+        model_config = self.config.model_config | dict(self.config.rl_module_spec.model_config or {})
+        write_safe_module(checkpoint_dir, settings.method, model_config, state[DEFAULT_MODULE_ID])
+        validated, point = getattr(self, "rlpomcp_last_validation", (None, None))
+        steps = self.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0)
+        write_checkpoint_record(
+            checkpoint_dir, self.iteration, int(steps or 0), point if validated == self.iteration else None
+        )
+
+    def step(self) -> dict[str, Any]:
+        """One update as PPO runs it, then :func:`rlpomcp.experiments.health.check_update`: an update that
+        sampled no env step (sample timeout, dead env runners) fails the trial with the cause."""
+        from rlpomcp.experiments.health import check_update, sampled_env_steps
+
+        before = sampled_env_steps(self)
+        result = super().step()
+        check_update(self, before)
+        return result
 
     def training_step(self) -> None:
         """PPO's step, or with ``overlap_sampling`` take the requested batch, request the next, learn."""
@@ -353,6 +375,8 @@ class TrialOutcome(NamedTuple):
         error: the error text if the trial failed.
         checkpoint_uri: the durable location of that checkpoint in the storage root (a path or URI; what
             MLflow's ``checkpoint`` tag records).
+        validation: the trial's validation curve, ``(iteration, env steps, point)`` per validation
+            (:mod:`rlpomcp.experiments.validation`); with a curve, ``checkpoint`` is its best point's.
     """
 
     method: str
@@ -362,32 +386,7 @@ class TrialOutcome(NamedTuple):
     metrics: dict[str, float]
     error: str | None = None
     checkpoint_uri: str | None = None
-
-
-def default_tracking_uri(root: Path) -> str:
-    """``MLFLOW_TRACKING_URI`` if set, else a SQLite store at ``<root>/mlruns/mlflow.db``."""
-    if os.environ.get("MLFLOW_TRACKING_URI"):
-        return os.environ["MLFLOW_TRACKING_URI"]
-    (root / "mlruns").mkdir(parents=True, exist_ok=True)
-    return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
-
-
-def artifact_root(uri: str, root: Path) -> Path | None:
-    """Where a SQLite store's artifacts go: ``artifacts/`` beside its file (``<root>/mlruns/artifacts`` for
-    the default store; MLflow would otherwise put them under the current directory, which under ``ray job
-    submit`` is a temporary copy of the working dir); a tracking server keeps its own."""
-    if uri.startswith("sqlite:///"):
-        return (Path(uri.removeprefix("sqlite:///")).parent / "artifacts").resolve()
-    return (root / "mlruns" / "artifacts") if uri.startswith("sqlite:") else None
-
-
-def ensure_mlflow_experiment(uri: str, name: str, root: Path) -> None:
-    """Create the MLflow experiment (artifacts as :func:`artifact_root`), opening on the runs table."""
-    from mlflow.tracking import MlflowClient
-
-    from rlpomcp.experiments.tracking import ensure_experiment
-
-    ensure_experiment(MlflowClient(tracking_uri=uri), name, artifact_root(uri, root))
+    validation: tuple = ()
 
 
 def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
@@ -421,6 +420,7 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
             num_cpus_per_env_runner=s.num_cpus_per_env_runner,
             rollout_fragment_length=s.rollout_fragment_length,
             custom_resources_per_env_runner=dict(s.custom_resources_per_env_runner),
+            sample_timeout_s=r.sample_timeout_s,
         )
         .resources(
             num_cpus_for_main_process=s.num_cpus_for_main_process,
@@ -532,6 +532,7 @@ def train(
     Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
     ``storage`` (``--storage``) picks the storage root (see :mod:`rlpomcp.experiments.storage`).
     """
+    from mlflow.tracking import MlflowClient
     from ray import tune
 
     from rlpomcp.experiments import storage as store
@@ -543,8 +544,9 @@ def train(
         close_stale_runs,
         end_open_runs,
     )
-    from rlpomcp.experiments.tracking import flatten
+    from rlpomcp.experiments.tracking import experiment_description, flatten
     from rlpomcp.rl.envs import register_envs
+    from rlpomcp.tracking import artifact_root, default_tracking_uri, ensure_experiment
 
     register_envs()
     storage_path = store.storage_root(exp.run.storage, root, storage)
@@ -552,7 +554,12 @@ def train(
     exp_dir = store.local_path(exp_uri) or (root / "runs" / exp.name).resolve()
     exp = prepare_control(exp, (store.local_path(storage_path) or (root / "runs")) / CONTROL_CACHE, progress)
     uri = tracking_uri or default_tracking_uri(root)
-    ensure_mlflow_experiment(uri, f"rlpomcp/{exp.name}", root)
+    ensure_experiment(
+        MlflowClient(tracking_uri=uri),
+        f"rlpomcp/{exp.name}",
+        artifact_root(uri, root),
+        description=experiment_description(exp),
+    )
     mlflow_cb = ResumableMLflowLoggerCallback(
         tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
     )
@@ -628,9 +635,18 @@ def train(
                 metrics=headline(metrics),
                 error=trial_error_line(result.error, result.path) if result.error is not None else None,
                 checkpoint_uri=ckpt_uri,
+                validation=tuple(_curve(result)),
             )
         )
     return outcomes, exp_dir
+
+
+def _curve(result: Any) -> list:
+    """A Tune result's validation curve (empty without one)."""
+    from rlpomcp.experiments.validation import validation_curve
+
+    frame = getattr(result, "metrics_dataframe", None)
+    return [] if frame is None else validation_curve(frame.to_dict("records"))
 
 
 #: Tune's loggers that repeat a trial failure (with Ray's traceback) which the outcome reports in one line.

@@ -9,9 +9,18 @@ values above 0 are land); ``water:<op><number>`` keeps only pixels where it hold
 kept, so every free pose is reachable.
 
 The field is the raster value rescaled to [0, 1] over the free pixels (``info["value_range"]`` gives the
-original range). Poses every ``stride`` pixels (default: about 30 poses along the long side), a
-``stride`` x ``stride`` camera footprint, the camera belief kernel of :mod:`.bay`, and the start a free
-pose drawn from the seed. ``info["source"]`` names the file.
+original range). Poses every ``stride`` pixels (default: about :data:`TARGET_POSES` poses along the long
+side), a ``stride`` x ``stride`` camera footprint read as at most :data:`CAMERA_POINTS` x
+:data:`CAMERA_POINTS` points (one per pixel while the stride is at most that, else a grid ``stride /
+CAMERA_POINTS`` pixels apart), the camera belief kernel of :mod:`.bay` (a lengthscale of 2 pose
+spacings), and the start a free pose drawn from the seed. ``info["source"]`` names the file.
+
+Why the camera is capped: the footprint covers ``stride^2`` pixels and the stride grows with the
+raster, so one point per pixel made a move of a 360 x 360 raster sense 144 points (a 3,600-pixel one
+would sense 14,400). Every move's points enter the episode's exact GP (7,205 samples after 50 moves at
+144 per move, against 1,255 on ``bay-camera:srtm``) and every planning belief's per-move work, so the
+planner and the episode slowed with the square of the raster's size. Capped, every user raster senses
+at most 25 points per move, as the shipped ``srtm`` camera does, and plans at its speed.
 """
 
 from __future__ import annotations
@@ -30,6 +39,8 @@ _RULE = re.compile(r"^\s*(land|water)\s*:\s*(>=|<=|==|>|<)\s*([-+0-9.eE]+)\s*$")
 _OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le, "==": operator.eq}
 #: Poses along the raster's long side when no stride is given.
 TARGET_POSES = 30
+#: The camera's points per footprint side at most (the shipped ``bay-camera:srtm`` camera's 5 x 5).
+CAMERA_POINTS = 5
 
 
 def load_raster(path: str | Path) -> np.ndarray:
@@ -50,11 +61,32 @@ def load_raster(path: str | Path) -> np.ndarray:
         grid = _netcdf_grid(path)
     else:
         raise UsageError(f"--world {path}: not a .npy, GeoTIFF or netCDF file")
-    grid = np.asarray(grid, dtype=np.float64)
+    grid = real_values(np.asarray(grid), path)
     grid = np.squeeze(grid)
     if grid.ndim != 2 or min(grid.shape) < 4:
         raise DataError(f"{path}: want a 2-D raster of at least 4 x 4 pixels, got shape {grid.shape}")
     return grid
+
+
+#: dtype kinds of a raster of field values: signed and unsigned integers, floats.
+REAL_KINDS = "iuf"
+
+
+def real_values(grid: np.ndarray, path: Path) -> np.ndarray:
+    """``grid`` as float64 if it holds real numbers; a one-line DataError for anything else (strings,
+    booleans, dates, records, and complex numbers, whose imaginary part a cast would silently drop)."""
+    kind = grid.dtype.kind
+    if kind == "c":
+        raise DataError(
+            f"{path}: complex values (dtype {grid.dtype}); save the real field you want to survey, "
+            "e.g. np.abs(a) or a.real, as a float array"
+        )
+    if kind not in REAL_KINDS:
+        raise DataError(
+            f"{path}: dtype {grid.dtype} is not a raster of numbers; save the field as a float or "
+            "integer array"
+        )
+    return grid.astype(np.float64)
 
 
 def _geotiff(path: Path) -> np.ndarray:
@@ -67,7 +99,8 @@ def _geotiff(path: Path) -> np.ndarray:
         ) from None
     with rasterio.open(path) as src:
         band = src.read(1, masked=True)
-    return np.ma.filled(band.astype(np.float64), np.nan)
+    values = real_values(np.ma.getdata(band), path)
+    return np.where(np.ma.getmaskarray(band), np.nan, values)
 
 
 def _netcdf_grid(path: Path) -> np.ndarray:
@@ -79,7 +112,7 @@ def _netcdf_grid(path: Path) -> np.ndarray:
         raise DataError(f"{path}: unreadable netCDF ({type(exc).__name__}: {exc})") from exc
     with ds:
         for name, var in ds.data_vars.items():
-            if var.squeeze().ndim == 2 and np.issubdtype(var.dtype, np.number):
+            if var.squeeze().ndim == 2 and var.dtype.kind in REAL_KINDS:
                 grid = var.squeeze()
                 lat = next((d for d in grid.dims if d.lower().startswith("lat") or d.lower() == "y"), None)
                 values = np.asarray(grid.values, dtype=np.float64)
@@ -135,11 +168,13 @@ def build_user_raster_world(path: str | Path, mask: str, seed: int, stride: int 
     idx = np.argwhere(poses)
     start = idx[np.random.default_rng([int(seed), 0xBA2]).integers(len(idx))] * stride * PIXEL_SIZE_M
     kernel = belief_kernel(field_xy, stride, 2.0)
+    camera = min(stride, CAMERA_POINTS)
     info = {
         "scenario": "bay-camera", "variant": "user-raster", "split": "user", "source": str(path),
         "mask_rule": mask, "value_range": (lo, hi), "units": "raster value rescaled to [0, 1]",
         "kernel_lengthscale_m": float(kernel.scales(2)[0]),
         "kernel_noise_var": kernel.noise_var, "window_id": f"raster/{Path(path).name}",
+        "camera_points": camera, "camera_spacing_px": stride / camera,
     }  # fmt: skip
     name = f"bay-camera/user/{Path(path).stem}/s{seed}"
-    return raster_world(name, field_xy, water_xy, stride, start, PIXEL_SIZE_M, info, kernel)
+    return raster_world(name, field_xy, water_xy, stride, start, PIXEL_SIZE_M, info, kernel, camera)
