@@ -42,12 +42,19 @@ runners. Figures:
   that per sample and epoch, ``learner_gflops_per_cpu_s`` the counted work per CPU second and
   ``roofline_fraction_cpu`` its ratio to one thread's matmul rate (``matmul_gflops_1thread_cpu``): the
   learner's efficiency per core, which is ``roofline_fraction`` when its threads never wait;
+* the learner alone on one thread (:func:`rlpomcp.experiments.roofline.learner_update`: RLlib's PPO
+  learner update, its connector and minibatch loop included, at the paper's epochs and minibatch on
+  synthetic episodes of two minibatches; stateless modules):
+  ``learner_update_ms_per_sample_epoch_1thread_cpu`` and ``learner_roofline_fraction_1thread_cpu``,
+  the counted work at that time over one thread's matmul rate: the learner's fraction of the roofline
+  in one process, without the env runners or the Ray loop around it (robust on a shared machine);
 * ``step_cost`` (:mod:`rlpomcp.experiments.step_cost`): an env step's CPU milliseconds broken down into
   planning, the GP's update and refit, the rest of executing the moves, encoding, the environment's own
   bookkeeping, the module's forward pass and RLlib's loop, with ``planning_share`` and
   ``non_planning_share``; and ``projected_paper_h_cpu_bound``, the paper run's CPU seconds here (its
-  steps at ``step_cost``'s CPU per step, its learning at ``learn_cpu_ms_per_sample_epoch``) over the
-  machine's cores: its wall time if no core ever waited.
+  steps at ``step_cost``'s CPU per step, its learning at ``learner_update_ms_per_sample_epoch_1thread_cpu``,
+  or ``learn_cpu_ms_per_sample_epoch`` for a stateful module) over the machine's cores: its wall time if
+  no core ever waited, beside ``matmul_gflops_1thread_cpu`` to scale it to another machine.
 
 Sampling and learning time are each update's own: RLlib's timers are moving averages seeded by the
 warm-up update (whose sampling includes numba's compilation), so they are dropped before every measured
@@ -100,7 +107,7 @@ def bench_train(
     import torch
 
     from rlpomcp.experiments.config import load_experiment
-    from rlpomcp.experiments.roofline import roofline
+    from rlpomcp.experiments.roofline import learner_update, roofline
     from rlpomcp.experiments.session import init_ray
     from rlpomcp.experiments.step_cost import env_step_cost
     from rlpomcp.experiments.train import ppo_config, prepare_control
@@ -186,10 +193,22 @@ def bench_train(
     # the learner's (its threads, and RLlib's loop around it; the process only waits while runners sample).
     cpu_ms = 1000.0 * driver_cpu / (steps * s.num_epochs)
     cpu_gflops = flops / (cpu_ms / 1000.0) / 1e9 if cpu_ms > 0 else 0.0
+    learner: dict[str, float] = {}
+    if module is not None:
+        ps = paper.scale
+        learner = learner_update(
+            ppo_config(exp, method, 0), module, 2 * ps.minibatch_size, ps.num_epochs, ps.minibatch_size
+        )
+    learner_ms = learner.get("learner_update_ms_per_sample_epoch_1thread_cpu")
+    if learner_ms:
+        learner["learner_roofline_fraction_1thread_cpu"] = (
+            round(flops / (learner_ms / 1000.0) / 1e9 / matmul_cpu, 4) if matmul_cpu > 0 else 0.0
+        )
     cores = os.cpu_count() or 1
     cpu_bound_h = None
     if step_cost is not None:
-        cpu_s = PAPER_STEPS * (step_cost["cpu_ms_per_step"] + paper.scale.num_epochs * cpu_ms) / 1000.0
+        learn_ms_cpu = learner_ms or cpu_ms
+        cpu_s = PAPER_STEPS * (step_cost["cpu_ms_per_step"] + paper.scale.num_epochs * learn_ms_cpu) / 1000.0
         cpu_bound_h = cpu_s / cores / 3600.0
     return {
         "config": config,
@@ -223,6 +242,7 @@ def bench_train(
         "learn_cpu_ms_per_sample_epoch": round(cpu_ms, 3),
         "learner_gflops_per_cpu_s": round(cpu_gflops, 2),
         "roofline_fraction_cpu": round(cpu_gflops / matmul_cpu, 4) if matmul_cpu > 0 else 0.0,
+        **learner,
         "projected_paper_h_cpu_bound": _rounded(cpu_bound_h, 2),
         "step_cost": step_cost,
         **roof,

@@ -30,9 +30,10 @@ from typing import Any
 import numpy as np
 
 
-def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None) -> float:
-    """Median seconds of ``fn()`` after one warm-up call; ``prepare()`` (untimed) runs before each."""
-    clock = time.thread_time if cpu else time.perf_counter
+def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None, clock: Any = None) -> float:
+    """Median seconds of ``fn()`` after one warm-up call; ``prepare()`` (untimed) runs before each. The
+    clock: ``clock`` if given, else the calling thread's CPU time (``cpu``) or wall time."""
+    clock = clock or (time.thread_time if cpu else time.perf_counter)
     fn()
     out = []
     for _ in range(repeats):
@@ -208,3 +209,72 @@ def roofline(module: Any, threads: int, size: int = 128) -> dict[str, float]:
         out[f"step_gflops_{threads}threads_wall"] / out[f"skinny_gflops_{threads}threads_wall"], 4
     )
     return out
+
+
+def synthetic_episodes(module: Any, size: int, length: int = 50, seed: int = 0) -> list[Any]:
+    """``ceil(size / length)`` finished env-runner episode chunks of ``length`` steps (``size`` steps in
+    all) on :func:`synthetic_batch`'s observations, with the actions, log-probabilities and action
+    distribution inputs ``module``'s exploration pass gives them, as an env runner hands them to the
+    learner. Stateless modules only."""
+    import torch
+    from ray.rllib.core.columns import Columns
+    from ray.rllib.env.single_agent_episode import SingleAgentEpisode
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    chunks = []
+    for e, start in enumerate(range(0, size, length)):
+        T = min(length, size - start)
+        batch = synthetic_batch(module, T + 1, steps=length, seed=seed + e)
+        with torch.no_grad():
+            inputs = module.forward_exploration(batch)[Columns.ACTION_DIST_INPUTS]
+            dist = module.get_exploration_action_dist_cls().from_logits(inputs)
+            actions = dist.sample()
+            logp = dist.logp(actions)
+        obs = batch[Columns.OBS]
+        observations = [{k: v[t].numpy() for k, v in obs.items()} for t in range(T + 1)]
+        episode = SingleAgentEpisode(
+            observations=observations,
+            actions=list(actions[:T].numpy()),
+            rewards=list(rng.normal(size=T).astype(np.float32)),
+            extra_model_outputs={
+                Columns.ACTION_LOGP: list(logp[:T].numpy()),
+                Columns.ACTION_DIST_INPUTS: list(inputs[:T].numpy()),
+            },
+            truncated=True,
+            observation_space=module.observation_space,
+            action_space=module.action_space,
+            len_lookback_buffer=0,
+        )
+        chunks.append(episode.to_numpy())
+    return chunks
+
+
+def learner_update(
+    config: Any, module: Any, size: int, epochs: int, minibatch: int, repeats: int = 1
+) -> dict[str, float]:
+    """One PPO learner update -- RLlib's learner connector (GAE's value pass, a GNN's k-NN column), the
+    minibatch loop and the loss, as training runs it -- on :func:`synthetic_episodes` of ``size`` steps,
+    ``epochs`` epochs of ``minibatch``, on one thread in process CPU time: ms per sample-epoch (median of
+    ``repeats`` updates after a warm-up one). Empty for a stateful module (its episodes carry states)."""
+    import torch
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    from rlpomcp.rl.modules.parallel import set_layer_threads, using_layer_threads
+
+    if _sequence_length(module):
+        return {}
+    spaces = {DEFAULT_MODULE_ID: (module.observation_space, module.action_space)}
+    # The learner's build sets its threads (a GNN's on its layers): one thread of each while measured,
+    # both counts restored after.
+    with using_layer_threads(1):
+        learner = config.build_learner(spaces=spaces)
+        set_layer_threads(1)
+        torch.set_num_threads(1)
+        episodes = synthetic_episodes(learner.module[DEFAULT_MODULE_ID], size)
+
+        def update() -> None:
+            learner.update(episodes=episodes, num_epochs=epochs, minibatch_size=minibatch)
+
+        cpu = _timed(update, repeats, cpu=False, clock=time.process_time)
+    return {"learner_update_ms_per_sample_epoch_1thread_cpu": round(1000.0 * cpu / (size * epochs), 4)}

@@ -30,6 +30,12 @@ def test_bench_train_on_the_smoke_settings(ray_session):
     assert parts == pytest.approx(cost["cpu_ms_per_step"], abs=0.01)
     assert cost["planning_share"] + cost["non_planning_share"] == pytest.approx(1.0)
     assert figures["projected_paper_h_cpu_bound"] > 0
+    # The learner alone: its time at the paper's epochs, and its fraction of one thread's matmul rate.
+    learner_ms = figures["learner_update_ms_per_sample_epoch_1thread_cpu"]
+    assert learner_ms > 0
+    assert figures["learner_roofline_fraction_1thread_cpu"] == pytest.approx(
+        figures["mflop_per_sample_epoch"] / learner_ms / figures["matmul_gflops_1thread_cpu"], rel=0.02
+    )
 
 
 def test_bench_train_overlapped_projects_from_the_wall_time_per_update(ray_session):
@@ -90,6 +96,35 @@ def test_roofline_runs_the_gnn_on_its_layer_threads_and_the_lstm_on_whole_sequen
     assert batch["obs"]["last"].shape == (3, 5, 4) and batch["state_in"]["h"].shape == (3, 8)
     figures = module_step(lstm, threads=1, size=12, repeats=1)
     assert figures["mflop_per_sample_epoch"] > 0
+
+
+def test_learner_update_runs_rllibs_ppo_update_on_synthetic_episodes_on_one_thread():
+    """The learner's own figure: a whole PPO update (connector, GAE, minibatch loop) of episode chunks an
+    env runner would hand over, on one thread, the thread counts restored after; none for the LSTM."""
+    import gymnasium as gym
+    import numpy as np
+    import torch
+
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.roofline import learner_update, synthetic_episodes
+    from rlpomcp.experiments.train import ppo_config
+    from rlpomcp.rl.encoders import GraphEncoder, LastSampleEncoder
+    from rlpomcp.rl.modules import GNNModule, LSTMModule
+    from rlpomcp.rl.modules.parallel import layer_threads
+
+    box = gym.spaces.Box(-1.0, 1.0, (4,), np.float32)
+    gnn = GNNModule(observation_space=GraphEncoder(64).space(), action_space=box, model_config={})
+    chunks = synthetic_episodes(gnn, 120)
+    assert [len(c) for c in chunks] == [50, 50, 20]
+    assert all(c.is_numpy and c.get_observations(-1)["points"].shape == (64, 4) for c in chunks)
+    assert all(np.isfinite(c.get_extra_model_outputs("action_logp")).all() for c in chunks)
+    threads = torch.get_num_threads()
+    config = ppo_config(load_experiment("smoke"), "gnn-rl-pomcp", 0)
+    figures = learner_update(config, gnn, size=20, epochs=2, minibatch=10)
+    assert figures["learner_update_ms_per_sample_epoch_1thread_cpu"] > 0
+    assert torch.get_num_threads() == threads and layer_threads() == 1
+    lstm = LSTMModule(observation_space=LastSampleEncoder().space(), action_space=box, model_config={})
+    assert learner_update(config, lstm, size=20, epochs=2, minibatch=10) == {}
 
 
 def test_a_dropped_rllib_timer_reports_the_next_update_alone():

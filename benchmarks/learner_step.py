@@ -1,0 +1,129 @@
+"""The learner's SGD step on one thread, measured in ways that hold on a shared machine.
+
+``python -m benchmarks.learner_step --method gnn-rl-pomcp`` builds the method's RLModule at the paper's
+architecture (the experiment ``paper``'s model settings, the environment's default observation space)
+and prints, as JSON, :func:`rlpomcp.experiments.roofline.module_step`'s counted work and its one-thread
+CPU time, the one-thread matmul rate (:func:`~rlpomcp.experiments.roofline.matmul_gflops`) and their
+ratio ``roofline_fraction_1thread_cpu``, and the whole PPO learner update's
+(:func:`~rlpomcp.experiments.roofline.learner_update`, ``learner_roofline_fraction_1thread_cpu``):
+``rlpomcp bench train``'s figures of the same names, without Ray, env runners or training first.
+
+``--instructions`` counts instead the instructions of ``--steps`` SGD steps (after one warm-up step), the
+process being run under ``valgrind --tool=callgrind --instr-atstart=no``: the script switches callgrind's
+instrumentation on around the measured steps only (``callgrind_control``), so the count is the steps' own
+and independent of the machine's load. ``instructions_per_sample_epoch`` is that count over the steps'
+samples, ``flop_per_instruction`` the counted work per instruction.
+
+Run it from the tree to measure (its ``rlpomcp`` is the one imported: put the tree first on
+``PYTHONPATH`` to measure another checkout with this script).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from typing import Any
+
+
+def paper_module(method_name: str) -> Any:
+    """The method's RLModule as the paper experiment builds it (full, not inference-only)."""
+    import gymnasium as gym
+    import numpy as np
+
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.train import module_spec_for
+    from rlpomcp.methods import METHODS
+    from rlpomcp.rl.encoders import make_encoder
+    from rlpomcp.rl.envs import EnvConfig
+
+    method = METHODS.get(method_name)
+    spec = module_spec_for(load_experiment("paper"), method)
+    space = make_encoder(method.encoder, EnvConfig().max_points).space()
+    return spec.module_class(
+        observation_space=space,
+        action_space=gym.spaces.Box(-1.0, 1.0, (4,), np.float32),
+        model_config=spec.model_config,
+    )
+
+
+def _callgrind(switch: str) -> None:
+    subprocess.run(["callgrind_control", "-i", switch, str(os.getpid())], check=True, capture_output=True)
+
+
+def count_instructions(module: Any, size: int, steps: int) -> dict[str, Any]:
+    """Instructions of ``steps`` one-thread SGD steps on a ``size`` minibatch, counted by callgrind."""
+    import torch
+    from ray.rllib.core.columns import Columns
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from rlpomcp.experiments.roofline import synthetic_batch
+
+    torch.set_num_threads(1)
+    batch = synthetic_batch(module, size)
+    if hasattr(module, "knn_column"):
+        from rlpomcp.rl.modules.gnn import KNN_COLUMN
+
+        batch[KNN_COLUMN] = module.knn_column(batch[Columns.OBS])  # once per train batch, as the learner
+    opt = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=5e-5)
+
+    def step() -> None:  # module_step's step
+        out = module.forward_train(batch)
+        loss = out[Columns.ACTION_DIST_INPUTS].pow(2).mean()
+        if hasattr(module, "compute_values"):
+            loss = loss + module.compute_values(batch, out.get(Columns.EMBEDDINGS)).pow(2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    with FlopCounterMode(display=False) as counter:
+        step()  # also the warm-up (numba's compilation, allocator)
+    flops = float(counter.get_total_flops())
+    _callgrind("on")
+    for _ in range(steps):
+        step()
+    _callgrind("off")
+    return {"steps": steps, "size": size, "step_gflop": round(flops / 1e9, 4)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.learner_step", description=__doc__)
+    parser.add_argument("--method", default="gnn-rl-pomcp")
+    parser.add_argument("--size", type=int, default=128, help="minibatch size (default 128)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed steps, median (default 5)")
+    parser.add_argument(
+        "--instructions", action="store_true", help="count instructions (run under callgrind, see above)"
+    )
+    parser.add_argument("--steps", type=int, default=2, help="steps counted by --instructions (default 2)")
+    args = parser.parse_args(argv)
+    import rlpomcp
+
+    module = paper_module(args.method)
+    out: dict[str, Any] = {"method": args.method, "rlpomcp": os.path.dirname(rlpomcp.__file__)}
+    if args.instructions:
+        out |= count_instructions(module, args.size, args.steps)
+    else:
+        from rlpomcp.experiments.config import load_experiment
+        from rlpomcp.experiments.roofline import learner_update, matmul_gflops, module_step
+        from rlpomcp.experiments.train import ppo_config
+
+        paper = load_experiment("paper")
+        s = paper.scale
+        out |= matmul_gflops(1) | module_step(module, 1, args.size, args.repeats)
+        config = ppo_config(paper, args.method, 0)
+        out |= learner_update(config, module, 2 * s.minibatch_size, s.num_epochs, s.minibatch_size)
+        rate = out["matmul_gflops_1thread_cpu"]
+        out["roofline_fraction_1thread_cpu"] = round(out["step_gflops_1thread_cpu"] / rate, 4)
+        learner_ms = out.get("learner_update_ms_per_sample_epoch_1thread_cpu")
+        if learner_ms:
+            gflops = out["mflop_per_sample_epoch"] / learner_ms
+            out["learner_roofline_fraction_1thread_cpu"] = round(gflops / rate, 4)
+    json.dump(out, sys.stdout, indent=2)
+    sys.stdout.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
