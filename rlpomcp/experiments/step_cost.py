@@ -8,8 +8,9 @@ on that runner's own objects, the planner's ``plan``, each episode's ``execute``
 and ``maybe_refit`` (the GP update and refit, part of ``execute``), the encoder's ``encode``, the
 environment's ``step`` and ``reset``, and the module's forward passes; RLlib's part is what is left of
 ``sample()``. All in process CPU time (every thread of the process, as BLAS may use several; robust when
-the machine is shared), on one torch thread as an env runner has. A belief that factorises lazily counts
-that work where it is triggered (planning or scoring), not under ``gp_update``.
+the machine is shared), on one torch thread and one GMMConv layer thread, as an env runner has. A belief
+that factorises lazily counts that work where it is triggered (planning or scoring), not under
+``gp_update``.
 """
 
 from __future__ import annotations
@@ -68,12 +69,19 @@ def env_step_cost(algo: Any, steps: int = 100, warmup: int = 5) -> dict[str, Any
     """CPU milliseconds per env step of each part (:data:`PARTS`), their sum, and the planning and
     non-planning shares of it, from ``steps`` steps sampled by an in-process env runner of ``algo``'s config.
     """
-    import torch
     from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 
-    before = torch.get_num_threads()
+    from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    with using_layer_threads(1):  # an env runner's threads (a local GNN learner set the driver's to its own)
+        return _sample_cost(SingleAgentEnvRunner(config=algo.config), algo, steps, warmup)
+
+
+def _sample_cost(runner: Any, algo: Any, steps: int, warmup: int) -> dict[str, Any]:
+    """:func:`env_step_cost` on ``runner`` (stopped after)."""
+    import torch
+
     torch.set_num_threads(1)
-    runner = SingleAgentEnvRunner(config=algo.config)
     try:
         source = algo.get_module()
         if source is not None:
@@ -90,7 +98,6 @@ def env_step_cost(algo: Any, steps: int = 100, warmup: int = 5) -> dict[str, Any
         total = time.process_time() - t0
     finally:
         runner.stop()
-        torch.set_num_threads(before)
     c = timers.cpu
     parts = {
         "plan": c["plan"],
