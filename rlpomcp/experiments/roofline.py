@@ -7,18 +7,19 @@ do. Two measurements on the learner's threads:
   torch reaches here (MKL/oneDNN sgemm); and :func:`skinny_gflops`, the product the GNN's layers are made
   of (``(nodes, K F) x (K F, M)``, 16,384 x 192 x 64) with its first operand just written and the cache
   flushed, as in the learner, where every layer's input was written by the layer before: the roof this
-  architecture's arithmetic could reach (here ~141 GFLOP/s on one thread against ~164 for the square
-  product, ~240 against ~320 on two);
+  architecture's arithmetic could reach (a little below the square product's);
 * :func:`module_step` -- one SGD step (forward, a loss on the policy and value outputs, backward,
   Adam) of the RLModule on a synthetic minibatch shaped like training's (graph observations hold
-  ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves), with its
-  floating-point operations counted by ``torch.utils.flop_counter.FlopCounterMode`` (matmuls,
-  forward and backward; the elementwise work is not counted, so the rate is a matmul-equivalent one).
-  A GNN's minibatch carries its k-NN column, as the learner's connector adds it once per train batch.
+  ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves; a stateful
+  module gets whole training sequences), with its floating-point operations counted by
+  ``torch.utils.flop_counter.FlopCounterMode`` (matmuls, forward and backward; the elementwise work is not
+  counted, so the rate is a matmul-equivalent one). A GNN's minibatch carries its k-NN column, as the
+  learner's connector adds it once per train batch.
 
-Each is timed both in CPU time of the calling thread with one torch thread (``*_1thread_cpu``: robust
-when the machine is shared, as it is here) and in wall time with ``threads`` threads (the learner's
-setting; noisy under load). Medians of ``repeats`` runs.
+Each is timed both in CPU time of the calling thread on one thread (``*_1thread_cpu``: robust when the
+machine is shared) and in wall time on ``threads`` threads (the learner's setting; noisy under load):
+torch's intra-op threads, or for a GNN its GMMConv layers' threads with torch on one, as its learner runs
+(:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner`). Medians of ``repeats`` runs.
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ from typing import Any
 import numpy as np
 
 
-def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None) -> float:
-    """Median seconds of ``fn()`` after one warm-up call; ``prepare()`` (untimed) runs before each."""
-    clock = time.thread_time if cpu else time.perf_counter
+def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None, clock: Any = None) -> float:
+    """Median seconds of ``fn()`` after one warm-up call; ``prepare()`` (untimed) runs before each. The
+    clock: ``clock`` if given, else the calling thread's CPU time (``cpu``) or wall time."""
+    clock = clock or (time.thread_time if cpu else time.perf_counter)
     fn()
     out = []
     for _ in range(repeats):
@@ -43,17 +45,29 @@ def _timed(fn: Any, repeats: int, cpu: bool, prepare: Any = None) -> float:
     return float(np.median(out))
 
 
-def _one_and_many(fn: Any, threads: int, repeats: int, prepare: Any = None) -> tuple[float, float]:
-    """:func:`_timed` seconds of ``fn`` on one torch thread in CPU time and on ``threads`` in wall time
-    (torch's thread count restored after)."""
+def _one_and_many(
+    fn: Any, threads: int, repeats: int, prepare: Any = None, layers: bool = False
+) -> tuple[float, float]:
+    """:func:`_timed` seconds of ``fn`` on one thread in CPU time and on ``threads`` in wall time (torch's
+    and the GMMConv layers' thread counts restored after). ``layers``: the ``threads`` run the GMMConv
+    layers and torch keeps one, as a GNN learner does (:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner`);
+    otherwise they are torch's."""
     import torch
+
+    from rlpomcp.rl.modules.parallel import using_layer_threads
 
     before = torch.get_num_threads()
     try:
         torch.set_num_threads(1)
-        one = _timed(fn, repeats, cpu=True, prepare=prepare)
-        torch.set_num_threads(threads)
-        many = _timed(fn, repeats, cpu=False, prepare=prepare)
+        with using_layer_threads(1):
+            one = _timed(fn, repeats, cpu=True, prepare=prepare)
+        if layers:
+            with using_layer_threads(threads):
+                many = _timed(fn, repeats, cpu=False, prepare=prepare)
+        else:
+            torch.set_num_threads(threads)
+            with using_layer_threads(1):
+                many = _timed(fn, repeats, cpu=False, prepare=prepare)
     finally:
         torch.set_num_threads(before)
     return one, many
@@ -95,16 +109,33 @@ def skinny_gflops(
     }
 
 
+def _sequence_length(module: Any) -> int:
+    """Training sequence length of a stateful module (0: stateless)."""
+    if not module.get_initial_state():
+        return 0
+    return int((module.model_config or {}).get("max_seq_len", 50))
+
+
 def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> dict[str, Any]:
-    """A minibatch of ``size`` observations of ``module.observation_space`` (module docstring)."""
+    """A minibatch of ``size`` observations of ``module.observation_space`` (module docstring); for a
+    stateful module (the LSTM) ``ceil(size / T)`` sequences of its training length ``T`` with zero initial
+    states, the shape RLlib trains it on.
+
+    Shapes: each observation entry ``(size, ...)``, or ``(ceil(size / T), T, ...)`` when stateful.
+    """
     import torch
     from ray.rllib.core.columns import Columns
 
     rng = np.random.default_rng(seed)
     space = module.observation_space
+    T = _sequence_length(module)
+    lead = (size,) if not T else (-(-size // T), T)
     obs: dict[str, torch.Tensor] = {}
     for key, sub in space.spaces.items():
-        obs[key] = torch.tensor(rng.random((size, *sub.shape)).astype(np.float32))
+        obs[key] = torch.tensor(rng.random((*lead, *sub.shape)).astype(np.float32))
+    if T:
+        state = {k: torch.zeros((lead[0], *np.shape(v))) for k, v in module.get_initial_state().items()}
+        return {Columns.OBS: obs, Columns.STATE_IN: state}
     if "points" in obs and "mask" in obs:
         n_max = int(space["points"].shape[0])
         points = np.zeros((size, n_max, 4), np.float32)
@@ -121,7 +152,8 @@ def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> d
 
 
 def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) -> dict[str, float]:
-    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall)."""
+    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall), per
+    sample of a ``size`` minibatch (a stateful module's sequence padding counted as its samples' work)."""
     import torch
     from ray.rllib.core.columns import Columns
     from torch.utils.flop_counter import FlopCounterMode
@@ -143,10 +175,13 @@ def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) ->
         loss.backward()
         opt.step()
 
-    with FlopCounterMode(display=False) as counter:
+    from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    # The flop counter sees the calling thread's ops only: count on one layer thread (the same products).
+    with using_layer_threads(1), FlopCounterMode(display=False) as counter:
         step()
     flops = float(counter.get_total_flops())
-    one, many = _one_and_many(step, threads, repeats)
+    one, many = _one_and_many(step, threads, repeats, layers=hasattr(module, "knn_column"))
     return {
         "step_gflop": round(flops / 1e9, 3),
         "mflop_per_sample_epoch": round(flops / size / 1e6, 4),
@@ -174,3 +209,72 @@ def roofline(module: Any, threads: int, size: int = 128) -> dict[str, float]:
         out[f"step_gflops_{threads}threads_wall"] / out[f"skinny_gflops_{threads}threads_wall"], 4
     )
     return out
+
+
+def synthetic_episodes(module: Any, size: int, length: int = 50, seed: int = 0) -> list[Any]:
+    """``ceil(size / length)`` finished env-runner episode chunks of ``length`` steps (``size`` steps in
+    all) on :func:`synthetic_batch`'s observations, with the actions, log-probabilities and action
+    distribution inputs ``module``'s exploration pass gives them, as an env runner hands them to the
+    learner. Stateless modules only."""
+    import torch
+    from ray.rllib.core.columns import Columns
+    from ray.rllib.env.single_agent_episode import SingleAgentEpisode
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    chunks = []
+    for e, start in enumerate(range(0, size, length)):
+        T = min(length, size - start)
+        batch = synthetic_batch(module, T + 1, steps=length, seed=seed + e)
+        with torch.no_grad():
+            inputs = module.forward_exploration(batch)[Columns.ACTION_DIST_INPUTS]
+            dist = module.get_exploration_action_dist_cls().from_logits(inputs)
+            actions = dist.sample()
+            logp = dist.logp(actions)
+        obs = batch[Columns.OBS]
+        observations = [{k: v[t].numpy() for k, v in obs.items()} for t in range(T + 1)]
+        episode = SingleAgentEpisode(
+            observations=observations,
+            actions=list(actions[:T].numpy()),
+            rewards=list(rng.normal(size=T).astype(np.float32)),
+            extra_model_outputs={
+                Columns.ACTION_LOGP: list(logp[:T].numpy()),
+                Columns.ACTION_DIST_INPUTS: list(inputs[:T].numpy()),
+            },
+            truncated=True,
+            observation_space=module.observation_space,
+            action_space=module.action_space,
+            len_lookback_buffer=0,
+        )
+        chunks.append(episode.to_numpy())
+    return chunks
+
+
+def learner_update(
+    config: Any, module: Any, size: int, epochs: int, minibatch: int, repeats: int = 1
+) -> dict[str, float]:
+    """One PPO learner update -- RLlib's learner connector (GAE's value pass, a GNN's k-NN column), the
+    minibatch loop and the loss, as training runs it -- on :func:`synthetic_episodes` of ``size`` steps,
+    ``epochs`` epochs of ``minibatch``, on one thread in process CPU time: ms per sample-epoch (median of
+    ``repeats`` updates after a warm-up one). Empty for a stateful module (its episodes carry states)."""
+    import torch
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    from rlpomcp.rl.modules.parallel import set_layer_threads, using_layer_threads
+
+    if _sequence_length(module):
+        return {}
+    spaces = {DEFAULT_MODULE_ID: (module.observation_space, module.action_space)}
+    # The learner's build sets its threads (a GNN's on its layers): one thread of each while measured,
+    # both counts restored after.
+    with using_layer_threads(1):
+        learner = config.build_learner(spaces=spaces)
+        set_layer_threads(1)
+        torch.set_num_threads(1)
+        episodes = synthetic_episodes(learner.module[DEFAULT_MODULE_ID], size)
+
+        def update() -> None:
+            learner.update(episodes=episodes, num_epochs=epochs, minibatch_size=minibatch)
+
+        cpu = _timed(update, repeats, cpu=False, clock=time.process_time)
+    return {"learner_update_ms_per_sample_epoch_1thread_cpu": round(1000.0 * cpu / (size * epochs), 4)}
