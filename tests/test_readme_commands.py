@@ -38,11 +38,11 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from servers import free_port, wait_until_healthy
 
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
@@ -73,14 +73,6 @@ def readme_commands(section: str) -> list[str]:
             if words:
                 commands.append(shlex.join(words))
     return commands
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def is_slow(command: str) -> bool:
@@ -130,7 +122,7 @@ def as_run(command: str, folder: Path, erddap: str) -> list[str]:
     if argv[0] == "make":
         argv += ["-o", ".venv/.installed"]
     if argv[:2] == ["make", "mlflow-ui"]:
-        argv.append(f"ARGS=--port {_free_port()}")
+        argv.append(f"ARGS=--port {free_port()}")
     if argv[1:3] == ["data", "fetch"]:
         argv[argv.index("--server") + 1] = erddap
     if "<trial>" in command:
@@ -197,7 +189,6 @@ def _browse(url: str) -> str:
 def _serve_and_browse(command: str, folder: Path, env: dict[str, str], erddap: str) -> None:
     """Start ``make mlflow-ui``; the smoke experiment's printed address must open, in a browser, on the
     runs table of the classic view with the trial's run and the columns that answer who won; stop it."""
-    import httpx
 
     argv = as_run(command, folder, erddap)
     port = argv[-1].rpartition(" ")[2]
@@ -221,15 +212,7 @@ def _serve_and_browse(command: str, folder: Path, env: dict[str, str], erddap: s
         assert "viewStateShareKey=rlpomcp-runs" in url and "workflowType=machine_learning" in url, "".join(
             seen
         )
-        deadline = time.monotonic() + 300
-        while True:
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            assert time.monotonic() < deadline and proc.poll() is None, "mlflow ui did not come up"
-            time.sleep(1)
+        wait_until_healthy(port, proc, 300, "mlflow ui")
         page = _browse(url)
         assert "Model training" in page and "gnn-rl-pomcp-seed0" in page
         for column in ("eval/change_pct_vs_naive", "train/episode_return_mean", "train/env_steps"):

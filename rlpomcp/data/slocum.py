@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import logging
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -175,26 +175,39 @@ def _keep_records(names: Sequence[str], got: Sequence[tuple], opened: float | No
     return f"{n_bad} record{'s' if n_bad > 1 else ''} with corrupt timestamps dropped" if n_bad else ""
 
 
-def read_slocum_binary(
-    paths: Sequence[Path], cache_dir: Path | None = None, ident: str | None = None
+def _read_files(
+    files: list[Path],
+    read_one: Callable[[Path, Records, Records], tuple[str, str]],
+    ident: str | None,
+    kind: str,
 ) -> RawRead:
-    """Slocum binaries (flight and science, compressed or not) of one deployment as one trajectory."""
-    files = sorted(Path(p) for p in paths)
-    cache = find_cache_dir(files, cache_dir)
+    """One deployment from its files: ``read_one`` adds a file's records and returns (segment label, note);
+    a file it refuses (DataError) is skipped and listed, a note is listed beside the kept file."""
     flight: Records = {}
     science: Records = {}
     problems: list[FileProblem] = []
     labels = []
     for f in files:
         try:
-            label, note = _read_binary_file(f, cache, flight, science)
+            label, note = read_one(f, flight, science)
         except DataError as err:
             problems.append(FileProblem(str(f), str(err), skipped=True))
             continue
         labels.append(label)
         if note:
             problems.append(FileProblem(str(f), note, skipped=False))
-    return _assemble(files, flight, science, problems, labels, ident, "Slocum binary")
+    return _assemble(files, flight, science, problems, labels, ident, kind)
+
+
+def read_slocum_binary(
+    paths: Sequence[Path], cache_dir: Path | None = None, ident: str | None = None
+) -> RawRead:
+    """Slocum binaries (flight and science, compressed or not) of one deployment as one trajectory."""
+    files = sorted(Path(p) for p in paths)
+    cache = find_cache_dir(files, cache_dir)
+    return _read_files(
+        files, lambda f, flight, science: _read_binary_file(f, cache, flight, science), ident, "Slocum binary"
+    )
 
 
 def _ascii_table(path: Path) -> tuple[list[str], list[str], np.ndarray, dict[str, str]]:
@@ -236,49 +249,42 @@ def _ascii_open_time(header: dict[str, str]) -> float | None:
         return None
 
 
+def _read_ascii_file(f: Path, flight: Records, science: Records) -> tuple[str, str]:
+    """Add one DBD_ASC file's records; returns (segment label, problem or '')."""
+    names, units, data, header = _ascii_table(f)
+    col = {n: i for i, n in enumerate(names)}
+    opened = _ascii_open_time(header)
+    got_names, got = [], []
+    for base, sensors, into in (("m_present_time", FLIGHT_SENSORS, flight),
+                                ("sci_m_present_time", SCIENCE_SENSORS, science)):  # fmt: skip
+        if base not in col:
+            continue
+        for s in sensors:
+            if s in col:
+                v = data[:, col[s]]
+                if units[col[s]] in ("lat", "lon"):
+                    v = nmea_to_degrees(v)
+                    lim = 90.0 if units[col[s]] == "lat" else 180.0
+                    v = np.where(np.abs(v) <= lim, v, np.nan)
+                got_names.append((s, into))
+                got.append((data[:, col[base]], v))
+    if not got:
+        raise DataError("no m_present_time / sci_m_present_time column with a wanted sensor")
+    notes = []
+    for (s, into), rec in zip(got_names, got, strict=True):
+        try:
+            notes.append(_keep_records([s], [rec], opened, into))
+        except DataError:
+            continue
+    if not any(s in flight or s in science for s, _ in got_names):
+        raise DataError("holds no record of a wanted sensor (an empty or surface-only segment?)")
+    label = header.get("segment_filename_0") or header.get("filename") or f.stem
+    return label, next((n for n in notes if n), "")
+
+
 def read_dbd_ascii(paths: Sequence[Path], ident: str | None = None) -> RawRead:
     """DBD_ASC files (``dbd2asc`` output, flight and science merged or apart) of one deployment."""
-    files = sorted(Path(p) for p in paths)
-    flight: Records = {}
-    science: Records = {}
-    problems: list[FileProblem] = []
-    labels = []
-    for f in files:
-        try:
-            names, units, data, header = _ascii_table(f)
-            col = {n: i for i, n in enumerate(names)}
-            opened = _ascii_open_time(header)
-            got_names, got = [], []
-            for base, sensors, into in (("m_present_time", FLIGHT_SENSORS, flight),
-                                        ("sci_m_present_time", SCIENCE_SENSORS, science)):  # fmt: skip
-                if base not in col:
-                    continue
-                for s in sensors:
-                    if s in col:
-                        v = data[:, col[s]]
-                        if units[col[s]] in ("lat", "lon"):
-                            v = nmea_to_degrees(v)
-                            lim = 90.0 if units[col[s]] == "lat" else 180.0
-                            v = np.where(np.abs(v) <= lim, v, np.nan)
-                        got_names.append((s, into))
-                        got.append((data[:, col[base]], v))
-            if not got:
-                raise DataError("no m_present_time / sci_m_present_time column with a wanted sensor")
-            notes = []
-            for (s, into), rec in zip(got_names, got, strict=True):
-                try:
-                    notes.append(_keep_records([s], [rec], opened, into))
-                except DataError:
-                    continue
-            if not any(s in flight or s in science for s, _ in got_names):
-                raise DataError("holds no record of a wanted sensor (an empty or surface-only segment?)")
-        except DataError as err:
-            problems.append(FileProblem(str(f), str(err), skipped=True))
-            continue
-        labels.append(header.get("segment_filename_0") or header.get("filename") or f.stem)
-        if any(notes):
-            problems.append(FileProblem(str(f), next(n for n in notes if n), skipped=False))
-    return _assemble(files, flight, science, problems, labels, ident, "Slocum DBD_ASC")
+    return _read_files(sorted(Path(p) for p in paths), _read_ascii_file, ident, "Slocum DBD_ASC")
 
 
 def _unique(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

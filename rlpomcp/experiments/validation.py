@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from rlpomcp.errors import UsageError
+from rlpomcp.rl.checkpoint import best_validated, validation_score
 
 
 @dataclass(frozen=True)
@@ -140,15 +141,9 @@ def _flat(metrics: dict[str, Any]) -> dict[str, Any]:
 def best_checkpoint(pairs: Sequence[tuple[Any, dict[str, Any]]]) -> tuple[Any, dict[str, Any]] | None:
     """Of Tune's ``(checkpoint, metrics)`` pairs (``Result.best_checkpoints``), the one with the highest
     ``validation/paired_change`` (the later one on a tie); None when no checkpoint has a validation point."""
-    scored = []
-    for i, (checkpoint, metrics) in enumerate(pairs):
-        value = _flat(metrics or {}).get("validation/paired_change")
-        if isinstance(value, (int, float)) and math.isfinite(value):
-            scored.append((float(value), i, checkpoint, metrics))
-    if not scored:
-        return None
-    _, _, checkpoint, metrics = max(scored, key=lambda t: (t[0], t[1]))
-    return checkpoint, metrics
+    changes = [_flat(metrics or {}).get("validation/paired_change") for _, metrics in pairs]
+    best = best_validated([validation_score({"validation": {"paired_change": v}}) for v in changes])
+    return None if best is None else pairs[best]
 
 
 def validation_curve(rows: Sequence[dict[str, Any]]) -> list[tuple[int, int, ValidationPoint]]:

@@ -25,7 +25,7 @@ import json
 import logging
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -389,9 +389,16 @@ def validation_score(record: dict[str, Any] | None) -> float | None:
     return None
 
 
+def best_validated(scores: Sequence[float | None]) -> int | None:
+    """Index of the highest validation score (the later one on a tie); None when no score is given.
+
+    The one rule for choosing a checkpoint: Tune's pairs in training and a trial's checkpoint records."""
+    valid = [(v, i) for i, v in enumerate(scores) if v is not None]
+    return max(valid)[1] if valid else None
+
+
 def chosen_checkpoint(checkpoints: list[Path]) -> Path:
     """Of one trial's checkpoints (oldest first), the one of the best validation point (the later one on a
     tie); the newest when none carries a validation point."""
-    scored = [(validation_score(read_checkpoint_record(c)), i, c) for i, c in enumerate(checkpoints)]
-    valid = [(v, i, c) for v, i, c in scored if v is not None]
-    return max(valid, key=lambda t: (t[0], t[1]))[2] if valid else checkpoints[-1]
+    best = best_validated([validation_score(read_checkpoint_record(c)) for c in checkpoints])
+    return checkpoints[-1] if best is None else checkpoints[best]

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from servers import free_port, wait_until_healthy
 
 from experiments.tiny import TINY_ENV, TINY_SCALE
 
@@ -116,17 +115,9 @@ def test_mlflow_sqlite_store_has_the_run(smoke_run):
     _check_run(_client(report.tracking_uri))
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_mlflow_server_serves_the_run(smoke_run):
-    import httpx
-
     report, root = smoke_run
-    port = _free_port()
+    port = free_port()
     mlflow = Path(sys.executable).parent / "mlflow"
     proc = subprocess.Popen(
         [
@@ -147,16 +138,7 @@ def test_mlflow_server_serves_the_run(smoke_run):
         stderr=subprocess.DEVNULL,
     )
     try:
-        deadline = time.monotonic() + 120
-        while True:
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline or proc.poll() is not None:
-                pytest.fail("mlflow server did not come up")
-            time.sleep(1)
+        wait_until_healthy(port, proc, 120, "mlflow server")
         _check_run(_client(f"http://127.0.0.1:{port}"))
     finally:
         proc.terminate()
