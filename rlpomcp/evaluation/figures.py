@@ -2,8 +2,10 @@
 
 * ``rewards_<env>.png`` (the paper's Fig. 2-4): per objective, each method's mean cumulative reward (a
   point) with its 95 % CI as error bars;
-* ``parameters.png`` (Fig. 5): each of the four planner parameters over the episode for each learned
-  method (median and inter-quartile band over episodes), per objective;
+* ``parameters.png`` (Fig. 5): each of the four planner parameters over the episode for every learned
+  RL-POMCP method together (median and inter-quartile band over the held-out episodes at each move), per
+  objective; and ``parameters_<method>.png``, the same for one method alone on the parameters' full
+  ranges, one per RL-POMCP method evaluated (so that methods are compared on the same axes);
 * ``curves_<env>.png`` (Fig. 6): mean cumulative reward against the move index, per objective, and below
   it the mean map RMSE against the move (measured every few moves, :data:`~.run.RMSE_EVERY`);
 * ``paths_<env>.png``: each method's path on the environment's example episode (:func:`~.run.example_keys`)
@@ -26,6 +28,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
+from rlpomcp.base import PARAM_RANGES
 from rlpomcp.evaluation.stats import MethodSummary
 from rlpomcp.records import EvalEpisode
 
@@ -144,39 +147,99 @@ def _rmse_curve(ax, rows: Sequence[EvalEpisode], method: str) -> None:  # noqa: 
     ax.plot(moves, [np.mean(by_move[m]) for m in moves], label=method, lw=1.4)
 
 
-def parameter_traces(rows: Sequence[EvalEpisode], learned: Sequence[str], out: Path) -> Path | None:
-    """Each planner parameter over the episode for each learned method (median, IQR band), per objective.
+def parameters_in_force(row: EvalEpisode, name: str) -> np.ndarray:
+    """The value of planner parameter ``name`` in force at each move of ``row``: the one the last plan
+    made at or before that move chose (NaN before the first plan). A plan whose t-test commits several
+    moves keeps its parameters for all of them, so every episode has a value at every move.
 
-    None when no learned parameter-selection method was evaluated.
+    Shapes: returns ``(row.steps,)``.
     """
-    chosen = [r for r in rows if r.method in set(learned) and r.plan_steps]
-    if not chosen:
-        return None
+    values = np.asarray(getattr(row, name), dtype=np.float64)
+    made = np.asarray(row.plan_steps, dtype=np.int64)
+    plan = np.searchsorted(made, np.arange(row.steps), side="right") - 1
+    out = np.full(row.steps, np.nan)
+    out[plan >= 0] = values[plan[plan >= 0]]
+    return out
+
+
+def parameter_bands(rows: Sequence[EvalEpisode], name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The 25th, 50th and 75th percentiles over ``rows`` of parameter ``name`` in force at each move (the
+    episodes that reached it and had planned by then).
+
+    Shapes: returns moves ``(n,)`` and percentiles ``(n, 3)``; ``n`` the moves some episode has a value at.
+    """
+    if not rows:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+    longest = max(r.steps for r in rows)
+    grid = np.full((len(rows), longest), np.nan)
+    for i, r in enumerate(rows):
+        grid[i, : r.steps] = parameters_in_force(r, name)
+    moves = np.flatnonzero(np.any(np.isfinite(grid), axis=0))
+    q = np.nanpercentile(grid[:, moves], [25, 50, 75], axis=0).T if len(moves) else np.zeros((0, 3))
+    return moves, q
+
+
+def _band(ax, rows: Sequence[EvalEpisode], name: str, label: str) -> None:  # noqa: ANN001 - matplotlib Axes
+    moves, q = parameter_bands(rows, name)
+    if not len(moves):
+        return
+    ax.plot(moves, q[:, 1], label=label, lw=1.4)
+    ax.fill_between(moves, q[:, 0], q[:, 2], alpha=0.25)
+
+
+def _parameter_grid(
+    chosen: Sequence[EvalEpisode], methods: Sequence[str], title: str, full_range: bool
+) -> Figure:
+    """Objectives (rows) x parameters (columns): each method's median and inter-quartile band per move."""
     objectives = list(dict.fromkeys(r.objective for r in chosen))
     fig = Figure(figsize=(3.4 * len(PARAMETERS), 2.8 * len(objectives)), layout="constrained")
     grid = np.atleast_2d(fig.subplots(len(objectives), len(PARAMETERS), squeeze=False))
     for i, objective in enumerate(objectives):
         for j, name in enumerate(PARAMETERS):
             ax = grid[i, j]
-            for method in learned:
-                by_step: dict[int, list[float]] = defaultdict(list)
-                for r in chosen:
-                    if r.method == method and r.objective == objective:
-                        for step, value in zip(r.plan_steps, getattr(r, name), strict=True):
-                            by_step[int(step)].append(float(value))
-                if not by_step:
-                    continue
-                steps = np.array(sorted(by_step))
-                q = np.array([np.percentile(by_step[s], [25, 50, 75]) for s in steps])
-                ax.plot(steps, q[:, 1], label=method, lw=1.4)
-                ax.fill_between(steps, q[:, 0], q[:, 2], alpha=0.25)
+            for method in methods:
+                mine = [r for r in chosen if r.method == method and r.objective == objective]
+                _band(ax, mine, name, method)
             ax.set_title(f"{objective}: {_PARAM_LABELS[name]}", fontsize=8)
-            ax.set_xlabel("move at which the plan was made")
+            ax.set_xlabel("move")
             if name in ("rollouts", "ttest_p"):
                 ax.set_yscale("log")
+            if full_range:
+                low, high = PARAM_RANGES[name]
+                pad = 0.05 * (high - low) if name not in ("rollouts", "ttest_p") else 0.0
+                ax.set_ylim(low - pad, high + pad)
     grid[0, -1].legend(fontsize=7)
-    fig.suptitle("planner parameters chosen over the episode (median, inter-quartile band)", fontsize=10)
-    return _save(fig, out / "parameters.png")
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def parameter_traces(rows: Sequence[EvalEpisode], learned: Sequence[str], out: Path) -> Path | None:
+    """Each planner parameter over the episode for every learned method together (median and
+    inter-quartile band over episodes at each move), per objective.
+
+    None when no learned parameter-selection method was evaluated.
+    """
+    chosen = [r for r in rows if r.method in set(learned) and r.plan_steps]
+    if not chosen:
+        return None
+    methods = [m for m in learned if any(r.method == m for r in chosen)]
+    title = "planner parameters in force at each move (median, inter-quartile band over episodes)"
+    return _save(_parameter_grid(chosen, methods, title, full_range=False), out / "parameters.png")
+
+
+def method_parameter_traces(rows: Sequence[EvalEpisode], method: str, out: Path) -> Path | None:
+    """:func:`parameter_traces` for ``method`` alone, each parameter on its full range
+    (:data:`~rlpomcp.base.PARAM_RANGES`): ``parameters_<method>.png``. None when it chose no parameters."""
+    chosen = [r for r in rows if r.method == method and r.plan_steps]
+    if not chosen:
+        return None
+    episodes = len({(r.env, r.world_index, r.seed) for r in chosen})
+    title = (
+        f"{method}: planner parameters in force at each move (median, inter-quartile band over "
+        f"{episodes} held-out (world, seed) pairs per objective)"
+    )
+    fig = _parameter_grid(chosen, [method], title, full_range=True)
+    return _save(fig, out / f"parameters_{_slug(method)}.png")
 
 
 def example_paths(
@@ -282,6 +345,10 @@ def all_figures(
 
             jobs.append((f"paths_{_slug(env)}", paths))
     jobs.append(("parameters", lambda: parameter_traces(rows, learned, out)))
+    for method in learned:
+        if any(r.method == method and r.plan_steps for r in rows):
+            name = f"parameters_{_slug(method)}"
+            jobs.append((name, lambda method=method: method_parameter_traces(rows, method, out)))
     paths_out: list[Path] = []
     bar = tqdm(jobs, desc="figures", unit="figure", disable=not progress)
     for name, draw in bar:

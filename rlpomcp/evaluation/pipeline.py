@@ -79,10 +79,18 @@ def evaluate(
     artifact_root: Path | None = None,
     fresh: bool = False,
     progress: bool = True,
+    untrained: Sequence[str] = (),
+    policies: str = "",
 ) -> EvaluationResult:
-    """Run the protocol for ``entries``, then write the rows, the figures and ``report.md`` into
-    ``out_dir`` and (with a ``tracking_uri``) log them as one MLflow run."""
-    from rlpomcp.evaluation import stats
+    """Run the protocol for ``entries``, then write the rows, the figures, the paper's Table I
+    (:mod:`rlpomcp.evaluation.table`) and ``report.md`` into ``out_dir`` and (with a ``tracking_uri``) log
+    them as one MLflow run.
+
+    ``untrained`` are trainable methods with no policy to evaluate (Table I keeps their rows, saying
+    ``not trained``); ``policies`` is one sentence on where the learned policies came from (the report's
+    header says it).
+    """
+    from rlpomcp.evaluation import stats, table
     from rlpomcp.evaluation.dependence import dependence_markdown, move_index_r2
     from rlpomcp.evaluation.figures import all_figures
     from rlpomcp.evaluation.report import log_evaluation_run, short_table, write_report
@@ -111,9 +119,19 @@ def evaluate(
     everyone = {d.method: move_index_r2(rows, d.method) for d in dependence}
     worlds = {e.label: partial(_world, e) for e in sizes}
     figures = all_figures(rows, summary, labels, learned, out_dir, worlds, progress=progress)
+    table_one = table.build_table(
+        rows,
+        summary=summary,
+        pairs=pairs,
+        policies=policy_sources(entries),
+        untrained=untrained,
+        note=policies,
+    )
+    table_files = table.write_table(table_one, out_dir)
     wall = time.monotonic() - start
     info: dict[str, Any] = {
         "title": title,
+        "policies": policies,
         "size": cfg.size,
         "environments": [e._asdict() for e in sizes],
         "objectives": list(cfg.objectives),
@@ -135,8 +153,10 @@ def evaluate(
         run_info=info,
         deployments=deployments_by_env(rows),
         dependence=dependence_markdown(dependence, everyone),
+        table=table_one,
     )
-    files = [report, out_dir / TABLE_FILE, out_dir / ROWS_FILE, out_dir / SETTINGS_FILE, *figures]
+    files = [report, out_dir / TABLE_FILE, out_dir / ROWS_FILE, out_dir / SETTINGS_FILE, *table_files]
+    files += figures
     files += [dependence_file(out_dir, d.method) for d in dependence]
     run_id = ""
     if tracking_uri:
@@ -157,6 +177,23 @@ def evaluate(
         )
     table = short_table(summary, pairs, labels)
     return EvaluationResult(rows, summary, pairs, heads, table, out_dir, files, wall, run_id)
+
+
+def policy_sources(entries: Sequence[MethodEntry]) -> dict[str, str]:
+    """Per learned entry's label, where its policy came from: ``shipped`` (the package's) or the trial and
+    checkpoint folders it was read from."""
+    from rlpomcp.rl.policies import SHIPPED_DIR
+
+    out = {}
+    for e in entries:
+        if e.checkpoint is None:
+            continue
+        path = Path(e.checkpoint).resolve()
+        if path.is_relative_to(SHIPPED_DIR.resolve()):
+            out[e.label] = f"shipped ({path.parent.name})"
+        else:
+            out[e.label] = f"{path.parent.name}/{path.name}"
+    return out
 
 
 def _label_headlines(entries: Sequence[MethodEntry]) -> list[tuple[str, str, str, float | None]]:

@@ -2,9 +2,11 @@
 
 ``report.md`` opens with the headline aggregates (mean ``change %`` over cells with the 95 % CI of the
 bootstrap by deployment and its half-width: the smallest effect the evaluation could tell from zero), then
-per environment the deployments and worlds it rests on, the table of mean cumulative reward with its CI,
-the paired comparisons against each baseline (with the same CIs and half-widths) and the figures; then the
-state dependence of the learned RL-POMCP methods; the settings of the run come last.
+the paper's Table I (:mod:`rlpomcp.evaluation.table`: every method x environment x objective, and the
+paper's three aggregates beside its values), then per environment the deployments and worlds it rests
+on, the table of mean cumulative reward with its CI, the paired comparisons against each baseline (with
+the same CIs and half-widths) and the figures; then the state dependence of the learned RL-POMCP methods;
+the settings of the run come last.
 
 The MLflow run holds the same numbers as metrics (``eval/headline/...`` and ``eval/<env>/<objective>/...``)
 and as one logged table (``eval/paired.json``) the UI sorts.
@@ -22,6 +24,7 @@ from typing import Any
 
 from rlpomcp.evaluation.protocol import BASELINES
 from rlpomcp.evaluation.stats import MIN_UNITS, RANDOM, Headline, Interval, MethodSummary, PairedSummary
+from rlpomcp.evaluation.table import CSV_FILE, JSON_FILE, LATEX_FILE, TableOne, reading_note, table_markdown
 
 REPORT_FILE = "report.md"
 #: The artifact (in the MLflow run) of the sortable table of paired comparisons.
@@ -188,11 +191,15 @@ def write_report(
     run_info: dict[str, Any],
     deployments: dict[str, list[str]] | None = None,
     dependence: str = "",
+    table: TableOne | None = None,
 ) -> Path:
     """Write ``report.md`` into ``out_dir`` and return its path.
 
     ``deployments`` lists, per environment, the deployments its worlds come from; ``dependence`` is the
-    markdown of the state-dependence check (:mod:`rlpomcp.evaluation.dependence`).
+    markdown of the state-dependence check (:mod:`rlpomcp.evaluation.dependence`); ``table`` the paper's
+    Table I (its CSV, JSON and LaTeX files are written beside the report by
+    :func:`rlpomcp.evaluation.table.write_table`). ``run_info["policies"]``, when given, says in the
+    header where the learned policies came from.
     """
     envs = list(dict.fromkeys(s.env for s in summary))
     steps = run_info.get("steps", "?")
@@ -202,6 +209,10 @@ def write_report(
         f"{run_info.get('episodes', '?')} episodes ({run_info.get('episodes_per_method', '?')} per method), "
         f"{steps} moves each, size `{run_info.get('size', '?')}`, commit `{run_info.get('commit', '?')}`.",
         "",
+    ]
+    if run_info.get("policies"):
+        lines += [f"**Policies:** {run_info['policies']}", ""]
+    lines += [
         f"## Headline aggregates (mean change % over environment x objective cells, {steps} moves)",
         "",
         headline_markdown(heads),
@@ -209,6 +220,16 @@ def write_report(
         _reading_note(steps),
         "",
     ]
+    if table is not None:
+        lines += [
+            f"## Table I: every method x environment x objective (change % vs {table.baseline})",
+            "",
+            reading_note(table),
+            f"The same table: `{CSV_FILE}` (one line per method and cell), `{JSON_FILE}`, `{LATEX_FILE}`.",
+            "",
+            table_markdown(table),
+            "",
+        ]
     for env in envs:
         lines += [f"## {env}", "", _env_line(summary, env, deployments or {}), ""]
         lines += [method_table(summary, env, methods), ""]
