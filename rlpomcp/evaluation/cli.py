@@ -10,7 +10,7 @@ import json
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import CLASSICAL_METHODS, SIZES, EvalConfig, method_entries
@@ -150,6 +150,57 @@ def trained_checkpoints(name: str, root: Path) -> tuple[ExperimentConfig, list[P
     return exp, experiment_checkpoints(folder)
 
 
+class ReportPolicies(NamedTuple):
+    """What ``rlpomcp report NAME`` evaluates.
+
+    Attributes:
+        experiment: the experiment's config.
+        checkpoints: the chosen checkpoint of each trained trial, or the shipped policies.
+        untrained: the experiment's methods with no policy (Table I says ``not trained``).
+        source: one sentence on where the policies came from (the report's header).
+    """
+
+    experiment: ExperimentConfig
+    checkpoints: list[Path]
+    untrained: list[str]
+    source: str
+
+
+def report_policies(name: str, root: Path) -> ReportPolicies:
+    """The policies of experiment ``name``'s report: the chosen checkpoint of each of its trained trials;
+    when it has none, the shipped policy of each of its methods that has one, evaluated without training
+    and said so in one printed line. UsageError when there is neither."""
+    from rlpomcp.evaluation.pipeline import trial_checkpoints
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.experiments.storage import experiment_uri, local_copy
+    from rlpomcp.progress import note
+    from rlpomcp.rl.policies import shipped_policy
+    from rlpomcp.rl.settings import read_settings
+
+    exp = load_experiment(name)
+    where = experiment_uri(exp, root)
+    trained = trial_checkpoints(local_copy(where, root / "runs" / ".cache"))
+    if trained:
+        methods = {read_settings(c).method for c in trained}
+        untrained = [m for m in exp.methods if m not in methods]
+        source = f"trained trials of experiment {exp.name} ({len(trained)} trial(s) in {where})"
+        return ReportPolicies(exp, trained, untrained, source)
+    shipped = {m: path for m in exp.methods if (path := shipped_policy(m)) is not None}
+    if not shipped:
+        raise UsageError(
+            f"{where} holds no trained trial and none of {', '.join(exp.methods)} has a shipped policy; "
+            f"run `rlpomcp experiment {exp.name}` first"
+        )
+    untrained = [m for m in exp.methods if m not in shipped]
+    source = (
+        f"experiment {exp.name} has no trained trial ({where}), so the shipped policies of "
+        f"{', '.join(shipped)} (rlpomcp/assets/policies/) are evaluated, without training; not trained: "
+        f"{', '.join(untrained) or 'none'}"
+    )
+    note(source, always=True)
+    return ReportPolicies(exp, list(shipped.values()), untrained, source)
+
+
 def _tracking(args: argparse.Namespace, root: Path) -> str | None:
     from rlpomcp.tracking import default_tracking_uri
 
@@ -206,7 +257,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from rlpomcp.tracking import artifact_root
 
     root = Path(args.root or Path.cwd()).resolve()
-    exp, checkpoints = trained_checkpoints(args.name, root)
+    exp, checkpoints, untrained, source = report_policies(args.name, root)
     cfg = protocol_config(exp.evaluation, args)
     entries = method_entries(cfg.methods, checkpoints)
     uri = _tracking(args, root)
@@ -221,5 +272,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         artifact_root=artifact_root(uri, root) if uri else None,
         fresh=args.fresh or replace_stale_evaluation(out, entries),
         progress=not args.quiet,
+        untrained=untrained,
+        policies=source,
     )
     return _finish(result, args)

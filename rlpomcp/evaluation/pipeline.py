@@ -49,20 +49,30 @@ class EvaluationResult(NamedTuple):
     mlflow_run: str
 
 
-def experiment_checkpoints(exp_dir: Path) -> list[Path]:
+def trial_checkpoints(exp_dir: Path) -> list[Path]:
     """The chosen checkpoint (with run settings) of every trial directory of a Tune experiment: the one of
-    its best validation point, else its newest (:func:`rlpomcp.rl.checkpoint.chosen_checkpoint`)."""
+    its best validation point, else its newest (:func:`rlpomcp.rl.checkpoint.chosen_checkpoint`); empty
+    when ``exp_dir`` is missing or holds no such checkpoint."""
     from rlpomcp.rl.checkpoint import chosen_checkpoint
     from rlpomcp.rl.settings import SETTINGS_FILE
 
     exp_dir = Path(exp_dir)
     if not exp_dir.is_dir():
-        raise UsageError(f"no trained experiment at {exp_dir}; run `rlpomcp experiment NAME` first")
+        return []
     found = []
     for trial in sorted(p for p in exp_dir.iterdir() if p.is_dir()):
         checkpoints = sorted(c for c in trial.glob("checkpoint_*") if (c / SETTINGS_FILE).is_file())
         if checkpoints:
             found.append(chosen_checkpoint(checkpoints))
+    return found
+
+
+def experiment_checkpoints(exp_dir: Path) -> list[Path]:
+    """:func:`trial_checkpoints`, a one-line UsageError when there is none."""
+    exp_dir = Path(exp_dir)
+    if not exp_dir.is_dir():
+        raise UsageError(f"no trained experiment at {exp_dir}; run `rlpomcp experiment NAME` first")
+    found = trial_checkpoints(exp_dir)
     if not found:
         raise UsageError(f"{exp_dir} holds no checkpoint with run settings; train it with this rlpomcp")
     return found
