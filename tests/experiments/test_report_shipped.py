@@ -51,3 +51,40 @@ def test_report_without_trained_trials_writes_table_one_from_the_shipped_policie
     assert doc["policies"].startswith("experiment ablations has no trained trial")
     assert [a["paper_pct"] for a in doc["aggregates"]] == [9.53, 3.82, 0.3]
     assert (out / "parameters_gnn-rl-pomcp.png").is_file() and "parameters_gnn-rl-pomcp.png" in text
+
+
+def test_report_with_a_trained_trial_evaluates_it_and_lists_the_other_methods_as_not_trained(
+    tmp_path, capsys
+):
+    import shutil
+
+    from rlpomcp.evaluation.cli import report_policies
+    from rlpomcp.rl.policies import shipped_policy
+
+    trial = tmp_path / "runs" / "ablations" / "gnn-rl-pomcp-seed0"
+    for name in ("checkpoint_000001", "checkpoint_000002"):
+        shutil.copytree(shipped_policy("gnn-rl-pomcp"), trial / name)
+    got = report_policies("ablations", tmp_path)
+    assert got.checkpoints == [trial / "checkpoint_000002"]  # the newest: no validation point recorded
+    assert got.untrained == [
+        "lstm-rl-pomcp",
+        "metadata-rl-pomcp",
+        "fixed-length-rl-pomcp",
+        "gnn-rl",
+        "lstm-rl",
+    ]
+    assert got.source.startswith("trained trials of experiment ablations (1 trial(s) in ")
+    assert capsys.readouterr().err == "", "nothing to say: the trained trials are what the report evaluates"
+
+
+def test_report_with_neither_a_trained_trial_nor_a_shipped_policy_is_one_line(tmp_path, capsys):
+    config = tmp_path / "lstm-only.yaml"
+    config.write_text(
+        "name: lstm-only\nmethods: [lstm-rl-pomcp]\nseeds: [0]\n"
+        "scale: {num_env_runners: 0, train_batch_size: 20, minibatch_size: 10, rollout_fragment_length: 20}\n"
+    )
+    assert main(["report", str(config), "--root", str(tmp_path), "--no-mlflow", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds no trained trial and none of lstm-rl-pomcp has a shipped policy" in err[0]
+    assert "run `rlpomcp experiment lstm-only` first" in err[0]
+    assert not (tmp_path / "runs" / "lstm-only").exists()
