@@ -61,6 +61,13 @@ PAPER_AGGREGATES: tuple[tuple[str, tuple[str, ...], tuple[str, ...], float], ...
     ("learned parameter selection vs naive POMCP", PROPOSED, (BASELINE,), 3.82),
     ("empirically tuned vs naive POMCP", ("tuned-pomcp",), (BASELINE,), 0.3),
 )
+#: The paper's "learned model sample input" of each encoder.
+INPUTS = {
+    "graph": "k-NN graph",
+    "last-sample": "previous sample",
+    "metadata": "none (metadata)",
+    "fixed-length": "last 10 samples",
+}
 #: A row's status.
 EVALUATED, NOT_TRAINED = "evaluated", "not trained"
 #: The files :func:`write_table` writes.
@@ -140,6 +147,15 @@ def _rank(label: str) -> int:
 def group_of(label: str) -> str:
     """The paper's group of a method (``other`` for one the paper does not have)."""
     return dict(TABLE_ORDER).get(base_method(label), "other")
+
+
+def learned_input(label: str) -> str:
+    """What the learned model of a method reads (the paper's Table I row): "" for a method without one."""
+    from rlpomcp.methods import METHODS
+
+    base = base_method(label)
+    encoder = METHODS.get(base).encoder if base in METHODS else None
+    return INPUTS.get(encoder or "", encoder or "")
 
 
 def side_rows(rows: Sequence[EvalEpisode], label: str, members: Sequence[str]) -> list[EvalEpisode]:
@@ -254,8 +270,12 @@ def _aggregate_text(a: Aggregate) -> str:
 
 def table_markdown(table: TableOne) -> str:
     """The table and the paper's aggregates as markdown (cells: reward, then change %, on two lines)."""
-    head = "| group | method | policy | " + " | ".join(f"{e}<br>{o}" for e, o in table.columns) + " |"
-    lines = [head, "|" + "---|" * (3 + len(table.columns))]
+    head = (
+        "| group | method | learned input | policy | "
+        + " | ".join(f"{e}<br>{o}" for e, o in table.columns)
+        + " |"
+    )
+    lines = [head, "|" + "---|" * (4 + len(table.columns))]
     for r in table.rows:
         if r.status == NOT_TRAINED:
             parts = [NOT_TRAINED] * len(table.columns)
@@ -267,7 +287,9 @@ def table_markdown(table: TableOne) -> str:
                 for k in table.columns
             ]
         policy = r.policy or (NOT_TRAINED if r.status == NOT_TRAINED else "")
-        lines.append(f"| {r.group} | {r.method} | {policy} | " + " | ".join(parts) + " |")
+        lines.append(
+            f"| {r.group} | {r.method} | {learned_input(r.method)} | {policy} | " + " | ".join(parts) + " |"
+        )
     lines += [
         "",
         "| aggregate | methods | against | cells | deployments | worlds | mean change % [95 % CI] "
@@ -324,8 +346,9 @@ def _cell_record(c: TableCell | None) -> dict[str, Any]:
 def table_records(table: TableOne) -> list[dict[str, Any]]:
     """One record per method x column (the CSV's lines): a not-trained row has empty numbers."""
     return [
-        {"group": r.group, "method": r.method, "status": r.status, "policy": r.policy, "env": env,
-         "objective": objective, "baseline": table.baseline} | _cell_record(r.cells.get((env, objective)))
+        {"group": r.group, "method": r.method, "learned_input": learned_input(r.method), "status": r.status,
+         "policy": r.policy, "env": env, "objective": objective, "baseline": table.baseline}
+        | _cell_record(r.cells.get((env, objective)))
         for r in table.rows
         for env, objective in table.columns
     ]  # fmt: skip

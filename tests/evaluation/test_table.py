@@ -74,12 +74,12 @@ def test_known_means_and_changes_give_known_cells():
     assert t.columns == [("ocean-ctd", "ei"), ("ocean-ctd", "pi")]
     assert [r.method for r in t.rows] == ["naive-pomcp", "random", "gnn-rl-pomcp"]  # the paper's order
     lines = table.table_markdown(t).splitlines()
-    assert lines[0] == "| group | method | policy | ocean-ctd<br>ei | ocean-ctd<br>pi |"
-    assert lines[2] == "| classical | naive-pomcp |  | 2 [1, 3]<br>(baseline) |  |"
-    assert lines[3] == "| no planner | random |  | -1 [-2, 0]<br>(zero of the scale) |  |"
+    assert lines[0] == "| group | method | learned input | policy | ocean-ctd<br>ei | ocean-ctd<br>pi |"
+    assert lines[2] == "| classical | naive-pomcp |  |  | 2 [1, 3]<br>(baseline) |  |"
+    assert lines[3] == "| no planner | random |  |  | -1 [-2, 0]<br>(zero of the scale) |  |"
     assert lines[4] == (
-        "| proposed | gnn-rl-pomcp | shipped (gnn-rl-pomcp) | 1.5 [1, 2]<br>+12.5 [+2.0, +20.0] % "
-        "| 7 [n/a]<br>-3.2 [n/a] % |"
+        "| proposed | gnn-rl-pomcp | k-NN graph | shipped (gnn-rl-pomcp) "
+        "| 1.5 [1, 2]<br>+12.5 [+2.0, +20.0] % | 7 [n/a]<br>-3.2 [n/a] % |"
     )
 
 
@@ -114,7 +114,7 @@ def test_an_untrained_method_keeps_its_row_and_is_named_where_an_aggregate_misse
         ("lstm-rl-pomcp", "not trained"),
     ]  # fmt: skip
     lines = table.table_markdown(t).splitlines()
-    assert "| proposed | lstm-rl-pomcp | not trained | not trained | not trained |" in lines
+    assert "| proposed | lstm-rl-pomcp | previous sample | not trained | not trained | not trained |" in lines
     e2e = t.aggregates[0]
     assert e2e.members == ("gnn-rl-pomcp",) and e2e.missing == ("lstm-rl-pomcp", "lstm-rl")
     # best - random = 1 - (-5) = 6; gnn-rl-pomcp - gnn-rl = 2
@@ -150,6 +150,7 @@ def test_the_table_files_hold_every_cell_and_the_aggregates(tmp_path):
     assert float(gnn["change_pct"]) == pytest.approx(100 * 1 / 6)  # best - random = 1 - (-5)
     untrained = [x for x in lines if x["method"] == "lstm-rl-pomcp"]
     assert {x["status"] for x in untrained} == {"not trained"} and {x["reward"] for x in untrained} == {""}
+    assert {x["learned_input"] for x in untrained} == {"previous sample"}
     doc = json.loads((tmp_path / "table1.json").read_text())
     assert doc["policies"] == "shipped policies" and doc["baseline"] == "naive-pomcp"
     assert [a["paper_pct"] for a in doc["aggregates"]] == [9.53, 3.82, 0.3]
