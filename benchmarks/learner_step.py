@@ -2,11 +2,11 @@
 
 ``python -m benchmarks.learner_step --method gnn-rl-pomcp`` builds the method's RLModule at the paper's
 architecture (the experiment ``paper``'s model settings, the environment's default observation space)
-and prints, as JSON, :func:`rlpomcp.experiments.roofline.module_step`'s counted work and its one-thread
-CPU time, the one-thread matmul rate (:func:`~rlpomcp.experiments.roofline.matmul_gflops`) and their
+and prints, as JSON, :func:`benchmarks.roofline.module_step`'s counted work and its one-thread
+CPU time, the one-thread matmul rate (:func:`~benchmarks.roofline.matmul_gflops`) and their
 ratio ``roofline_fraction_1thread_cpu``, and the whole PPO learner update's
-(:func:`~rlpomcp.experiments.roofline.learner_update`, ``learner_roofline_fraction_1thread_cpu``):
-``rlpomcp bench train``'s figures of the same names, without Ray, env runners or training first.
+(:func:`~benchmarks.roofline.learner_update`, ``learner_roofline_fraction_1thread_cpu``):
+``python -m benchmarks train``'s figures of the same names, without Ray, env runners or training first.
 
 ``--instructions`` counts instead the instructions of ``--steps`` SGD steps (after one warm-up step), the
 process being run under ``valgrind --tool=callgrind --instr-atstart=no``: the script switches callgrind's
@@ -59,7 +59,7 @@ def count_instructions(module: Any, size: int, steps: int) -> dict[str, Any]:
     from ray.rllib.core.columns import Columns
     from torch.utils.flop_counter import FlopCounterMode
 
-    from rlpomcp.experiments.roofline import synthetic_batch
+    from benchmarks.roofline import synthetic_batch
 
     torch.set_num_threads(1)
     batch = synthetic_batch(module, size)
@@ -105,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.instructions:
         out |= count_instructions(module, args.size, args.steps)
     else:
+        from benchmarks.roofline import learner_update, matmul_gflops, module_step
         from rlpomcp.experiments.config import load_experiment
-        from rlpomcp.experiments.roofline import learner_update, matmul_gflops, module_step
         from rlpomcp.experiments.train import ppo_config
 
         paper = load_experiment("paper")

@@ -1,10 +1,11 @@
 """The ``rlpomcp`` command line.
 
 Each area registers its own subcommands through a ``register(subparsers)`` function in the modules of
-:data:`COMMAND_MODULES`, and its benchmarks under ``rlpomcp bench`` through ``register_bench(subparsers)``;
-those modules import nothing heavy at import time. A user-facing error
+:data:`COMMAND_MODULES`; those modules import nothing heavy at import time. A user-facing error
 (:class:`~rlpomcp.errors.RlpomcpError`) is printed as one line and the process exits with its code
-(2 for usage errors). Every command takes ``--root`` (:mod:`rlpomcp.roots`), defined here once.
+(2 for usage errors). Benchmarks are not commands of the product: ``python -m benchmarks`` in a checkout,
+parsed and run by :func:`run` the same way. Every command takes ``--root`` (:mod:`rlpomcp.roots`), defined
+here once.
 
 Layer 16 of :data:`rlpomcp.layers.LAYERS` (the command line): may import any module of the package.
 """
@@ -29,7 +30,6 @@ from rlpomcp.roots import ROOT_ENV, set_project_root
 COMMAND_MODULES = (
     "rlpomcp.data.cli",
     "rlpomcp.simulate",
-    "rlpomcp.bench",
     "rlpomcp.experiments.cli",
     "rlpomcp.evaluation.cli",
     "rlpomcp.search.oracle",
@@ -37,45 +37,46 @@ COMMAND_MODULES = (
     "rlpomcp.deploy.simrobot",
     "rlpomcp.search.cli",
     "rlpomcp.rl.policies",
-    "rlpomcp.rl.gnn_bench",
 )
 
 
-class _Parser(argparse.ArgumentParser):
+class CommandParser(argparse.ArgumentParser):
     """argparse whose errors are one ``rlpomcp: error: ...`` line with exit code 2 (argparse's own code for
     usage errors), and which reads ``--area -5,0,3,7`` (a negative number or list) as a value, not an option.
+    ``top`` is the program name of the whole command line, left out of the error's command name.
     """
+
+    top = "rlpomcp"
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-(\.?\d|inf|nan)\S*$", re.IGNORECASE)
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        command = self.prog.removeprefix("rlpomcp").strip()
+        command = self.prog.removeprefix(self.top).strip()
         where = f"{command}: " if command else ""
         self.exit(2, f"rlpomcp: error: {where}{message} (see `{self.prog} --help`)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every registered subcommand."""
-    parser = _Parser(
+    parser = CommandParser(
         prog="rlpomcp", description="Learned parameter selection for POMCP informative path planning."
     )
     parser.add_argument("--version", action="version", version=f"rlpomcp {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    bench = sub.add_parser("bench", help="benchmark figures (planner, training)")
-    bench_sub = bench.add_subparsers(dest="bench_command", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
     for name in COMMAND_MODULES:
-        module = importlib.import_module(name)
-        if hasattr(module, "register"):
-            module.register(sub)
-        if hasattr(module, "register_bench"):
-            module.register_bench(bench_sub)
+        importlib.import_module(name).register(sub)
+    add_root(parser)
+    return parser
+
+
+def add_root(parser: argparse.ArgumentParser) -> None:
+    """Give every runnable command of ``parser`` the one ``--root`` flag (:data:`ROOT_HELP`)."""
     for command in _leaf_parsers(parser):
         if "--root" not in command._option_string_actions:
             command.add_argument("--root", type=Path, default=None, help=ROOT_HELP)
-    return parser
 
 
 #: The one definition of ``--root``, added to every command by :func:`build_parser`.
@@ -98,7 +99,12 @@ def _leaf_parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.Argument
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script."""
-    parser = build_parser()
+    return run(build_parser(), argv)
+
+
+def run(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` with ``parser`` and run the command's ``func`` under the project root, a user-facing
+    error (:class:`~rlpomcp.errors.RlpomcpError`) printed as one line; returns the exit code."""
     try:
         args = parser.parse_args(argv)
     except SystemExit as stop:  # a usage error (one line already printed), --help or --version

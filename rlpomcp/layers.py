@@ -5,8 +5,10 @@ higher one; modules that share a layer but not a package do not import each othe
 (inside functions), ``TYPE_CHECKING`` imports and ``"module:attr"`` strings (the registries' factory
 paths, imported when used) count the same as top-level imports. No import cycle either, inside a package
 or across packages (:func:`cycles`). The command modules (``rlpomcp.cli``, ``__main__`` and each package's
-``cli``) form the top layer and may import anything. ``tests/test_layers.py`` runs :func:`violations` and
-:func:`cycles` over the package and checks the README's layer table against :func:`layer_table`.
+``cli``) form the layer :data:`CLI_LAYER` and may import anything of the package. Above them all is the
+checkout's ``benchmarks/`` package, which may import anything; nothing in the package imports it.
+``tests/test_layers.py`` runs :func:`violations` and :func:`cycles` over the package and checks the
+README's layer table against :func:`layer_table`.
 
 Layer 0 of :data:`rlpomcp.layers.LAYERS`: imports nothing of the package.
 """
@@ -38,9 +40,14 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("rlpomcp.evaluation",),  # 12 protocol, episodes, statistics, report
     ("rlpomcp.experiments",),  # 13 training, storage, tracking
     ("rlpomcp.search",),  # 14 the searched-parameter baseline (uses Tune through experiments)
-    ("rlpomcp.deploy", "rlpomcp.simulate", "rlpomcp.bench"),  # 15 applications
+    ("rlpomcp.deploy", "rlpomcp.simulate"),  # 15 applications
     ("rlpomcp.cli", "rlpomcp.__main__", "*.cli"),  # 16 the command line
+    ("benchmarks",),  # 17 the checkout's benchmarks and diagnostics, outside the package
 )
+#: The layer of the command modules (``*.cli`` matches any ``cli`` module of the package).
+CLI_LAYER = 16
+#: Top-level packages whose imports the check reads: the package and the benchmarks above it.
+PACKAGES = ("rlpomcp", "benchmarks")
 
 #: What each layer of :data:`LAYERS` does, one line each (the README's layer table is made of these).
 JOBS: tuple[str, ...] = (
@@ -63,8 +70,10 @@ JOBS: tuple[str, ...] = (
     "evaluation protocol, episodes, paired statistics, report",
     "`tune_configs/*.yaml` -> Ray Tune trials -> MLflow runs, checkpoints, evaluation tables",
     "the searched-parameter baseline (`search-params`, `searched-pomcp`; Tune through experiments)",
-    "applications: deploy a policy to a real robot (`sim-robot` for a dry run), simulate, benchmarks",
+    "applications: deploy a policy to a real robot (`sim-robot` for a dry run), simulate",
     "the command line",
+    "benchmarks and diagnostics (`python -m benchmarks`, `make bench`): in the checkout, not installed; no "
+    "module of `rlpomcp/` imports them",
 )
 
 #: ``"module:attr"`` strings that name a higher layer, each allowed here with the reason. The method
@@ -97,8 +106,8 @@ KNOWN_CYCLES: dict[frozenset[str], str] = {
     ),
 }
 
-#: A ``"module:attr"`` string of the package: the module path, a colon, a dotted attribute.
-REFERENCE = re.compile(r"^(rlpomcp(?:\.\w+)*):([A-Za-z_]\w*(?:\.\w+)*)$")
+#: A ``"module:attr"`` string of :data:`PACKAGES`: the module path, a colon, a dotted attribute.
+REFERENCE = re.compile(r"^((?:rlpomcp|benchmarks)(?:\.\w+)*):([A-Za-z_]\w*(?:\.\w+)*)$")
 
 
 class Violation(NamedTuple):
@@ -119,7 +128,7 @@ class Violation(NamedTuple):
 
 def _matches(module: str, prefix: str) -> bool:
     if prefix == "*.cli":
-        return module.endswith(".cli")
+        return module.startswith("rlpomcp.") and module.endswith(".cli")
     if prefix == "rlpomcp.__init__":
         return module == "rlpomcp"
     return module == prefix or module.startswith(prefix + ".")
@@ -127,12 +136,11 @@ def _matches(module: str, prefix: str) -> bool:
 
 def layer_of(module: str) -> tuple[int, str]:
     """``(layer index, prefix)`` of ``module``; the command modules match before their packages."""
-    top = len(LAYERS) - 1
-    for prefix in LAYERS[top]:
+    for prefix in LAYERS[CLI_LAYER]:
         if _matches(module, prefix):
-            return top, prefix
+            return CLI_LAYER, prefix
     best: tuple[int, str] | None = None
-    for index, prefixes in enumerate(LAYERS[:top]):
+    for index, prefixes in enumerate(LAYERS):
         for prefix in prefixes:
             if _matches(module, prefix) and (best is None or len(prefix) > len(best[1])):
                 best = (index, prefix)
@@ -150,14 +158,14 @@ def module_name(path: Path, root: Path) -> str:
 
 
 def imports(source: str, module: str, is_package: bool) -> Iterator[tuple[int, str]]:
-    """``(line, imported module)`` of every ``rlpomcp`` import in ``source``, at any depth (lazy ones in
-    functions and ``TYPE_CHECKING`` blocks included). ``from a import b`` yields ``a.b`` when ``b`` may be
-    a module, so an import of a subpackage is judged by the subpackage."""
+    """``(line, imported module)`` of every import of :data:`PACKAGES` in ``source``, at any depth (lazy
+    ones in functions and ``TYPE_CHECKING`` blocks included). ``from a import b`` yields ``a.b`` when ``b``
+    may be a module, so an import of a subpackage is judged by the subpackage."""
     package = module.split(".") if is_package else module.split(".")[:-1]
     for node in ast.walk(ast.parse(source)):
         if isinstance(node, ast.Import):
             for alias in node.names:
-                if alias.name.split(".")[0] == "rlpomcp":
+                if alias.name.split(".")[0] in PACKAGES:
                     yield node.lineno, alias.name
         elif isinstance(node, ast.ImportFrom):
             if node.level:
@@ -165,10 +173,10 @@ def imports(source: str, module: str, is_package: bool) -> Iterator[tuple[int, s
                 name = ".".join(base + ([node.module] if node.module else []))
             else:
                 name = node.module or ""
-            if name.split(".")[0] != "rlpomcp":
+            if name.split(".")[0] not in PACKAGES:
                 continue
             for alias in node.names:
-                yield node.lineno, (f"{name}.{alias.name}" if name == "rlpomcp" else name)
+                yield node.lineno, (f"{name}.{alias.name}" if name in PACKAGES else name)
 
 
 def check_import(module: str, target: str) -> str | None:
@@ -183,7 +191,7 @@ def check_import(module: str, target: str) -> str | None:
     dst, dst_prefix = layer_of(target)
     if dst > src:
         return f"layer {src} ({src_prefix}) imports layer {dst} ({dst_prefix})"
-    if dst == src and src_prefix != dst_prefix and src != len(LAYERS) - 1:
+    if dst == src and src_prefix != dst_prefix and src != CLI_LAYER:
         return f"{src_prefix} and {dst_prefix} share layer {src} and may not import each other"
     return None
 

@@ -8,12 +8,15 @@ from pathlib import Path
 
 import rlpomcp
 from rlpomcp.layers import (
+    CLI_LAYER,
     JOBS,
     KNOWN_CYCLES,
     LAYERS,
     UPWARD_REFERENCES,
+    check_import,
     cycles,
     import_graph,
+    imports,
     layer_of,
     layer_table,
     module_name,
@@ -23,6 +26,7 @@ from rlpomcp.layers import (
 
 ROOT = Path(rlpomcp.__file__).parent
 README = ROOT.parent / "README.md"
+BENCHMARKS = ROOT.parent / "benchmarks"
 
 
 def _copy(tmp_path: Path) -> Path:
@@ -70,12 +74,43 @@ def test_relative_imports_are_resolved_against_the_importing_package(tmp_path):
 
 
 def test_every_module_is_in_a_layer_and_command_modules_are_on_top():
-    top = len(LAYERS) - 1
     for path in ROOT.rglob("*.py"):
         index, _ = layer_of(module_name(path, ROOT))
-        assert 0 <= index <= top
-    assert layer_of("rlpomcp.evaluation.cli")[0] == top
+        assert 0 <= index <= CLI_LAYER
+    assert layer_of("rlpomcp.evaluation.cli")[0] == CLI_LAYER
     assert layer_of("rlpomcp.evaluation.report")[0] < layer_of("rlpomcp.experiments.train")[0]
+    for path in BENCHMARKS.rglob("*.py"):  # the benchmarks sit above the command line, a cli module or not
+        assert layer_of(module_name(path, BENCHMARKS)) == (len(LAYERS) - 1, "benchmarks"), path
+    assert layer_of("benchmarks.cli")[0] == len(LAYERS) - 1 > CLI_LAYER
+
+
+def test_the_package_never_imports_the_benchmarks(tmp_path):
+    copy = _copy(tmp_path)
+    with open(copy / "cli.py", "a") as fh:  # not even the command line
+        fh.write("\nimport benchmarks.planner  # noqa\n")
+    with open(copy / "experiments" / "train.py", "a") as fh:
+        fh.write("\n\ndef _lazy():\n    from benchmarks.roofline import roofline  # noqa\n")
+    with open(copy / "evaluation" / "stats.py", "a") as fh:
+        fh.write("\nfrom benchmarks import approx  # noqa\n")
+    with open(copy / "methods.py", "a") as fh:
+        fh.write('\n_PLANTED = "benchmarks.train:bench_train"\n')
+    found = violations(copy)
+    assert {(v.module, v.target) for v in found} == {
+        ("rlpomcp.cli", "benchmarks.planner"),
+        ("rlpomcp.experiments.train", "benchmarks.roofline"),
+        ("rlpomcp.evaluation.stats", "benchmarks.approx"),
+        ("rlpomcp.methods", "benchmarks.train:bench_train"),
+    }
+    assert all(f"imports layer {len(LAYERS) - 1} (benchmarks)" in v.why for v in found)
+
+
+def test_the_benchmarks_may_import_any_module_of_the_package():
+    for target in ("rlpomcp.cli", "rlpomcp.evaluation.stats", "rlpomcp.errors", "benchmarks.approx"):
+        assert check_import("benchmarks.planner", target) is None, target
+    for path in BENCHMARKS.rglob("*.py"):
+        module = module_name(path, BENCHMARKS)
+        found = imports(path.read_text(), module, path.name == "__init__.py")
+        assert [target for _, target in found if check_import(module, target)] == [], path
 
 
 def test_each_top_level_module_docstring_names_its_layer():

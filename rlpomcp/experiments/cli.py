@@ -1,4 +1,4 @@
-"""Commands ``rlpomcp experiment``, ``mlflow-ui``, ``bench train`` and ``rl reward-stats``.
+"""Commands ``rlpomcp experiment``, ``mlflow-ui`` and ``rl reward-stats``.
 
 Nothing heavy is imported here: Ray and torch load when a command runs.
 """
@@ -86,36 +86,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         "rlpomcp/assets/reward_stats.json to replace the shipped one)",
     )
     p.set_defaults(func=cmd_reward_stats)
-
-
-def register_bench(bench: argparse._SubParsersAction) -> None:
-    """Add ``bench train``."""
-    p = bench.add_parser(
-        "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
-    )
-    p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
-    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
-    p.add_argument(
-        "--iterations",
-        type=argtypes.bounded_int(1, 1000),
-        default=3,
-        help="measured PPO updates after one warm-up, 1 to 1,000 (default 3)",
-    )
-    p.add_argument(
-        "--overlap",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="sample the next batch while learning (scale.overlap_sampling; default: the experiment's)",
-    )
-    p.add_argument(
-        "--step-cost-steps",
-        type=argtypes.bounded_int(0, 100_000),
-        default=100,
-        help="env steps of the step-cost breakdown (plan, GP update, encoder, module, RLlib), 0: none "
-        "(default 100)",
-    )
-    p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_bench_train)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -231,28 +201,6 @@ def cmd_mlflow_ui(args: argparse.Namespace) -> int:
     sys.stderr.flush()
     os.execv(sys.executable, command)  # this process becomes the dashboard: a stop signal reaches it
     return 0  # not reached
-
-
-def cmd_bench_train(args: argparse.Namespace) -> int:
-    """Measure training throughput and project the paper's run."""
-    from rlpomcp.experiments.bench import bench_train
-    from rlpomcp.experiments.config import load_experiment
-    from rlpomcp.methods import METHODS
-
-    load_experiment(args.config)
-    if args.method not in METHODS or not METHODS.get(args.method).trainable:
-        trainable = [m for m in METHODS.names() if METHODS.get(m).trainable]
-        raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
-    figures = bench_train(
-        args.config, args.method, args.iterations, overlap=args.overlap, step_cost_steps=args.step_cost_steps
-    )
-    if args.json:
-        json.dump(figures, sys.stdout, indent=2)
-        sys.stdout.write("\n")
-    else:
-        for key, value in figures.items():
-            print(f"{key:<36} {value}")
-    return 0
 
 
 def cmd_reward_stats(args: argparse.Namespace) -> int:

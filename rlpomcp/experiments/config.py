@@ -44,7 +44,8 @@ class ScaleConfig:
         num_epochs: SGD passes over each batch (RLlib's default 30).
         max_concurrent_trials: trials run at once (0: as many as the CPUs allow).
         num_learners: remote learner workers (0: learn in the trial's own process).
-        num_gpus_per_learner: GPUs per learner (the GNN's SGD is the bottleneck on CPUs; see ``bench train``).
+        num_gpus_per_learner: GPUs per learner (the GNN's SGD is the bottleneck on CPUs; see
+            ``python -m benchmarks train``).
             With ``num_learners: 0`` the GPU is requested for the trial's own process (its learner).
         custom_resources_for_main_process: Ray custom resources the trial's process requests (e.g.
             ``{worker_node: 0.01}`` to keep trials off a head that lacks it).

@@ -11,8 +11,8 @@ Learner threads: torch's intra-op threads in a trial's learner are the CPUs the 
 process (``num_cpus_for_main_process``) plus, when sampling and learning alternate (the default), its env
 runners' CPUs, which sit idle while it updates; with ``scale.overlap_sampling`` the runners sample beside the
 learner, so it keeps to its own CPUs. Capped at the machine's CPUs; ``RLPOMCP_LEARNER_THREADS`` overrides it
-(``0``: keep Ray's setting); ``rlpomcp bench train --config paper`` measures the learner at each setting
-(docs/design/training-speed.md).
+(``0``: keep Ray's setting); ``python -m benchmarks train --config paper`` measures the learner at each
+setting (docs/design/training-speed.md).
 
 Overlapped sampling (``scale.overlap_sampling``, :class:`SettingsPPO`): the env runners sample the next
 train batch while the learner updates on the current one, instead of RLlib PPO's sample-then-learn.

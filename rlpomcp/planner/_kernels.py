@@ -1,7 +1,7 @@
 """Compiled inner loop of the POMCP planner (numba): cached kernel rows, fantasy updates, the tree search.
 
 Why compiled: one plan is up to 300 simulations x 15 generator calls, each a GP update; in Python the
-interpreter alone costs more than the arithmetic (``rlpomcp bench planner`` measures the compiled path
+interpreter alone costs more than the arithmetic (``python -m benchmarks planner`` measures the compiled path
 against the pure-Python reference, :mod:`rlpomcp.planner.reference`). numba keeps the whole simulation
 loop in machine code.
 

@@ -13,7 +13,7 @@ Samples are rows ``[x, y, z, value]``: the position in lattice cells from the la
 * ``graph``: ``points`` ``(max_points, 4)``, ``mask`` ``(max_points,)`` (1 for a real sample) and
   ``meta``. The default :data:`GRAPH_MAX_POINTS` = 1,280 holds every sample of every shipped scenario
   after 50 moves (Ocean-CTD and Lake 205, Bay-Camera topobathy 455, srtm 1,255, light-field 55;
-  ``rlpomcp bench planner --scenario all`` reports them). The padding costs the model nothing: it cuts
+  ``python -m benchmarks planner --scenario all`` reports them). The padding costs the model nothing: it cuts
   the columns no sample of a batch uses before message passing. A belief larger than ``max_points``
   (a user's own wider footprint) is **thinned evenly over the whole history** (the first and the newest
   sample always kept), so the graph still covers the whole path; a warning says so once per

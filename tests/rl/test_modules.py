@@ -199,7 +199,7 @@ def test_knn_grouped_by_size_equals_one_graph_at_a_time():
 
 def test_knn_column_gives_the_same_outputs_on_any_minibatch():
     """The learner's once-per-batch k-NN column, sliced and shuffled into a minibatch, changes nothing."""
-    from rlpomcp.experiments.roofline import synthetic_batch
+    from benchmarks.roofline import synthetic_batch
     from rlpomcp.rl.modules.gnn import KNN_COLUMN
 
     module = _gnn(64)

@@ -320,7 +320,7 @@ class GMMConvFunction(torch.autograd.Function):
     one channel) is one kernel node by node, forward and backward, whose products
     ``torch.utils.flop_counter`` does not see (~0.2 % of the paper GNN's matmul work).
     Accumulating products are written ``torch.addmm(a, b, c, out=a)``, not ``a.addmm_(b, c)``:
-    ``torch.utils.flop_counter`` (the roofline's work count, :mod:`rlpomcp.experiments.roofline`) does
+    ``torch.utils.flop_counter`` (the roofline's work count, :mod:`benchmarks.roofline`) does
     not count ``addmm_``.
 
     With ``relu`` the layer's ReLU is applied to each block as it is written, and its gradient taken block by

@@ -1,6 +1,6 @@
 """An env step's cost broken down: planning, the GP's update and refit, the rest of executing the moves,
 encoding the observation, the module's forward pass, the environment's own bookkeeping, and RLlib's
-env-runner loop around them (``rlpomcp bench train``'s ``step_cost``).
+env-runner loop around them (``python -m benchmarks train``'s ``step_cost``).
 
 One env runner of the experiment's own config (RLlib's ``SingleAgentEnvRunner``, built in this process
 with the trained module's current weights) samples ``steps`` env steps after a short warm-up. Timers wrap,

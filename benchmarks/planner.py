@@ -1,4 +1,4 @@
-"""``rlpomcp bench planner``: how fast the planner plans, against the reference path, in one run.
+"""``python -m benchmarks planner``: how fast the planner plans, against the reference path, in one run.
 
 On an ``ocean-ctd`` world (along-path sensing) with a fixed-hyperparameter belief of 200 samples:
 
@@ -30,11 +30,6 @@ of that table, after the scenarios of ``--scenario`` (none unless it is given), 
 world in one run.
 
 Imports nothing heavy until the command runs.
-
-Layer 15 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
-``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
-``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``, ``planner``, ``baselines``,
-``rl``, ``evaluation``, ``experiments``, ``search``); never a layer above.
 """
 
 from __future__ import annotations
@@ -87,14 +82,9 @@ class PlannerBench:
         return asdict(self)
 
 
-def register_bench(bench: argparse._SubParsersAction) -> None:
-    """Add ``bench planner`` and ``bench approx`` (:mod:`rlpomcp.planner.approx_eval`)."""
-    from rlpomcp.planner.approx_eval import register_approx
-
-    register_approx(bench)
-    q = bench.add_parser(
-        "planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)"
-    )
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``planner``."""
+    q = sub.add_parser("planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)")
     q.add_argument(
         "--scenario", default=None, help="world to plan in, or 'all' (default ocean-ctd; none beside --world)"
     )
@@ -125,12 +115,12 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         help=f"steps of the naive-pomcp episode (default {EPISODE_DEFAULTS.steps}; 0: none)",
     )
     q.add_argument("--json", action="store_true", help="print JSON")
-    q.set_defaults(func=cmd_bench_planner)
+    q.set_defaults(func=cmd_planner)
 
 
 def _world(scenario: str, seed: int):  # noqa: ANN202 (World, imported lazily)
     """The world of a scenario name (held-out split) or of a user raster's label."""
-    from rlpomcp.planner.approx_eval import make_bench_world
+    from benchmarks.approx import make_bench_world
 
     return make_bench_world(scenario, seed)
 
@@ -303,7 +293,7 @@ def run_all(args: argparse.Namespace, scenarios: tuple[str, ...] = ALL_SCENARIOS
 
 def table_scenarios(args: argparse.Namespace) -> tuple[str, ...] | None:
     """The rows of a table run (``--scenario all`` and/or ``--world``), or None for one scenario's run."""
-    from rlpomcp.planner.approx_eval import bench_scenarios
+    from benchmarks.approx import bench_scenarios
 
     if args.world is None and args.scenario != "all":
         bench_scenarios(None, None, args.mask, ())
@@ -312,7 +302,7 @@ def table_scenarios(args: argparse.Namespace) -> tuple[str, ...] | None:
     return tuple(bench_scenarios(named, args.world, args.mask, ()))
 
 
-def cmd_bench_planner(args: argparse.Namespace) -> int:
+def cmd_planner(args: argparse.Namespace) -> int:
     """Run the planner benchmark on one core and print its figures."""
     from threadpoolctl import threadpool_limits
 

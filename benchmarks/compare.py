@@ -1,6 +1,6 @@
 """Paired comparison of methods on the same episodes, with a 95 % t confidence interval of the difference.
 
-``python -m rlpomcp.search.compare --scenario ocean-ctd --seeds 20`` runs every method on episodes
+``python -m benchmarks.compare --scenario ocean-ctd --seeds 20`` runs every method on episodes
 ``0..seeds-1`` of the held-out split (world and episode seed as ``rlpomcp simulate --seed``) for each
 objective, one Ray task per (method, objective), and prints, per objective and method, the mean
 cumulative reward and the mean paired difference to the reference method (the first one) with its 95 %
@@ -149,7 +149,7 @@ def compare(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (see the module docstring)."""
-    p = argparse.ArgumentParser(prog="python -m rlpomcp.search.compare")
+    p = argparse.ArgumentParser(prog="python -m benchmarks.compare")
     p.add_argument("--scenario", required=True)
     p.add_argument("--methods", default="greedy,naive-pomcp,tuned-pomcp,searched-pomcp,random")
     p.add_argument("--objectives", default="entropy,ei,pi")

@@ -1,4 +1,5 @@
-"""``rlpomcp bench approx``: does an approximate planning belief change decisions? Paired episodes vs exact.
+"""``python -m benchmarks approx``: does an approximate planning belief change decisions? Paired episodes
+against exact ones.
 
 For every scenario, objective and seed, the same ``naive-pomcp`` episode (same held-out world, start,
 seed samples and episode RNG) runs twice: planning on the exact belief and on the approximation
@@ -241,11 +242,9 @@ def summarise(pairs: list[PairedEpisode]) -> dict[str, Any]:
     return table
 
 
-def register_approx(bench: argparse._SubParsersAction) -> None:
-    """Add ``bench approx``."""
-    p = bench.add_parser(
-        "approx", help="paired episodes: approximate vs exact planning belief (CI, Wilcoxon)"
-    )
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``approx``."""
+    p = sub.add_parser("approx", help="paired episodes: approximate vs exact planning belief (CI, Wilcoxon)")
     p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
     p.add_argument(
         "--world",
@@ -271,10 +270,10 @@ def register_approx(bench: argparse._SubParsersAction) -> None:
     p.add_argument("--exact-cache", type=Path, help="JSON-lines file of exact episodes to reuse and extend")
     p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.set_defaults(func=cmd_bench_approx)
+    p.set_defaults(func=cmd_approx)
 
 
-def cmd_bench_approx(args: argparse.Namespace) -> int:
+def cmd_approx(args: argparse.Namespace) -> int:
     """Run the paired episodes on one core and print the summary."""
     from threadpoolctl import threadpool_limits
 

@@ -1,4 +1,5 @@
-"""``bench train`` measures with 2 real env runners and projects the paper's run from the figures."""
+"""``python -m benchmarks train`` measures with 2 real env runners and projects the paper's run from the
+figures."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import pytest
 
 
 def test_bench_train_on_the_smoke_settings(ray_session):
-    from rlpomcp.experiments.bench import PAPER_STEPS, bench_train
-    from rlpomcp.experiments.step_cost import PARTS
+    from benchmarks.step_cost import PARTS
+    from benchmarks.train import PAPER_STEPS, bench_train
 
     figures = bench_train("smoke", "metadata-rl-pomcp", iterations=1, step_cost_steps=12)
     assert figures["env_runners"] == 2 and figures["env_steps_measured"] > 0
@@ -39,7 +40,7 @@ def test_bench_train_on_the_smoke_settings(ray_session):
 
 
 def test_bench_train_overlapped_projects_from_the_wall_time_per_update(ray_session):
-    from rlpomcp.experiments.bench import PAPER_STEPS, bench_train
+    from benchmarks.train import PAPER_STEPS, bench_train
 
     figures = bench_train("smoke", "metadata-rl-pomcp", iterations=2, overlap=True, step_cost_steps=0)
     assert figures["overlap_sampling"] is True and figures["env_steps_measured"] == 2 * 20
@@ -57,7 +58,7 @@ def test_roofline_counts_the_gnn_step_and_the_matmul_rate():
     import gymnasium as gym
     import numpy as np
 
-    from rlpomcp.experiments.roofline import roofline
+    from benchmarks.roofline import roofline
     from rlpomcp.rl.encoders import GraphEncoder
     from rlpomcp.rl.modules import GNNModule
 
@@ -76,7 +77,7 @@ def test_roofline_runs_the_gnn_on_its_layer_threads_and_the_lstm_on_whole_sequen
     import gymnasium as gym
     import numpy as np
 
-    from rlpomcp.experiments.roofline import module_step, synthetic_batch
+    from benchmarks.roofline import module_step, synthetic_batch
     from rlpomcp.rl.encoders import GraphEncoder, LastSampleEncoder
     from rlpomcp.rl.modules import GNNModule, LSTMModule
     from rlpomcp.rl.modules.parallel import layer_threads
@@ -105,8 +106,8 @@ def test_learner_update_runs_rllibs_ppo_update_on_synthetic_episodes_on_one_thre
     import numpy as np
     import torch
 
+    from benchmarks.roofline import learner_update, synthetic_episodes
     from rlpomcp.experiments.config import load_experiment
-    from rlpomcp.experiments.roofline import learner_update, synthetic_episodes
     from rlpomcp.experiments.train import ppo_config
     from rlpomcp.rl.encoders import GraphEncoder, LastSampleEncoder
     from rlpomcp.rl.modules import GNNModule, LSTMModule
@@ -128,8 +129,9 @@ def test_learner_update_runs_rllibs_ppo_update_on_synthetic_episodes_on_one_thre
 
 
 def test_a_dropped_rllib_timer_reports_the_next_update_alone():
-    """What ``bench train`` relies on: RLlib's timers are moving averages (a 30 s warm-up would weigh on
-    every later figure); deleting one before an update makes the next reading that update's own time."""
+    """What ``python -m benchmarks train`` relies on: RLlib's timers are moving averages (a 30 s warm-up
+    would weigh on every later figure); deleting one before an update makes the next reading that update's
+    own time."""
     from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
 
     logger = MetricsLogger()

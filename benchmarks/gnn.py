@@ -1,4 +1,5 @@
-"""``rlpomcp bench gnn``: the GNN learner's cost per sample-epoch against the graph cap and the belief size.
+"""``python -m benchmarks gnn``: the GNN learner's cost per sample-epoch against the graph cap and the belief
+size.
 
 What the graph cap costs: one forward + backward pass of :class:`~rlpomcp.rl.modules.gnn.GNNModule` on a
 minibatch of graph observations padded to ``max_points`` with ``samples`` real points each, in CPU seconds
@@ -80,11 +81,11 @@ def _cmd(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_bench(bench: argparse._SubParsersAction) -> None:
-    """Add ``bench gnn``."""
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``gnn``."""
     from rlpomcp import argtypes
 
-    p = bench.add_parser("gnn", help="GNN learner cost per sample-epoch vs the graph cap and belief size")
+    p = sub.add_parser("gnn", help="GNN learner cost per sample-epoch vs the graph cap and belief size")
     p.add_argument("--batch", type=argtypes.bounded_int(1, 4096), default=128, help="minibatch (default 128)")
     p.add_argument("--repeats", type=argtypes.bounded_int(1, 100), default=3, help="timed passes (default 3)")
     p.add_argument("--json", action="store_true", help="print JSON")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rlpomcp.search.compare import compare, format_rows, paired_rows
+from benchmarks.compare import compare, format_rows, paired_rows
 
 
 def test_paired_rows_give_the_mean_difference_its_t_interval_and_wins():

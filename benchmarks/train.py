@@ -1,4 +1,5 @@
-"""``rlpomcp bench train``: PPO training throughput with 2 env runners, and the paper run projected from it.
+"""``python -m benchmarks train``: PPO training throughput with 2 env runners, and the paper run projected
+from it.
 
 One warm-up update, then ``iterations`` measured updates of the experiment's settings with exactly 2 env
 runners. Figures:
@@ -26,7 +27,7 @@ runners. Figures:
   figure this bench called ``projected_paper_h_here`` before the wall-based one), and
   ``projected_paper_h_32_workers`` the same with 32 runners sampling in parallel (one core each) and the
   same single CPU learner (synchronous PPO: sampling and learning alternate);
-* the roofline (:mod:`rlpomcp.experiments.roofline`, on the learner's threads): ``matmul_gflops_*`` the
+* the roofline (:mod:`benchmarks.roofline`, on the learner's threads): ``matmul_gflops_*`` the
   machine's dense float32 matmul rate, ``mflop_per_sample_epoch`` the module's counted matmul work per
   sample and epoch, ``learner_gflops`` that work over the measured ``learn_ms_per_sample_epoch``,
   ``roofline_fraction`` their ratio (``learner_gflops / matmul_gflops_<threads>threads_wall``), and
@@ -42,13 +43,13 @@ runners. Figures:
   that per sample and epoch, ``learner_gflops_per_cpu_s`` the counted work per CPU second and
   ``roofline_fraction_cpu`` its ratio to one thread's matmul rate (``matmul_gflops_1thread_cpu``): the
   learner's efficiency per core, which is ``roofline_fraction`` when its threads never wait;
-* the learner alone on one thread (:func:`rlpomcp.experiments.roofline.learner_update`: RLlib's PPO
+* the learner alone on one thread (:func:`benchmarks.roofline.learner_update`: RLlib's PPO
   learner update, its connector and minibatch loop included, at the paper's epochs and minibatch on
   synthetic episodes of two minibatches; stateless modules):
   ``learner_update_ms_per_sample_epoch_1thread_cpu`` and ``learner_roofline_fraction_1thread_cpu``,
   the counted work at that time over one thread's matmul rate: the learner's fraction of the roofline
   in one process, without the env runners or the Ray loop around it (robust on a shared machine);
-* ``step_cost`` (:mod:`rlpomcp.experiments.step_cost`): an env step's CPU milliseconds broken down into
+* ``step_cost`` (:mod:`benchmarks.step_cost`): an env step's CPU milliseconds broken down into
   planning, the GP's update and refit, the rest of executing the moves, encoding, the environment's own
   bookkeeping, the module's forward pass and RLlib's loop, with ``planning_share`` and
   ``non_planning_share``; and ``projected_paper_h_cpu_bound``, the paper run's CPU seconds here (its
@@ -67,12 +68,17 @@ with their modules); the roofline's synthetic minibatch takes each module's own 
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
+import sys
 import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
+
+from rlpomcp import argtypes
 
 #: Planning steps of the paper's training run: 32 workers x 50 steps x 250 updates.
 PAPER_STEPS = 400_000
@@ -106,10 +112,10 @@ def bench_train(
     import ray
     import torch
 
+    from benchmarks.roofline import learner_update, roofline
+    from benchmarks.step_cost import env_step_cost
     from rlpomcp.experiments.config import load_experiment
-    from rlpomcp.experiments.roofline import learner_update, roofline
     from rlpomcp.experiments.session import init_ray
-    from rlpomcp.experiments.step_cost import env_step_cost
     from rlpomcp.experiments.train import ppo_config, prepare_control
     from rlpomcp.rl.envs import register_envs
     from rlpomcp.rl.modules.parallel import layer_threads
@@ -247,3 +253,55 @@ def bench_train(
         "step_cost": step_cost,
         **roof,
     }
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``train``."""
+    p = sub.add_parser(
+        "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
+    )
+    p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
+    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
+    p.add_argument(
+        "--iterations",
+        type=argtypes.bounded_int(1, 1000),
+        default=3,
+        help="measured PPO updates after one warm-up, 1 to 1,000 (default 3)",
+    )
+    p.add_argument(
+        "--overlap",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="sample the next batch while learning (scale.overlap_sampling; default: the experiment's)",
+    )
+    p.add_argument(
+        "--step-cost-steps",
+        type=argtypes.bounded_int(0, 100_000),
+        default=100,
+        help="env steps of the step-cost breakdown (plan, GP update, encoder, module, RLlib), 0: none "
+        "(default 100)",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """Measure training throughput and project the paper's run."""
+    from rlpomcp.errors import UsageError
+    from rlpomcp.experiments.config import load_experiment
+    from rlpomcp.methods import METHODS
+
+    load_experiment(args.config)
+    if args.method not in METHODS or not METHODS.get(args.method).trainable:
+        trainable = [m for m in METHODS.names() if METHODS.get(m).trainable]
+        raise UsageError(f"unknown trainable method {args.method!r}; choose one of: {', '.join(trainable)}")
+    figures = bench_train(
+        args.config, args.method, args.iterations, overlap=args.overlap, step_cost_steps=args.step_cost_steps
+    )
+    if args.json:
+        json.dump(figures, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for key, value in figures.items():
+            print(f"{key:<36} {value}")
+    return 0

@@ -1,4 +1,5 @@
-"""``rlpomcp bench planner`` with a tiny budget: the figures exist and the fast path matched the reference."""
+"""``python -m benchmarks planner`` with a tiny budget: the figures exist and the fast path matched the
+reference."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlpomcp.bench import run_planner_bench
+from benchmarks.planner import run_planner_bench
 from rlpomcp.cli import main
 
 
@@ -33,7 +34,7 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() -> None:
     import argparse
 
-    from rlpomcp.bench import run_all
+    from benchmarks.planner import run_all
 
     args = argparse.Namespace(
         seed=0, samples=None, plans=1, reference_sims=2, rollouts=10, depth=3, episode_steps=2, belief="auto"
@@ -56,7 +57,7 @@ def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() ->
 def test_bench_approx_reuses_cached_exact_episodes(tmp_path: Path) -> None:
     """The exact episodes go to the cache once; a second comparison reads them back instead of
     re-running them, and gets the same pair."""
-    from rlpomcp.planner.approx_eval import ExactCache, run_pair, summarise
+    from benchmarks.approx import ExactCache, run_pair, summarise
 
     path = tmp_path / "exact.jsonl"
     first = run_pair("bay-camera:topobathy", "ei", 0, steps=2, noise=True, exact=ExactCache(path))
@@ -86,7 +87,7 @@ def _user_tile(tmp_path: Path) -> Path:
 def test_bench_planner_gives_a_user_raster_its_row(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """``--world FILE --mask RULE``: one row for the raster (its camera's 25 points per move, the
     default belief, the exact check and the local run beside it), after the named scenario's row."""
-    from rlpomcp.planner.approx_eval import raster_label
+    from benchmarks.approx import raster_label
 
     path = _user_tile(tmp_path)
     argv = ["bench", "planner", "--world", str(path), "--mask", "land:<0", "--json", "--samples", "60"]
@@ -113,7 +114,7 @@ def test_bench_planner_refuses_a_world_without_a_mask(tmp_path: Path, capsys: py
 
 
 def test_bench_approx_pairs_episodes_on_a_user_raster(tmp_path: Path) -> None:
-    from rlpomcp.planner.approx_eval import ExactCache, raster_label, run_pair
+    from benchmarks.approx import ExactCache, raster_label, run_pair
 
     label = raster_label(_user_tile(tmp_path), "land:<0")
     pair = run_pair(label, "entropy", 1, steps=2, exact=ExactCache(None))

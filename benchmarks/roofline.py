@@ -1,7 +1,7 @@
 """The learner against the machine: dense float32 matmul rate (the roofline) and the module's own rate.
 
-Why: ``bench train`` says how long the learner takes; this says how far that is from what the cores can
-do. Two measurements on the learner's threads:
+Why: ``python -m benchmarks train`` says how long the learner takes; this says how far that is from what the
+cores can do. Two measurements on the learner's threads:
 
 * :func:`matmul_gflops` -- ``torch.mm`` of two ``size x size`` float32 matrices, the best dense rate
   torch reaches here (MKL/oneDNN sgemm); and :func:`skinny_gflops`, the product the GNN's layers are made
