@@ -25,12 +25,12 @@ test-slow: $(STAMP) ## only the slow tests
 	RAY_AUTH_MODE=disabled $(BIN)/python -m pytest -q -m slow $(PYTEST_ARGS)
 
 lint: $(STAMP) ## ruff: lint and formatting
-	$(BIN)/ruff check rlpomcp tests scripts
-	$(BIN)/ruff format --check rlpomcp tests scripts
+	$(BIN)/ruff check rlpomcp benchmarks tests scripts
+	$(BIN)/ruff format --check rlpomcp benchmarks tests scripts
 
-bench: $(STAMP) ## benchmark figures as JSON
-	$(BIN)/rlpomcp bench planner --scenario all --json
-	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp bench train --json
+bench: $(STAMP) ## benchmark figures as JSON (benchmarks/, run from the checkout)
+	$(BIN)/python -m benchmarks planner --scenario all --json
+	RAY_AUTH_MODE=disabled $(BIN)/python -m benchmarks train --json
 
 experiment: $(STAMP) ## train and evaluate tune_configs/$(NAME).yaml (ARGS: more flags, e.g. ARGS=--resume)
 	RAY_AUTH_MODE=disabled $(BIN)/rlpomcp experiment $(NAME) $(ARGS)

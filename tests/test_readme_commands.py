@@ -2,10 +2,10 @@
 
 The commands are read from the README's code blocks (so an edit of the README is what gets tested) and run
 in a fresh-clone stand-in: a temporary folder with the checkout's ``Makefile``, ``pyproject.toml``,
-``tune_configs/``, ``tests/`` (the real files the README ingests) and ``.venv`` linked in, and nothing else,
-so that ``runs/``, ``mlruns/`` and the corpus store ``corpus/`` land there (``RLPOMCP_STORE`` is unset for
-them). ``PYTHONPATH`` names this checkout, so ``.venv/bin/rlpomcp`` runs the code under test even where
-several checkouts share one virtual environment.
+``tune_configs/``, ``benchmarks/``, ``tests/`` (the real files the README ingests) and ``.venv`` linked in,
+and nothing else, so that ``runs/``, ``mlruns/`` and the corpus store ``corpus/`` land there
+(``RLPOMCP_STORE`` is unset for them). ``PYTHONPATH`` names this checkout, so ``.venv/bin/rlpomcp`` runs
+the code under test even where several checkouts share one virtual environment.
 
 What the test adds to a command, each for a stated reason:
 
@@ -104,7 +104,7 @@ def clone(tmp_path_factory):
     from matplotlib import cbook
 
     folder = tmp_path_factory.mktemp("clone")
-    for name in ("Makefile", "pyproject.toml", "tune_configs", ".venv", "tests"):
+    for name in ("Makefile", "pyproject.toml", "tune_configs", "benchmarks", ".venv", "tests"):
         (folder / name).symlink_to(REPO / name)
     with cbook.get_sample_data("topobathy.npz") as data:
         np.save(folder / "my_raster.npy", np.asarray(data["topo"], dtype=np.float64)[::-1])

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks.__main__ import main
 from benchmarks.planner import run_planner_bench
-from rlpomcp.cli import main
 
 
 def test_bench_figures_with_a_tiny_budget() -> None:
@@ -25,7 +25,7 @@ def test_bench_figures_with_a_tiny_budget() -> None:
 
 
 def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["bench", "planner", "--json", "--samples", "20", "--plans", "1", "--reference-sims", "2"]
+    argv = ["planner", "--json", "--samples", "20", "--plans", "1", "--reference-sims", "2"]
     assert main([*argv, "--rollouts", "10", "--depth", "3", "--episode-steps", "2"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["rollouts"] == 10 and d["depth"] == 3 and d["max_abs_reward_diff"] <= 1e-8
@@ -90,7 +90,7 @@ def test_bench_planner_gives_a_user_raster_its_row(tmp_path: Path, capsys: pytes
     from benchmarks.approx import raster_label
 
     path = _user_tile(tmp_path)
-    argv = ["bench", "planner", "--world", str(path), "--mask", "land:<0", "--json", "--samples", "60"]
+    argv = ["planner", "--world", str(path), "--mask", "land:<0", "--json", "--samples", "60"]
     argv += ["--plans", "1", "--reference-sims", "2", "--rollouts", "10", "--depth", "3"]
     argv += ["--episode-steps", "2"]
     assert main([*argv, "--scenario", "bay-camera:topobathy"]) == 0
@@ -105,11 +105,11 @@ def test_bench_planner_gives_a_user_raster_its_row(tmp_path: Path, capsys: pytes
 
 def test_bench_planner_refuses_a_world_without_a_mask(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     path = _user_tile(tmp_path)
-    assert main(["bench", "planner", "--world", str(path)]) == 2
+    assert main(["planner", "--world", str(path)]) == 2
     assert "--world needs --mask" in capsys.readouterr().err
-    assert main(["bench", "planner", "--mask", "land:<0"]) == 2
+    assert main(["planner", "--mask", "land:<0"]) == 2
     assert "--mask applies to --world only" in capsys.readouterr().err
-    assert main(["bench", "approx", "--world", str(tmp_path / "none.npy"), "--mask", "land:<0"]) == 2
+    assert main(["approx", "--world", str(tmp_path / "none.npy"), "--mask", "land:<0"]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
