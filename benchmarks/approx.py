@@ -7,10 +7,10 @@ seed samples and episode RNG) runs twice: planning on the exact belief and on th
 worlds; or ``binned``/``local`` throughout; see :mod:`rlpomcp.planner.pomcp`). The episodes diverge
 only through the planner's decisions. Per objective (scenarios pooled) and per scenario x objective,
 the paired difference ``approx - exact`` of the cumulative reward (stored as ``binned_*`` fields, with
-the approximation's name in ``approx``) is summarised by its mean, a 95 % t-interval, a 95 % bootstrap
-interval (``scipy.stats.bootstrap``, percentile, fixed seed) and a two-sided Wilcoxon signed-rank p
-(``scipy.stats.wilcoxon``; 1.0 when every pair is tied). The per-episode CPU time of both planners is
-recorded beside it.
+the approximation's name in ``approx``) is summarised by the evaluation's statistics
+(:mod:`rlpomcp.evaluation.stats`): its mean, a 95 % t-interval, a 95 % percentile bootstrap interval
+(fixed seed) and a two-sided Wilcoxon signed-rank p (ties ranked; 1.0 when every pair is tied). The
+per-episode CPU time of both planners is recorded beside it.
 
 The yardstick (``--noise``): a third episode with the exact planner on the same world with another
 episode seed (``seed + 10000``: other seed samples and rollouts), so ``exact' - exact`` is the
@@ -191,28 +191,24 @@ def run_pair(
 
 
 def paired_summary(diff: np.ndarray, exact: np.ndarray, seed: int = 0) -> dict[str, Any]:
-    """Mean, 95 % t and bootstrap intervals and Wilcoxon p of paired differences.
+    """Mean, 95 % t and bootstrap intervals and Wilcoxon p of paired differences, from the evaluation's
+    statistics (:func:`~rlpomcp.evaluation.stats.t_interval`,
+    :func:`~rlpomcp.evaluation.stats.percentile_bootstrap`, :func:`~rlpomcp.evaluation.stats.wilcoxon_p`
+    with the ties of episodes that made the same moves ranked).
 
     Shapes: ``diff`` and ``exact`` ``(n,)`` (``exact`` only scales the relative mean).
     """
-    from scipy import stats
+    from rlpomcp.evaluation.stats import percentile_bootstrap, t_interval, wilcoxon_p
 
     diff = np.asarray(diff, np.float64)
-    n = len(diff)
-    mean = float(np.mean(diff))
-    out: dict[str, Any] = {"n": n, "mean_diff": mean}
-    out["rel_mean_diff"] = mean / float(np.mean(np.abs(exact))) if np.any(exact) else 0.0
-    if n >= 2 and np.ptp(diff) > 0:
-        half = float(stats.t.ppf(0.975, n - 1) * np.std(diff, ddof=1) / np.sqrt(n))
-        boot = stats.bootstrap(
-            (diff,), np.mean, confidence_level=0.95, method="percentile", random_state=seed, n_resamples=9999
-        )
-        out["t_ci95"] = [mean - half, mean + half]
-        out["bootstrap_ci95"] = [float(boot.confidence_interval.low), float(boot.confidence_interval.high)]
-    else:
-        out["t_ci95"] = out["bootstrap_ci95"] = [mean, mean]
-    out["wilcoxon_p"] = 1.0 if not np.any(diff) else float(stats.wilcoxon(diff, zero_method="zsplit").pvalue)
-    out["ci_contains_0"] = bool(out["t_ci95"][0] <= 0.0 <= out["t_ci95"][1])
+    t = t_interval(diff)
+    boot = percentile_bootstrap(diff, seed)
+    out: dict[str, Any] = {"n": len(diff), "mean_diff": t.value}
+    out["rel_mean_diff"] = t.value / float(np.mean(np.abs(exact))) if np.any(exact) else 0.0
+    out["t_ci95"] = [t.low, t.high]
+    out["bootstrap_ci95"] = [boot.low, boot.high]
+    out["wilcoxon_p"] = wilcoxon_p(diff, zero_method="zsplit")
+    out["ci_contains_0"] = bool(t.low <= 0.0 <= t.high)
     return out
 
 

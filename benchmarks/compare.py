@@ -4,9 +4,9 @@
 ``0..seeds-1`` of the held-out split (world and episode seed as ``rlpomcp simulate --seed``) for each
 objective, one Ray task per (method, objective), and prints, per objective and method, the mean
 cumulative reward and the mean paired difference to the reference method (the first one) with its 95 %
-CI (``scipy.stats.ttest_rel``) and how many episodes it won. Each (method, objective) is logged as it
-finishes. This is the diagnosis behind the shipped parameters (``assets/params/PROVENANCE.md``);
-``rlpomcp evaluate`` is the project's full protocol.
+t interval (:func:`rlpomcp.evaluation.stats.t_interval`) and how many episodes it won. Each (method,
+objective) is logged as it finishes. This is the diagnosis behind the shipped parameters
+(``assets/params/PROVENANCE.md``); ``rlpomcp evaluate`` is the project's full protocol.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
 
+from rlpomcp.evaluation.stats import Interval, t_interval
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import METHODS, make_policy
 from rlpomcp.objectives import OBJECTIVES
@@ -75,11 +75,8 @@ def paired_rows(rewards: dict[str, dict[str, list[float]]], reference: str) -> l
         for method, values in by_method.items():
             r = np.asarray(values)
             d = r - ref
-            if method == reference or np.allclose(d, 0.0):
-                lo = hi = float(d.mean())
-            else:
-                ci = stats.ttest_rel(r, ref).confidence_interval(0.95)
-                lo, hi = float(ci.low), float(ci.high)
+            same = method == reference or np.allclose(d, 0.0)
+            ci = Interval(float(d.mean()), float(d.mean()), float(d.mean())) if same else t_interval(d)
             rows.append(
                 PairedRow(
                     objective,
@@ -87,9 +84,9 @@ def paired_rows(rewards: dict[str, dict[str, list[float]]], reference: str) -> l
                     reference,
                     len(r),
                     float(r.mean()),
-                    float(d.mean()),
-                    lo,
-                    hi,
+                    ci.value,
+                    ci.low,
+                    ci.high,
                     int((d > 0).sum()),
                 )
             )

@@ -17,9 +17,13 @@ column says). The draws are numpy's with a fixed seed (:data:`BOOTSTRAP_SEED`). 
 :data:`MIN_UNITS` units has no CI (NaN, printed ``n/a``).
 
 **Paired difference** of method A against baseline B: per unit, mean(A - B) over the same episodes; its
-mean, bootstrap CI, and the two-sided Wilcoxon signed-rank p-value over the units (scipy; NaN with fewer
-than two non-zero differences; the test treats units as independent, the CI does not). **Win rate**: the
-share of episodes where A > B (ties count one half).
+mean, bootstrap CI, and the two-sided Wilcoxon signed-rank p-value over the units (:func:`wilcoxon_p`;
+the test treats units as independent, the CI does not). **Win rate**: the share of episodes where A > B
+(ties count one half).
+
+**Paired differences of independent pairs** (the benchmarks' paired episodes, where no pair shares a world
+with another): :func:`t_interval` (Student's t, the paired t-test's interval), :func:`percentile_bootstrap`
+(scipy's percentile bootstrap of the mean) and :func:`wilcoxon_p` with the zero differences ranked.
 
 **Normalised change** (``change %``): ``100 * mean(A - B) / mean(best - random)``, where for every episode
 ``best`` is the highest cumulative reward any evaluated method reached on it and ``random`` is the
@@ -205,6 +209,65 @@ def mean_ci(values: Sequence[float]) -> Interval:
     return clustered_mean_ci(values, [str(i) for i in range(len(values))])
 
 
+def t_interval(diff: Sequence[float]) -> Interval:
+    """Mean of paired differences and its 95 % Student t interval (``scipy.stats.ttest_1samp``, which is
+    ``ttest_rel`` on ``a - b``); a zero-width interval at the mean with fewer than two values or no spread.
+
+    Shapes: ``diff`` is ``(n,)``.
+    """
+    d = np.asarray(diff, dtype=np.float64)
+    mean = float(np.mean(d))
+    if len(d) < 2 or np.ptp(d) == 0:
+        return Interval(mean, mean, mean)
+    ci = stats.ttest_1samp(d, 0.0).confidence_interval(CONFIDENCE)
+    return Interval(mean, float(ci.low), float(ci.high))
+
+
+#: Resamples of :func:`percentile_bootstrap`.
+PERCENTILE_RESAMPLES = 9_999
+
+
+def percentile_bootstrap(
+    values: Sequence[float], seed: int = BOOTSTRAP_SEED, resamples: int = PERCENTILE_RESAMPLES
+) -> Interval:
+    """Mean of independent values and its 95 % percentile bootstrap interval (``scipy.stats.bootstrap``,
+    ``resamples`` draws from ``seed``); a zero-width interval at the mean with fewer than two values or no
+    spread. No :data:`MIN_UNITS` floor: the caller says how many values it rests on.
+
+    Shapes: ``values`` is ``(n,)``.
+    """
+    x = np.asarray(values, dtype=np.float64)
+    mean = float(np.mean(x))
+    if len(x) < 2 or np.ptp(x) == 0:
+        return Interval(mean, mean, mean)
+    boot = stats.bootstrap(
+        (x,),
+        np.mean,
+        confidence_level=CONFIDENCE,
+        method="percentile",
+        random_state=seed,
+        n_resamples=resamples,
+    )
+    return Interval(mean, float(boot.confidence_interval.low), float(boot.confidence_interval.high))
+
+
+def wilcoxon_p(diff: Sequence[float], zero_method: str = "wilcox") -> float:
+    """Two-sided Wilcoxon signed-rank p-value of paired differences (``scipy.stats.wilcoxon``).
+
+    ``zero_method="wilcox"`` (the evaluation's) drops the zero differences and is NaN with fewer than two
+    non-zero ones (``|d| > 1e-12``). ``"zsplit"`` ranks the zeros, half on each side, for comparisons where
+    many pairs tie exactly (episodes that made the same moves); it is 1.0 when every difference is zero.
+
+    Shapes: ``diff`` is ``(n,)``.
+    """
+    d = np.asarray(diff, dtype=np.float64)
+    if zero_method == "zsplit":
+        return 1.0 if not np.any(d) else float(stats.wilcoxon(d, zero_method="zsplit").pvalue)
+    if zero_method != "wilcox":
+        raise ValueError(f"zero_method {zero_method!r}: choose one of wilcox, zsplit")
+    return float(stats.wilcoxon(d).pvalue) if np.sum(np.abs(d) > 1e-12) >= 2 else float("nan")
+
+
 def _unit_key(env: str, world: int, seed: int, one_world: bool) -> tuple:
     """The resampling unit of an episode: its world, or the episode itself when there is one world."""
     return (env, world, seed) if one_world else (env, world)
@@ -315,8 +378,7 @@ def _summarise_pair(pc: _PairedCell, env: str, objective: str, method: str, base
         diff = Interval(diff.value, diff.value, diff.value)
     elif w is not None:
         diff = Interval(diff.value, *_percentiles(_weighted_mean(w, d)))
-    nonzero = d[np.abs(d) > 1e-12]
-    p = float(stats.wilcoxon(d).pvalue) if len(nonzero) >= 2 else float("nan")
+    p = wilcoxon_p(d)
     wins = np.mean([np.sign(x.cumulative_reward - y.cumulative_reward) / 2 + 0.5 for x, y in pc.pairs])
     change = Interval(*(float("nan"),) * 3)
     if np.all(np.isfinite(s)) and np.mean(s) > 0:

@@ -1,4 +1,4 @@
-"""The paired held-out comparison behind the searched-pomcp diagnosis."""
+"""``python -m benchmarks.compare``: the paired held-out comparison behind the searched-pomcp diagnosis."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ def test_paired_rows_give_the_mean_difference_its_t_interval_and_wins():
     ref, row = paired_rows(rewards, "greedy")
     assert ref.diff == 0.0 and ref.wins == 0
     assert row.diff == pytest.approx(0.35)
-    assert row.ci_low < row.diff < row.ci_high and row.ci_low > 0
+    # differences 0.3, 0.4, 0.35, 0.35: sd sqrt(0.005 / 3), t(0.975, 3) = 3.182446305 -> half-width 0.0649616
+    assert (row.ci_low, row.ci_high) == pytest.approx((0.35 - 0.0649616, 0.35 + 0.0649616), abs=1e-6)
     assert row.wins == 4 and row.n == 4
     assert "naive-pomcp" in format_rows([ref, row])
 

@@ -181,3 +181,38 @@ def test_environments_sharing_deployments_are_one_stratum():
     stratum = stats._strata(units)
     assert stratum(units[0]) == stratum(units[1]) == stratum(units[2]) != stratum(units[3])
     assert stratum(units[3]) == stratum(units[4])
+
+
+def test_the_t_interval_of_paired_differences_is_students_by_hand():
+    # mean 2.5, sd sqrt(5/3), se sd/2; t(0.975, 3) = 3.182446305 -> half-width 2.0542602
+    t = stats.t_interval([1.0, 2.0, 3.0, 4.0])
+    assert t.value == 2.5
+    assert (t.low, t.high) == pytest.approx((2.5 - 2.0542602, 2.5 + 2.0542602), abs=1e-6)
+    ci = sps.ttest_rel([2.0, 4.0, 6.0, 8.0], [1.0, 2.0, 3.0, 4.0]).confidence_interval(0.95)
+    assert (t.low, t.high) == (ci.low, ci.high)  # the paired t-test's own interval
+    assert stats.t_interval([0.7, 0.7, 0.7]) == (0.7, 0.7, 0.7)  # no spread
+    assert stats.t_interval([3.0]) == (3.0, 3.0, 3.0)
+
+
+def test_the_wilcoxon_p_drops_or_ranks_zero_differences():
+    assert stats.wilcoxon_p([1.0, 2.0, 3.0, 4.0]) == pytest.approx(2 / 16)  # every sign +: 2 of 2**4
+    with_zeros = [0.0, 0.0, 1.0, 2.0, -0.5, 3.0]
+    assert stats.wilcoxon_p(with_zeros) == sps.wilcoxon([1.0, 2.0, -0.5, 3.0]).pvalue
+    assert stats.wilcoxon_p(with_zeros, "zsplit") == sps.wilcoxon(with_zeros, zero_method="zsplit").pvalue
+    assert stats.wilcoxon_p(with_zeros, "zsplit") > stats.wilcoxon_p(with_zeros)  # ties pull towards 1
+    assert np.isnan(stats.wilcoxon_p([0.0, 0.0, 1.0]))  # one non-zero difference: no test
+    assert stats.wilcoxon_p([0.0, 0.0, 0.0], "zsplit") == 1.0
+    with pytest.raises(ValueError, match="wilcox, zsplit"):
+        stats.wilcoxon_p([1.0, 2.0], "pratt")
+
+
+def test_the_percentile_bootstrap_is_scipys_with_a_fixed_seed():
+    x = [0.0, 0.0, 1.0, 2.0, -0.5, 3.0]
+    b = stats.percentile_bootstrap(x, seed=3)
+    ref = sps.bootstrap(
+        (np.array(x),), np.mean, confidence_level=0.95, method="percentile", random_state=3, n_resamples=9999
+    ).confidence_interval
+    assert b == (np.mean(x), ref.low, ref.high)
+    assert b == stats.percentile_bootstrap(x, seed=3)  # the same seed, the same interval
+    assert min(x) <= b.low < np.mean(x) < b.high <= max(x)
+    assert stats.percentile_bootstrap([2.0, 2.0]) == (2.0, 2.0, 2.0)
