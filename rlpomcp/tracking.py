@@ -1,11 +1,15 @@
 """MLflow set-up, in one place: where the store is, where its artifacts go, and how an experiment opens.
 
-Every command that logs (training, evaluation, the parameter search) calls these. What they give:
+Every command that logs (training, evaluation, the parameter search) calls these; nothing else in the
+package sets a tracking URI or creates an experiment (``tests/test_tracking.py`` checks). What they give:
 
 * :func:`default_tracking_uri`: ``$MLFLOW_TRACKING_URI``, else a SQLite store ``<root>/mlruns/mlflow.db``.
 * :func:`artifact_root`: a SQLite store's artifacts live in ``artifacts/`` beside its file.
 * :func:`ensure_experiment`: the experiment, created once, with its description (``mlflow.note.content``),
   a primary metric, and a saved runs-table view whose columns are the ones that answer "who won".
+* :func:`open_experiment`: the three above in one call, what a command that logs opens first.
+* :func:`attach_tune_logger`: Ray Tune's MLflow logger pointed at that experiment (Tune's own set-up
+  would create a missing one by name, without its artifact folder, description or view).
 * :func:`relocate_artifacts`: MLflow records artifact locations as absolute paths (a relative one given to
   ``create_experiment`` is resolved against the current directory, and ``mlflow-artifacts:`` locations need
   an HTTP tracking server to write through), so a store that was copied or moved would serve files from its
@@ -64,11 +68,13 @@ PRIMARY_METRIC = "eval/change_pct_vs_naive"
 ARTIFACT_DIR = "artifacts"
 
 
-def default_tracking_uri(root: Path) -> str:
-    """``MLFLOW_TRACKING_URI`` if set, else a SQLite store at ``<root>/mlruns/mlflow.db`` (folder created)."""
+def default_tracking_uri(root: Path, create: bool = True) -> str:
+    """``MLFLOW_TRACKING_URI`` if set, else a SQLite store at ``<root>/mlruns/mlflow.db`` (its folder created
+    unless ``create`` is false: a command that only reads a store makes none)."""
     if os.environ.get("MLFLOW_TRACKING_URI"):
         return os.environ["MLFLOW_TRACKING_URI"]
-    (root / "mlruns").mkdir(parents=True, exist_ok=True)
+    if create:
+        (root / "mlruns").mkdir(parents=True, exist_ok=True)
     return f"sqlite:///{(root / 'mlruns' / 'mlflow.db').resolve()}"
 
 
@@ -128,6 +134,47 @@ def ensure_experiment(
     if description:
         client.set_experiment_tag(experiment_id, DESCRIPTION_TAG, description)
     return experiment_id
+
+
+class OpenExperiment(NamedTuple):
+    """An MLflow experiment opened for logging by :func:`open_experiment`.
+
+    Attributes:
+        uri: the store's tracking URI.
+        client: an ``MlflowClient`` on that store.
+        experiment_id: the experiment's id.
+    """
+
+    uri: str
+    client: Any
+    experiment_id: str
+
+
+def open_experiment(
+    root: Path,
+    name: str,
+    tracking_uri: str | None = None,
+    *,
+    description: str | None = None,
+    columns: Sequence[str] = RUNS_TABLE_COLUMNS,
+) -> OpenExperiment:
+    """The store ``tracking_uri`` (default :func:`default_tracking_uri` of ``root``) with its experiment
+    ``name`` set up by :func:`ensure_experiment`, artifacts under :func:`artifact_root`."""
+    from mlflow.tracking import MlflowClient
+
+    uri = tracking_uri or default_tracking_uri(root)
+    client = MlflowClient(tracking_uri=uri)
+    experiment_id = ensure_experiment(
+        client, name, artifact_root(uri, root), description=description, columns=columns
+    )
+    return OpenExperiment(uri, client, experiment_id)
+
+
+def attach_tune_logger(util: Any, uri: str, experiment_id: str) -> None:
+    """Point Ray Tune's MLflow logging utility (an ``MLflowLoggerCallback``'s ``mlflow_util``) at the store
+    ``uri`` and the experiment :func:`open_experiment` set up there. It never creates an experiment: an id
+    the store lacks is a ``ValueError``."""
+    util.setup_mlflow(tracking_uri=uri, experiment_id=experiment_id, create_experiment_if_not_exists=False)
 
 
 def experiment_url(experiment_id: str, base: str = "http://127.0.0.1:5000") -> str:

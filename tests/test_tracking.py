@@ -1,14 +1,17 @@
 """The MLflow set-up module against real SQLite stores: experiments open on the runs table with a description,
-a copied store serves its artifacts from its new place, and a trial's AlgorithmConfig becomes parameters."""
+a copied store serves its artifacts from its new place, Tune's logger logs into an opened experiment and
+creates none, nothing else sets up a store, and a trial's AlgorithmConfig becomes parameters."""
 
 from __future__ import annotations
 
+import ast
 import json
 import shutil
 from pathlib import Path
 
 import pytest
 
+import rlpomcp
 from rlpomcp.cli import main
 from rlpomcp.tracking import (
     ARTIFACT_DIR_TAG,
@@ -18,7 +21,15 @@ from rlpomcp.tracking import (
     artifact_root,
     ensure_experiment,
     experiment_url,
+    open_experiment,
     relocate_artifacts,
+)
+
+REPO = Path(rlpomcp.__file__).resolve().parents[1]
+#: MLflow calls that set up a store or an experiment; only :mod:`rlpomcp.tracking` makes them (Tune's
+#: ``MLflowLoggerCallback`` makes them in its set-up, so it is built only through the experiments' subclass).
+SET_UP_CALLS = frozenset(
+    {"set_tracking_uri", "create_experiment", "set_experiment", "setup_mlflow", "MLflowLoggerCallback"}
 )
 
 
@@ -92,6 +103,69 @@ def test_mlflow_ui_without_a_store_says_where_it_looked(tmp_path, capsys, monkey
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no MLflow store at" in err and "empty" in err
     assert not (tmp_path / "empty").exists()  # nothing left behind
+
+
+def test_open_experiment_sets_up_the_default_store_under_the_root(tmp_path, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    opened = open_experiment(tmp_path, "rlpomcp/tiny", description="tiny")
+    assert opened.uri == f"sqlite:///{(tmp_path / 'mlruns' / 'mlflow.db').resolve()}"
+    experiment = opened.client.get_experiment(opened.experiment_id)
+    assert experiment.name == "rlpomcp/tiny" and experiment.tags[DESCRIPTION_TAG] == "tiny"
+    assert experiment.artifact_location == (tmp_path / "mlruns" / "artifacts").resolve().as_uri()
+    again = open_experiment(tmp_path, "rlpomcp/tiny", opened.uri)
+    assert again.experiment_id == opened.experiment_id and again.uri == opened.uri
+
+
+def test_tunes_logger_logs_into_the_opened_experiment_and_creates_none(tmp_path, monkeypatch):
+    pytest.importorskip("ray.air")
+    from rlpomcp.experiments.tracking import TuneMLflowLogger
+
+    for name in ("MLFLOW_TRACKING_URI", "MLFLOW_EXPERIMENT_NAME", "MLFLOW_EXPERIMENT_ID"):
+        monkeypatch.delenv(name, raising=False)  # MLflow's set_tracking_uri leaves the first set
+    opened = open_experiment(tmp_path, "rlpomcp/tiny")
+    before = sorted(e.name for e in opened.client.search_experiments())
+    logger = TuneMLflowLogger(tracking_uri=opened.uri, experiment_id=opened.experiment_id, tags={"kind": "t"})
+    logger.setup()
+    run = logger.mlflow_util.start_run(run_name="trial", tags=logger.tags)
+    logger.mlflow_util.log_metrics(run_id=run.info.run_id, metrics_to_log={"score": 1.5}, step=1)
+    logger.mlflow_util.end_run(run_id=run.info.run_id, status="FINISHED")
+    logged = opened.client.get_run(run.info.run_id)
+    assert logged.info.experiment_id == opened.experiment_id and logged.data.metrics == {"score": 1.5}
+    assert logged.data.tags["kind"] == "t"
+    with pytest.raises(ValueError, match="does not exist"):
+        TuneMLflowLogger(tracking_uri=opened.uri, experiment_id="424242").setup()
+    assert sorted(e.name for e in opened.client.search_experiments()) == before
+
+
+def set_up_calls(source: str) -> list[tuple[int, str]]:
+    """``(line, name)`` of every call in ``source`` of a name in :data:`SET_UP_CALLS`."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")
+            if name in SET_UP_CALLS:
+                found.append((node.lineno, name))
+    return sorted(found)
+
+
+def test_only_the_tracking_module_sets_up_a_store_or_an_experiment():
+    planted = (
+        'import mlflow\nmlflow.set_tracking_uri("x")\nclient.create_experiment("y")\nMLflowLoggerCallback()\n'
+    )
+    assert set_up_calls(planted) == [
+        (2, "set_tracking_uri"),
+        (3, "create_experiment"),
+        (4, "MLflowLoggerCallback"),
+    ]
+    sources = sorted([*(REPO / "rlpomcp").rglob("*.py"), *(REPO / "benchmarks").rglob("*.py")])
+    found = [
+        f"{path.relative_to(REPO)}:{line} {name}"
+        for path in sources
+        if path != REPO / "rlpomcp" / "tracking.py"
+        for line, name in set_up_calls(path.read_text())
+    ]
+    assert found == []
 
 
 def test_a_trials_algorithm_config_becomes_parameters_under_rllibs_names():

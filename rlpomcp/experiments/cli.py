@@ -173,10 +173,9 @@ def cmd_mlflow_ui(args: argparse.Namespace) -> int:
     """Move the store's artifact locations to where it is now, print each experiment's runs-table address,
     then run ``mlflow ui`` on the store until interrupted."""
     from rlpomcp.progress import note
-    from rlpomcp.tracking import experiment_url, relocate_artifacts, sqlite_path
+    from rlpomcp.tracking import default_tracking_uri, experiment_url, relocate_artifacts, sqlite_path
 
-    default = f"sqlite:///{(args.root / 'mlruns' / 'mlflow.db').resolve()}"
-    uri = args.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI") or default  # (nothing created here)
+    uri = args.tracking_uri or default_tracking_uri(args.root, create=False)
     db = sqlite_path(uri)
     if db is not None and not db.is_file():
         raise UsageError(

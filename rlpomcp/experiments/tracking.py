@@ -8,7 +8,9 @@ plus the trial's method and seed) and the trial's full resolved ``AlgorithmConfi
 :class:`~ray.air.integrations.mlflow.MLflowLoggerCallback` would log). As metrics it gets only the training
 curves, one point per update: ``train/…``, ``planner/…``, the episode return and length, the learner's
 losses, env steps, restarts and time (Tune's logger would log every number of every result, ~320 of them,
-mostly config constants). Where the store is and how its experiments open: :mod:`rlpomcp.tracking`.
+mostly config constants). Where the store is and how its experiments open: :mod:`rlpomcp.tracking`;
+the Tune loggers here (:class:`TuneMLflowLogger` and the experiment's) log into an experiment it opened and
+never create one.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ray.air.integrations.mlflow import MLflowLoggerCallback
 __all__ = [
     "CURVE_KEYS",
     "ExperimentMLflowCallback",
+    "TuneMLflowLogger",
     "algorithm_params",
     "experiment_description",
     "flatten",
@@ -159,7 +162,30 @@ def log_params(client: Any, run_id: str, params: Mapping[str, Any]) -> None:
         client.log_batch(run_id, params=items[start : start + PARAMS_PER_BATCH])
 
 
-class ExperimentMLflowCallback(MLflowLoggerCallback):
+class TuneMLflowLogger(MLflowLoggerCallback):
+    """Tune's MLflow logger on an experiment that :func:`rlpomcp.tracking.open_experiment` set up: one run
+    per trial in it, no experiment created (Tune's own set-up would make a missing one by name).
+
+    Args:
+        tracking_uri: the store's URI.
+        experiment_id: the experiment's id in that store.
+        **kwargs: ``MLflowLoggerCallback``'s other arguments (``tags``, ``save_artifact`` ...).
+    """
+
+    def __init__(self, tracking_uri: str, experiment_id: str, **kwargs: Any):
+        super().__init__(tracking_uri, **kwargs)
+        self.experiment_id = experiment_id
+
+    def setup(self, *args: Any, **kwargs: Any) -> None:
+        """Point the logging utility at the experiment (what ``MLflowLoggerCallback.setup`` does, by id)."""
+        from rlpomcp.tracking import attach_tune_logger
+
+        attach_tune_logger(self.mlflow_util, self.tracking_uri, self.experiment_id)
+        self.tags = dict(self.tags or {})
+        self._trial_runs = {}
+
+
+class ExperimentMLflowCallback(TuneMLflowLogger):
     """Tune's MLflow logger with the experiment's settings and the trial's resolved ``AlgorithmConfig`` as
     parameters and only training curves as metrics (module docstring).
 

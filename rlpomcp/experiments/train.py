@@ -530,7 +530,6 @@ def train(
     Ray must already be initialised (:func:`rlpomcp.experiments.runner.run_experiment` does it).
     ``storage`` (``--storage``) picks the storage root (see :mod:`rlpomcp.experiments.storage`).
     """
-    from mlflow.tracking import MlflowClient
     from ray import tune
 
     from rlpomcp.experiments import storage as store
@@ -544,22 +543,19 @@ def train(
     )
     from rlpomcp.experiments.tracking import experiment_description, flatten
     from rlpomcp.rl.envs import register_envs
-    from rlpomcp.tracking import artifact_root, default_tracking_uri, ensure_experiment
+    from rlpomcp.tracking import open_experiment
 
     register_envs()
     storage_path = store.storage_root(exp.run.storage, root, storage)
     exp_uri = store.join(storage_path, exp.name)
     exp_dir = store.local_path(exp_uri) or (root / "runs" / exp.name).resolve()
     exp = prepare_control(exp, (store.local_path(storage_path) or (root / "runs")) / CONTROL_CACHE, progress)
-    uri = tracking_uri or default_tracking_uri(root)
-    ensure_experiment(
-        MlflowClient(tracking_uri=uri),
-        f"rlpomcp/{exp.name}",
-        artifact_root(uri, root),
-        description=experiment_description(exp),
+    opened = open_experiment(
+        root, f"rlpomcp/{exp.name}", tracking_uri, description=experiment_description(exp)
     )
+    uri = opened.uri
     mlflow_cb = ResumableMLflowLoggerCallback(
-        tracking_uri=uri, experiment_name=f"rlpomcp/{exp.name}", params=flatten(exp.to_dict(), sep=".")
+        tracking_uri=uri, experiment_id=opened.experiment_id, params=flatten(exp.to_dict(), sep=".")
     )
     callbacks: list[Any] = [mlflow_cb, LineageCSVLoggerCallback(), LineageJsonLoggerCallback()]
     if progress:

@@ -264,10 +264,8 @@ def run_search(
     stream: TextIO | None = None,
 ) -> SearchResult:
     """Run the search and write ``out_dir/<scenario>.<objective>.json``; Ray is started if needed."""
-    from mlflow.tracking import MlflowClient
-    from ray.air.integrations.mlflow import MLflowLoggerCallback
-
-    from rlpomcp.tracking import artifact_root, default_tracking_uri, ensure_experiment
+    from rlpomcp.experiments.tracking import TuneMLflowLogger
+    from rlpomcp.tracking import open_experiment
 
     start = time.monotonic()
     commit = source_commit()
@@ -277,9 +275,7 @@ def run_search(
     searcher = make_searcher(spec.algorithm, spec.seed)
     space, num_samples = search_space(spec.algorithm, spec.budget)
     worlds = episodes.world_names()
-    uri = tracking_uri or default_tracking_uri(root)
-    client = MlflowClient(tracking_uri=uri)
-    experiment_id = ensure_experiment(client, MLFLOW_EXPERIMENT, artifact_root(uri, root))
+    uri, client, experiment_id = open_experiment(root, MLFLOW_EXPERIMENT, tracking_uri)
     name = f"{episodes.scenario.replace(':', '-')}-{episodes.objective}-{spec.algorithm}"
     parent = client.create_run(experiment_id, run_name=name, tags={"kind": "search-params"})
     parent_id = parent.info.run_id
@@ -298,9 +294,9 @@ def run_search(
             stream.flush()
         refs = references(episodes)
         callbacks: list[Any] = [
-            MLflowLoggerCallback(
+            TuneMLflowLogger(
                 tracking_uri=uri,
-                experiment_name=MLFLOW_EXPERIMENT,
+                experiment_id=experiment_id,
                 tags={"mlflow.parentRunId": parent_id, "kind": "search-params-trial"},
                 save_artifact=False,
             )
