@@ -30,8 +30,13 @@ BAD_INPUTS = [
 def test_a_bad_benchmark_line_is_one_error_line_and_exit_2(line, capsys):
     assert main(line.split()) == 2
     out, err = capsys.readouterr()
-    lines = [x for x in err.strip().splitlines() if x.startswith("rlpomcp: error: ")]
-    assert len(lines) == 1 and len(err.strip().splitlines()) == 1, err
+    # besides the error, stderr may hold progress notes of work done first (rlpomcp.progress.note)
+    lines = [
+        x
+        for x in err.strip().splitlines()
+        if x.startswith("rlpomcp: error: ") or not x.startswith("rlpomcp: ")
+    ]
+    assert len(lines) == 1 and lines[0].startswith("rlpomcp: error: "), err
     assert "Traceback" not in out + err
 
 
