@@ -56,27 +56,12 @@ def _callgrind(switch: str) -> None:
 def count_instructions(module: Any, size: int, steps: int) -> dict[str, Any]:
     """Instructions of ``steps`` one-thread SGD steps on a ``size`` minibatch, counted by callgrind."""
     import torch
-    from ray.rllib.core.columns import Columns
     from torch.utils.flop_counter import FlopCounterMode
 
-    from benchmarks.roofline import synthetic_batch
+    from benchmarks.roofline import sgd_step
 
     torch.set_num_threads(1)
-    batch = synthetic_batch(module, size)
-    if hasattr(module, "knn_column"):
-        from rlpomcp.rl.modules.gnn import KNN_COLUMN
-
-        batch[KNN_COLUMN] = module.knn_column(batch[Columns.OBS])  # once per train batch, as the learner
-    opt = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=5e-5)
-
-    def step() -> None:  # module_step's step
-        out = module.forward_train(batch)
-        loss = out[Columns.ACTION_DIST_INPUTS].pow(2).mean()
-        if hasattr(module, "compute_values"):
-            loss = loss + module.compute_values(batch, out.get(Columns.EMBEDDINGS)).pow(2).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    step = sgd_step(module, size)
 
     with FlopCounterMode(display=False) as counter:
         step()  # also the warm-up (numba's compilation, allocator)

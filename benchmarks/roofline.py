@@ -25,6 +25,7 @@ torch's intra-op threads, or for a GNN its GMMConv layers' threads with torch on
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -151,20 +152,19 @@ def synthetic_batch(module: Any, size: int, steps: int = 50, seed: int = 0) -> d
     return {Columns.OBS: obs}
 
 
-def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) -> dict[str, float]:
-    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall), per
-    sample of a ``size`` minibatch (a stateful module's sequence padding counted as its samples' work)."""
+def sgd_step(module: Any, size: int) -> Callable[[], None]:
+    """One SGD step (forward, a loss on the policy and value outputs, backward, Adam) of ``module`` on a
+    :func:`synthetic_batch` of ``size``, as a function to time or count; a GNN's batch carries its k-NN
+    column, as the learner's connector adds it once per train batch."""
     import torch
     from ray.rllib.core.columns import Columns
-    from torch.utils.flop_counter import FlopCounterMode
 
     batch = synthetic_batch(module, size)
     if hasattr(module, "knn_column"):
         from rlpomcp.rl.modules.gnn import KNN_COLUMN
 
-        batch[KNN_COLUMN] = module.knn_column(batch[Columns.OBS])  # as the learner's connector does
-    params = [p for p in module.parameters() if p.requires_grad]
-    opt = torch.optim.Adam(params, lr=5e-5)
+        batch[KNN_COLUMN] = module.knn_column(batch[Columns.OBS])
+    opt = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=5e-5)
 
     def step() -> None:
         out = module.forward_train(batch)
@@ -175,7 +175,17 @@ def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) ->
         loss.backward()
         opt.step()
 
+    return step
+
+
+def module_step(module: Any, threads: int, size: int = 128, repeats: int = 5) -> dict[str, float]:
+    """One SGD step's counted GFLOP, ms per sample and GFLOP/s (1 thread CPU time, ``threads`` wall), per
+    sample of a ``size`` minibatch (a stateful module's sequence padding counted as its samples' work)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
     from rlpomcp.rl.modules.parallel import using_layer_threads
+
+    step = sgd_step(module, size)
 
     # The flop counter sees the calling thread's ops only: count on one layer thread (the same products).
     with using_layer_threads(1), FlopCounterMode(display=False) as counter:
