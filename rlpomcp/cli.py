@@ -79,7 +79,7 @@ def add_root(parser: argparse.ArgumentParser) -> None:
             command.add_argument("--root", type=Path, default=None, help=ROOT_HELP)
 
 
-#: The one definition of ``--root``, added to every command by :func:`build_parser`.
+#: The one definition of ``--root``, added to every command by :func:`add_root`.
 ROOT_HELP = (
     "project root: where runs/, mlruns/ and the corpus store corpus/ are (default $RLPOMCP_ROOT, else the "
     "current directory; $RLPOMCP_STORE moves the store)"
