@@ -2,11 +2,11 @@
 
 ``python -m benchmarks.learner_step --method gnn-rl-pomcp`` builds the method's RLModule at the paper's
 architecture (the experiment ``paper``'s model settings, the environment's default observation space)
-and prints, as JSON, :func:`rlpomcp.experiments.roofline.module_step`'s counted work and its one-thread
-CPU time, the one-thread matmul rate (:func:`~rlpomcp.experiments.roofline.matmul_gflops`) and their
+and prints, as JSON, :func:`benchmarks.roofline.module_step`'s counted work and its one-thread
+CPU time, the one-thread matmul rate (:func:`~benchmarks.roofline.matmul_gflops`) and their
 ratio ``roofline_fraction_1thread_cpu``, and the whole PPO learner update's
-(:func:`~rlpomcp.experiments.roofline.learner_update`, ``learner_roofline_fraction_1thread_cpu``):
-``rlpomcp bench train``'s figures of the same names, without Ray, env runners or training first.
+(:func:`~benchmarks.roofline.learner_update`, ``learner_roofline_fraction_1thread_cpu``):
+``python -m benchmarks train``'s figures of the same names, without Ray, env runners or training first.
 
 ``--instructions`` counts instead the instructions of ``--steps`` SGD steps (after one warm-up step), the
 process being run under ``valgrind --tool=callgrind --instr-atstart=no``: the script switches callgrind's
@@ -56,27 +56,12 @@ def _callgrind(switch: str) -> None:
 def count_instructions(module: Any, size: int, steps: int) -> dict[str, Any]:
     """Instructions of ``steps`` one-thread SGD steps on a ``size`` minibatch, counted by callgrind."""
     import torch
-    from ray.rllib.core.columns import Columns
     from torch.utils.flop_counter import FlopCounterMode
 
-    from rlpomcp.experiments.roofline import synthetic_batch
+    from benchmarks.roofline import sgd_step
 
     torch.set_num_threads(1)
-    batch = synthetic_batch(module, size)
-    if hasattr(module, "knn_column"):
-        from rlpomcp.rl.modules.gnn import KNN_COLUMN
-
-        batch[KNN_COLUMN] = module.knn_column(batch[Columns.OBS])  # once per train batch, as the learner
-    opt = torch.optim.Adam([p for p in module.parameters() if p.requires_grad], lr=5e-5)
-
-    def step() -> None:  # module_step's step
-        out = module.forward_train(batch)
-        loss = out[Columns.ACTION_DIST_INPUTS].pow(2).mean()
-        if hasattr(module, "compute_values"):
-            loss = loss + module.compute_values(batch, out.get(Columns.EMBEDDINGS)).pow(2).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+    step = sgd_step(module, size)
 
     with FlopCounterMode(display=False) as counter:
         step()  # also the warm-up (numba's compilation, allocator)
@@ -105,8 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.instructions:
         out |= count_instructions(module, args.size, args.steps)
     else:
+        from benchmarks.roofline import learner_update, matmul_gflops, module_step
         from rlpomcp.experiments.config import load_experiment
-        from rlpomcp.experiments.roofline import learner_update, matmul_gflops, module_step
         from rlpomcp.experiments.train import ppo_config
 
         paper = load_experiment("paper")

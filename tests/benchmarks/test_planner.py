@@ -1,4 +1,5 @@
-"""``rlpomcp bench planner`` with a tiny budget: the figures exist and the fast path matched the reference."""
+"""``python -m benchmarks planner`` with a tiny budget: the figures exist and the fast path matched the
+reference."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rlpomcp.bench import run_planner_bench
-from rlpomcp.cli import main
+from benchmarks.__main__ import main
+from benchmarks.planner import run_planner_bench
 
 
 def test_bench_figures_with_a_tiny_budget() -> None:
@@ -24,7 +25,7 @@ def test_bench_figures_with_a_tiny_budget() -> None:
 
 
 def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["bench", "planner", "--json", "--samples", "20", "--plans", "1", "--reference-sims", "2"]
+    argv = ["planner", "--json", "--samples", "20", "--plans", "1", "--reference-sims", "2"]
     assert main([*argv, "--rollouts", "10", "--depth", "3", "--episode-steps", "2"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["rollouts"] == 10 and d["depth"] == 3 and d["max_abs_reward_diff"] <= 1e-8
@@ -33,7 +34,7 @@ def test_bench_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() -> None:
     import argparse
 
-    from rlpomcp.bench import run_all
+    from benchmarks.planner import run_all
 
     args = argparse.Namespace(
         seed=0, samples=None, plans=1, reference_sims=2, rollouts=10, depth=3, episode_steps=2, belief="auto"
@@ -56,7 +57,7 @@ def test_bench_all_rows_give_each_scenarios_belief_size_and_the_exact_check() ->
 def test_bench_approx_reuses_cached_exact_episodes(tmp_path: Path) -> None:
     """The exact episodes go to the cache once; a second comparison reads them back instead of
     re-running them, and gets the same pair."""
-    from rlpomcp.planner.approx_eval import ExactCache, run_pair, summarise
+    from benchmarks.approx import ExactCache, run_pair, summarise
 
     path = tmp_path / "exact.jsonl"
     first = run_pair("bay-camera:topobathy", "ei", 0, steps=2, noise=True, exact=ExactCache(path))
@@ -86,10 +87,10 @@ def _user_tile(tmp_path: Path) -> Path:
 def test_bench_planner_gives_a_user_raster_its_row(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     """``--world FILE --mask RULE``: one row for the raster (its camera's 25 points per move, the
     default belief, the exact check and the local run beside it), after the named scenario's row."""
-    from rlpomcp.planner.approx_eval import raster_label
+    from benchmarks.approx import raster_label
 
     path = _user_tile(tmp_path)
-    argv = ["bench", "planner", "--world", str(path), "--mask", "land:<0", "--json", "--samples", "60"]
+    argv = ["planner", "--world", str(path), "--mask", "land:<0", "--json", "--samples", "60"]
     argv += ["--plans", "1", "--reference-sims", "2", "--rollouts", "10", "--depth", "3"]
     argv += ["--episode-steps", "2"]
     assert main([*argv, "--scenario", "bay-camera:topobathy"]) == 0
@@ -104,16 +105,16 @@ def test_bench_planner_gives_a_user_raster_its_row(tmp_path: Path, capsys: pytes
 
 def test_bench_planner_refuses_a_world_without_a_mask(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     path = _user_tile(tmp_path)
-    assert main(["bench", "planner", "--world", str(path)]) == 2
+    assert main(["planner", "--world", str(path)]) == 2
     assert "--world needs --mask" in capsys.readouterr().err
-    assert main(["bench", "planner", "--mask", "land:<0"]) == 2
+    assert main(["planner", "--mask", "land:<0"]) == 2
     assert "--mask applies to --world only" in capsys.readouterr().err
-    assert main(["bench", "approx", "--world", str(tmp_path / "none.npy"), "--mask", "land:<0"]) == 2
+    assert main(["approx", "--world", str(tmp_path / "none.npy"), "--mask", "land:<0"]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
 def test_bench_approx_pairs_episodes_on_a_user_raster(tmp_path: Path) -> None:
-    from rlpomcp.planner.approx_eval import ExactCache, raster_label, run_pair
+    from benchmarks.approx import ExactCache, raster_label, run_pair
 
     label = raster_label(_user_tile(tmp_path), "land:<0")
     pair = run_pair(label, "entropy", 1, steps=2, exact=ExactCache(None))
