@@ -19,7 +19,7 @@ import importlib
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from rlpomcp.base import MethodOptions, MovePolicy
+from rlpomcp.base import MethodOptions, MovePolicy, PlannerParams
 from rlpomcp.errors import UsageError
 from rlpomcp.registry import Registry
 
@@ -28,9 +28,11 @@ __all__ = [
     "METHODS",
     "MethodOptions",
     "MethodSpec",
+    "REFERENCE_METHOD",
     "SOURCED_METHODS",
     "check_method",
     "classical_methods",
+    "fixed_params",
     "make_policy",
     "module_class",
     "split_method",
@@ -39,6 +41,9 @@ __all__ = [
 
 #: What a method is: no planner, a POMCP with set parameters, or a trained model.
 KINDS = ("baseline", "planner", "learned")
+#: The reference method: the fixed-parameter POMCP that paired differences and the paired-control reward
+#: are measured against, whose planner a parameter search's trials run, and that ``deploy`` runs by default.
+REFERENCE_METHOD = "naive-pomcp"
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,8 @@ class MethodSpec:
         encoder: observation encoder name (learned methods).
         module: ``module:Class`` path of the RLModule (learned methods).
         model_config: defaults of the module's ``model_config``.
+        params: the fixed planner parameters a planner method starts from, which ``MethodOptions.params``
+            (``simulate --params``) replaces; None for a method that takes no fixed parameters.
     """
 
     name: str
@@ -69,6 +76,7 @@ class MethodSpec:
     encoder: str | None = None
     module: str | None = None
     model_config: dict[str, Any] = field(default_factory=dict)
+    params: PlannerParams | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -114,11 +122,14 @@ for _spec in (
         "greedy", "Greedy", "baseline", "rlpomcp.baselines:make_greedy", "best one-step move by the objective"
     ),
     MethodSpec(
-        "naive-pomcp",
+        REFERENCE_METHOD,
         "Naive POMCP",
         "planner",
         "rlpomcp.planner.policies:make_naive_pomcp",
         "POMCP with fixed conservative parameters + t-test",
+        # 100 rollouts (the default 5,000-rollout budget over 50 moves), a middle discount, a medium
+        # horizon, and a strict t-test (p < 0.01) so that only clearly separated moves are committed
+        params=PlannerParams(rollouts=100, gamma=0.9, ttest_p=0.01, max_depth=10),
     ),
     MethodSpec(
         "tuned-pomcp",
@@ -126,6 +137,8 @@ for _spec in (
         "planner",
         "rlpomcp.planner.policies:make_tuned_pomcp",
         "POMCP with Beta(6,1) rollout allocation, t-test 0.05, best-arm early stop",
+        # the predecessor's gamma 0.8 and t-test 0.05; its rollouts come from the Beta curve
+        params=PlannerParams(rollouts=100, gamma=0.8, ttest_p=0.05, max_depth=10),
     ),
     MethodSpec(
         "searched-pomcp",
@@ -242,6 +255,16 @@ def make_policy(name: str, options: MethodOptions | None = None) -> MovePolicy:
             raise UsageError(f"method {name!r} names its parameters already; drop --params-file")
         options = replace(options, params_source=source)
     return METHODS.get(base).build(options)
+
+
+def fixed_params(name: str) -> PlannerParams:
+    """The fixed parameters method ``name`` starts from (:attr:`MethodSpec.params`); a one-line UsageError
+    naming the methods that take them when ``name`` takes none."""
+    spec = METHODS.get(name) if name in METHODS else None
+    if spec is None or spec.params is None:
+        takers = [n for n in METHODS.names() if METHODS.get(n).params is not None]
+        raise UsageError(f"--params applies to {' and '.join(takers)}, not {name!r}")
+    return spec.params
 
 
 def trainable_methods() -> list[str]:

@@ -19,12 +19,11 @@ from rlpomcp import argtypes
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import run_episode
-from rlpomcp.methods import METHODS, MethodOptions, make_policy, split_method
+from rlpomcp.methods import METHODS, fixed_params
 from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
-from rlpomcp.rl.policies import checkpoint_for
-from rlpomcp.rl.settings import episode_config_for, read_settings, resolve_method
+from rlpomcp.rl.runner import MethodRunner
 from rlpomcp.scenarios import SCENARIOS, SPLITS, list_windows, make_world
 
 #: Bounds of ``simulate`` (stated in its ``--help``).
@@ -201,27 +200,20 @@ def simulate(
 ) -> tuple[EpisodeTrace, object]:
     """Build the world and the policy, run one episode; returns the trace and the world.
 
-    With a ``checkpoint`` the method and the episode settings are the ones it was trained with (run
-    settings); ``None`` settings take those or the defaults, and an explicit one that contradicts the
-    checkpoint is a UsageError. ``params_file`` is searched-pomcp's parameters file.
+    The method, its checkpoint and the episode settings are resolved by
+    :meth:`~rlpomcp.rl.runner.MethodRunner.resolve` (``None`` settings take the checkpoint's or the
+    defaults); a ``test`` world must be held out from the checkpoint's training. ``params_file`` is
+    searched-pomcp's parameters file.
     """
     if split not in SPLITS:
         raise UsageError(f"unknown split {split!r}; choose one of: {', '.join(SPLITS)}")
-    checkpoint = checkpoint_for(method, checkpoint)
-    if checkpoint is not None and not Path(checkpoint).exists():
-        raise UsageError(f"checkpoint {checkpoint} does not exist")
-    method = resolve_method(method, checkpoint)
-    overrides = {"zscore": zscore, "rollout_budget": rollout_budget}
-    config = episode_config_for(checkpoint, objective, steps, overrides)
-    source = None
-    if params_file is not None:
-        if split_method(method)[0] != "searched-pomcp":
-            raise UsageError(f"--params-file applies to searched-pomcp, not {method!r}")
-        source = str(params_file)
-    policy = make_policy(method, MethodOptions(checkpoint=checkpoint, params=params, params_source=source))
+    overrides = {"steps": steps, "zscore": zscore, "rollout_budget": rollout_budget}
+    runner = MethodRunner.resolve(method, checkpoint, overrides, params=params, params_file=params_file)
+    config = runner.episode_config(objective)
+    policy = runner.policy()
     world = world_for(scenario, seed, split, dataset=dataset, window=window, world_path=world_path, mask=mask)
-    if checkpoint is not None and split == "test":
-        read_settings(checkpoint).check_world(world)
+    if split == "test":
+        runner.check_world(world)
     return run_episode(world, policy, config, seed), world
 
 
@@ -229,11 +221,7 @@ def parse_params(text: str | None, method: str) -> PlannerParams | None:
     """``name=value,...`` over the planner's defaults (the method's own defaults stay where unnamed)."""
     if text is None:
         return None
-    from rlpomcp.planner.policies import NAIVE_PARAMS, TUNED_PARAMS
-
-    if method not in ("naive-pomcp", "tuned-pomcp"):
-        raise UsageError(f"--params applies to naive-pomcp and tuned-pomcp, not {method!r}")
-    values = (TUNED_PARAMS if method == "tuned-pomcp" else NAIVE_PARAMS).as_dict()
+    values = fixed_params(method).as_dict()
     for item in text.split(","):
         name, _, raw = item.partition("=")
         name = name.strip()

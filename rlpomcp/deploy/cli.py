@@ -31,6 +31,11 @@ def _floats(text: str, n: int | tuple[int, ...], what: str) -> tuple[float, ...]
     return values
 
 
+def _optional_floats(text: str | None, n: int | tuple[int, ...], what: str) -> tuple[float, ...] | None:
+    """:func:`_floats` of an option that may be left out (None stays None)."""
+    return None if text is None else _floats(text, n, what)
+
+
 class DeploymentAbortedError(RlpomcpError):
     """An internal error stopped a deployment mid-mission; the robot was told to abort (exit 1)."""
 
@@ -108,33 +113,22 @@ def cmd_deploy(args: argparse.Namespace) -> int:
     """Run the deployment; the protocol goes over stdin/stdout, the summary ends it."""
     from rlpomcp.deploy.robot import Deployment, JsonLinesLink, deploy
     from rlpomcp.methods import MethodOptions
-    from rlpomcp.rl.policies import checkpoint_for
-    from rlpomcp.rl.settings import resolve_method
 
-    args.checkpoint = checkpoint_for(args.method, args.checkpoint)
-    if args.checkpoint is not None and not args.checkpoint.exists():
-        raise UsageError(f"checkpoint {args.checkpoint} does not exist")
-    depth = None
-    if args.depth is not None:
-        z0, z1, levels = _floats(args.depth, 3, "--depth")
-        depth = (z0, z1, int(levels))
+    depth = _optional_floats(args.depth, 3, "--depth")
     spec = Deployment(
         area=_floats(args.area, 4, "--area"),  # type: ignore[arg-type]
         spacing=args.spacing,
         measurements=args.measurements,
         objective=args.objective,
-        start=None if args.start is None else _floats(args.start, (2, 3), "--start"),
+        start=_optional_floats(args.start, (2, 3), "--start"),
         sensor=args.sensor,
-        depth=depth,
-        value_range=None if args.value_range is None else _floats(args.value_range, 2, "--value-range"),  # type: ignore[arg-type]
+        depth=None if depth is None else (depth[0], depth[1], int(depth[2])),
+        value_range=_optional_floats(args.value_range, 2, "--value-range"),  # type: ignore[arg-type]
         seed=args.seed,
     )
     link = JsonLinesLink(sys.stdin, sys.stdout, reply_timeout=args.reply_timeout)
-    method = (
-        resolve_method(args.method, args.checkpoint) if args.checkpoint else (args.method or "naive-pomcp")
-    )
     try:
-        trace = deploy(spec, link, method, MethodOptions(checkpoint=args.checkpoint))
+        trace = deploy(spec, link, args.method, MethodOptions(checkpoint=args.checkpoint))
     except BaseException as err:
         if link.sent:
             _abort(link, err)

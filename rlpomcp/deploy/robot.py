@@ -42,9 +42,9 @@ from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES, PHYSICAL_BOUND
 from rlpomcp.errors import DataError, UsageError
 from rlpomcp.ipp import run_episode
-from rlpomcp.methods import MethodOptions, make_policy
+from rlpomcp.methods import REFERENCE_METHOD, MethodOptions
 from rlpomcp.records import EpisodeTrace
-from rlpomcp.rl.settings import episode_config_for
+from rlpomcp.rl.runner import MethodRunner
 from rlpomcp.world.base import World
 from rlpomcp.world.lattice import Lattice
 from rlpomcp.world.sensors import AlongPath, Point
@@ -298,12 +298,31 @@ def deployment_world(spec: Deployment, link: RobotLink) -> World:
     )
 
 
-def deploy(
-    spec: Deployment, link: RobotLink, method: str, options: MethodOptions | None = None
-) -> EpisodeTrace:
-    """Run ``method`` on the robot for ``spec.measurements`` moves and return the trace."""
+def deployment_runner(
+    spec: Deployment, method: str | None, options: MethodOptions | None = None
+) -> MethodRunner:
+    """The method a deployment runs (:meth:`MethodRunner.resolve` with ``options``' checkpoint and
+    parameters): the move budget is ``spec.measurements``, and the method
+    :data:`~rlpomcp.methods.REFERENCE_METHOD` when neither ``method`` nor a checkpoint names one."""
     options = options or MethodOptions()
-    policy = make_policy(method, options)
+    return MethodRunner.resolve(
+        method,
+        options.checkpoint,
+        {"steps": spec.measurements},
+        params=options.params,
+        params_file=options.params_source,
+        default=REFERENCE_METHOD,
+    )
+
+
+def deploy(
+    spec: Deployment, link: RobotLink, method: str | None, options: MethodOptions | None = None
+) -> EpisodeTrace:
+    """Run ``method`` (the checkpoint's when None) on the robot for ``spec.measurements`` moves and
+    return the trace."""
+    runner = deployment_runner(spec, method, options)
+    config = runner.episode_config(spec.objective)
+    policy = runner.policy()
     world = deployment_world(spec, link)
-    config = episode_config_for(options.checkpoint, spec.objective, spec.measurements)
+    runner.check_world(world)
     return run_episode(world, policy, config, spec.seed)

@@ -17,18 +17,18 @@ from typing import TYPE_CHECKING
 from scipy.special import betainc
 
 from rlpomcp.base import PARAM_RANGES, Decision, MethodOptions, ParameterPolicy, PlannerParams
+from rlpomcp.methods import REFERENCE_METHOD, fixed_params
 from rlpomcp.planner.params import FixedParameters
 from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
 
 if TYPE_CHECKING:
     from rlpomcp.ipp import Episode
 
-#: ``naive-pomcp``: 100 rollouts (the default 5,000-rollout budget over 50 moves), a middle discount,
-#: a medium horizon, and a strict t-test (p < 0.01) so that only clearly separated moves are committed.
-NAIVE_PARAMS = PlannerParams(rollouts=100, gamma=0.9, ttest_p=0.01, max_depth=10)
-#: ``tuned-pomcp``'s fixed parameters (its rollouts come from the Beta curve): the predecessor's
-#: gamma 0.8 and t-test 0.05.
-TUNED_PARAMS = PlannerParams(rollouts=100, gamma=0.8, ttest_p=0.05, max_depth=10)
+#: ``naive-pomcp``'s fixed parameters, as the method registry states them (100 rollouts, gamma 0.9,
+#: t-test p < 0.01, depth 10).
+NAIVE_PARAMS = fixed_params(REFERENCE_METHOD)
+#: ``tuned-pomcp``'s fixed parameters (its rollouts come from the Beta curve), as the registry states them.
+TUNED_PARAMS = fixed_params("tuned-pomcp")
 
 
 class PlannerPolicy:
@@ -82,7 +82,7 @@ class BetaRolloutSchedule:
 
 def make_naive_pomcp(options: MethodOptions) -> PlannerPolicy:
     """``naive-pomcp``: :data:`NAIVE_PARAMS` (or ``options.params``) at every step, t-test commitment."""
-    return PlannerPolicy(POMCPPlanner(), FixedParameters(options.params or NAIVE_PARAMS), "naive-pomcp")
+    return PlannerPolicy(POMCPPlanner(), FixedParameters(options.params or NAIVE_PARAMS), REFERENCE_METHOD)
 
 
 def make_tuned_pomcp(options: MethodOptions) -> PlannerPolicy:

@@ -9,7 +9,6 @@ Checkpoints are read by :func:`rlpomcp.rl.checkpoint.load_module`, which never u
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,14 +17,14 @@ import torch
 from rlpomcp.base import MethodOptions, legal_or_first
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import Episode
-from rlpomcp.methods import METHODS as LEARNING_METHODS
-from rlpomcp.methods import MethodSpec as LearningMethod
+from rlpomcp.methods import METHODS, MethodSpec
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.records import Decision
 from rlpomcp.rl.actions import action_to_params
 from rlpomcp.rl.checkpoint import MODULE_SUBDIR, load_module
 from rlpomcp.rl.encoders import GRAPH_MAX_POINTS, make_encoder
 from rlpomcp.rl.envs import MAX_MOVES
+from rlpomcp.rl.runner import MethodRunner
 
 __all__ = [
     "MODULE_SUBDIR",
@@ -40,7 +39,7 @@ __all__ = [
 class ModuleActor:
     """Feeds one episode's observations to a module and returns deterministic actions, carrying LSTM state."""
 
-    def __init__(self, module: Any, method: LearningMethod):
+    def __init__(self, module: Any, method: MethodSpec):
         self.module = module
         self.method = method
         space = module.observation_space
@@ -85,7 +84,7 @@ class ModuleActor:
 class LearnedParameterPolicy:
     """The planner's parameters from a trained RL-POMCP module, at every planning step."""
 
-    def __init__(self, module: Any, method: LearningMethod):
+    def __init__(self, module: Any, method: MethodSpec):
         self.actor = ModuleActor(module, method)
 
     def reset(self, episode: Episode) -> None:
@@ -98,7 +97,7 @@ class LearnedParameterPolicy:
 class LearnedMovePolicy:
     """The moves themselves from a trained end-to-end module (illegal moves masked)."""
 
-    def __init__(self, module: Any, method: LearningMethod):
+    def __init__(self, module: Any, method: MethodSpec):
         self.actor = ModuleActor(module, method)
         self.name = method.name
 
@@ -115,31 +114,20 @@ class LearnedMovePolicy:
         return Decision((move,))
 
 
-def _checkpoint(options: MethodOptions, name: str) -> Path:
-    """``options.checkpoint``, else the shipped policy of ``name`` (see ``rlpomcp.rl.policies``)."""
-    from rlpomcp.rl.policies import checkpoint_for
-
-    checkpoint = checkpoint_for(name, options.checkpoint)
-    assert checkpoint is not None, f"{name} is not a learned method"
-    return checkpoint
-
-
 def make_learned(name: str, options: MethodOptions):
-    """The move policy of learned method ``name`` from ``options.checkpoint``, with the planner settings the
-    checkpoint was trained with (its run settings; a checkpoint of another method is a UsageError)."""
-    from rlpomcp.rl.settings import read_settings, resolve_method
-
-    checkpoint = _checkpoint(options, name)
-    resolve_method(name, checkpoint)
-    settings = read_settings(checkpoint)
-    return module_policy(load_module(checkpoint), name, settings.planner_config())
+    """The move policy of learned method ``name`` from ``options.checkpoint`` (else its shipped policy),
+    with the planner settings the checkpoint was trained with (resolved by
+    :class:`~rlpomcp.rl.runner.MethodRunner`: a checkpoint of another method is a UsageError)."""
+    runner = MethodRunner.resolve(name, options.checkpoint)
+    assert runner.checkpoint is not None and runner.settings is not None, f"{name} is not a learned method"
+    return module_policy(load_module(runner.checkpoint), name, runner.settings.planner_config())
 
 
 def module_policy(module: Any, name: str, planner_config: Any):
     """The deterministic move policy of learned method ``name`` around ``module`` (a loaded or a training
     RLModule): the moves themselves (end-to-end), or POMCP with ``planner_config`` and the module's
     parameters."""
-    method = LEARNING_METHODS.get(name)
+    method = METHODS.get(name)
     if method.env == "EndToEnd":
         return LearnedMovePolicy(module, method)
     from rlpomcp.planner.policies import PlannerPolicy

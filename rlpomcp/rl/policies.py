@@ -91,9 +91,9 @@ def checkpoint_for(method: str | None, checkpoint: Path | str | None) -> Path | 
         return Path(checkpoint)
     if method is None:
         return None
-    from rlpomcp.methods import METHODS as LEARNING_METHODS
+    from rlpomcp.methods import METHODS
 
-    if method not in LEARNING_METHODS or not LEARNING_METHODS.get(method).trainable:
+    if method not in METHODS or not METHODS.get(method).trainable:
         return None
     shipped = shipped_policy(method)
     if shipped is None:

@@ -4,7 +4,8 @@ A policy's inputs include the remaining rollouts and steps, and its actions only
 planner it was trained with; evaluating or deploying it with other episode or planner settings silently
 measures something else. Training therefore writes :data:`SETTINGS_FILE` into every checkpoint directory
 (:class:`RunSettings`), and ``simulate``, ``evaluate``, ``deploy`` and inference rebuild the episode
-(:meth:`RunSettings.episode_config`) and the planner (:meth:`RunSettings.planner_config`) from it.
+(:meth:`RunSettings.episode_config`) and the planner (:meth:`RunSettings.planner_config`) from it, through
+:class:`rlpomcp.rl.runner.MethodRunner`.
 """
 
 from __future__ import annotations
@@ -262,41 +263,3 @@ def read_settings(checkpoint: Path | str) -> RunSettings:
     if not isinstance(raw, dict):
         raise UsageError(f"{found}: not an rlpomcp settings file")
     return RunSettings.from_dict(raw, str(found))
-
-
-def resolve_method(method: str | None, checkpoint: Path | str | None) -> str:
-    """The method to run: the one ``checkpoint`` was trained as (``method`` may be left out, and must agree
-    when given), else ``method`` (UsageError when neither is given)."""
-    if checkpoint is None:
-        if not method:
-            raise UsageError("give --method (or a --checkpoint, whose method is read from it)")
-        return method
-    trained = read_settings(checkpoint).method
-    if method and method != trained:
-        raise UsageError(
-            f"checkpoint {checkpoint} was trained as {trained!r}, not {method!r}; "
-            f"drop --method or pass {trained}"
-        )
-    return trained
-
-
-def episode_config_for(
-    checkpoint: Path | str | None,
-    objective: str,
-    steps: int | None = None,
-    overrides: dict[str, Any] | None = None,
-) -> EpisodeConfig:
-    """The episode settings to run: the checkpoint's (the move budget may be set), else the defaults with
-    ``overrides``; an override that contradicts the checkpoint is a one-line UsageError.
-
-    ``overrides`` holds the fields a user set explicitly (``rollout_budget``, ``seed_samples``, ``zscore``).
-    """
-    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    if checkpoint is None:
-        return EpisodeConfig(
-            objective=objective, **({"steps": steps} if steps is not None else {}), **overrides
-        )
-    settings = read_settings(checkpoint)
-    config = settings.episode_config(objective, steps)
-    settings.check_episode(replace(config, **overrides), "this run")
-    return config
