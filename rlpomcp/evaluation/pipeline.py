@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import BASELINES, EpisodeKey, EvalConfig, MethodEntry, episode_keys
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.records import EvalEpisode
 
 
@@ -164,7 +165,7 @@ def _label_headlines(entries: Sequence[MethodEntry]) -> list[tuple[str, str, str
     extra: list[tuple[str, str, str, float | None]] = []
     for e in entries:
         if e.checkpoint is not None and e.label != e.method and e.method.endswith("-rl-pomcp"):
-            extra.append((f"{e.label} vs naive POMCP", e.label, "naive-pomcp", None))
+            extra.append((f"{e.label} vs naive POMCP", e.label, REFERENCE_METHOD, None))
     return extra
 
 

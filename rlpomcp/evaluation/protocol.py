@@ -28,13 +28,13 @@ from pathlib import Path
 from typing import NamedTuple
 
 from rlpomcp.errors import UsageError
-from rlpomcp.methods import classical_methods
+from rlpomcp.methods import REFERENCE_METHOD, classical_methods
 from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
 
 #: The classical methods every evaluation runs beside the trained ones.
 CLASSICAL_METHODS = classical_methods()
 #: Baselines the paired differences are taken against.
-BASELINES = ("naive-pomcp", "tuned-pomcp", "searched-pomcp")
+BASELINES = (REFERENCE_METHOD, "tuned-pomcp", "searched-pomcp")
 #: A size's world count meaning "every held-out window of the split" (glider families; counted at run time).
 ALL_WORLDS = 0
 #: The protocol's move budget.
@@ -320,18 +320,17 @@ class MethodEntry(NamedTuple):
 def method_entries(classical: tuple[str, ...], checkpoints: list[Path]) -> list[MethodEntry]:
     """The classical methods plus one entry per checkpoint (its method read from its run settings).
 
-    A learned method named among ``classical`` without a checkpoint of its own runs its shipped policy
-    (:func:`rlpomcp.rl.policies.checkpoint_for`). Two checkpoints of one method are labelled
-    ``method@<trial directory>`` so both stay in the table; a ``searched-pomcp@path/to/FILE.json`` is
-    labelled ``searched-pomcp@FILE.json``.
+    Methods and checkpoints resolve as :class:`~rlpomcp.rl.runner.MethodRunner` resolves them: a learned
+    method named among ``classical`` without a checkpoint of its own runs its shipped policy. Two
+    checkpoints of one method are labelled ``method@<trial directory>`` so both stay in the table; a
+    ``searched-pomcp@path/to/FILE.json`` is labelled ``searched-pomcp@FILE.json``.
     """
-    from rlpomcp.rl.policies import checkpoint_for
-    from rlpomcp.rl.settings import read_settings
+    from rlpomcp.rl.runner import MethodRunner
 
     entries: list[MethodEntry] = []
-    learned = [(read_settings(c).method, Path(c)) for c in checkpoints]
+    learned = [(MethodRunner.resolve(None, c).method, Path(c)) for c in checkpoints]
     for name in dict.fromkeys(classical):
-        shipped = checkpoint_for(name, None)
+        shipped = MethodRunner.resolve(name).checkpoint
         if shipped is not None:
             if name not in {m for m, _ in learned}:
                 learned.append((name, shipped))

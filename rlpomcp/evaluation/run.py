@@ -30,7 +30,7 @@ from collections.abc import Iterable
 from dataclasses import asdict
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +46,9 @@ from rlpomcp.evaluation.protocol import (
 )
 from rlpomcp.ipp import Episode
 from rlpomcp.records import Decision, EvalEpisode
+
+if TYPE_CHECKING:
+    from rlpomcp.rl.runner import MethodRunner
 
 ROWS_FILE = "episodes.jsonl"
 TABLE_FILE = "episodes.parquet"
@@ -92,14 +95,14 @@ def episode_base(entries: list[MethodEntry]) -> dict[str, Any]:
     All checkpoints must agree on the rollout budget, seed samples and z-score (UsageError naming the two
     that differ); without checkpoints the :class:`~rlpomcp.ipp.EpisodeConfig` defaults.
     """
-    from rlpomcp.rl.settings import FIXED_EPISODE_FIELDS, read_settings
+    from rlpomcp.rl.settings import FIXED_EPISODE_FIELDS
 
     base = {k: getattr(EPISODE_DEFAULTS, k) for k in FIXED_EPISODE_FIELDS}
     seen: tuple[str, dict[str, Any]] | None = None
     for entry in entries:
         if entry.checkpoint is None:
             continue
-        fixed = {k: read_settings(entry.checkpoint).episode[k] for k in FIXED_EPISODE_FIELDS}
+        fixed = entry_runner(entry).fixed_episode()
         if seen is not None and fixed != seen[1]:
             raise UsageError(
                 f"{seen[0]} was trained with {seen[1]} but {entry.label} with {fixed}: "
@@ -113,14 +116,12 @@ def check_held_out(
     entries: list[MethodEntry], keys: list[EpisodeKey], sources: dict[str, EnvironmentSize]
 ) -> None:
     """UsageError (one line) if any evaluation world comes from a deployment a checkpoint was trained on."""
-    from rlpomcp.rl.settings import read_settings
-
     worlds = list(dict.fromkeys((k.env, k.world) for k in keys))
     for entry in entries:
         if entry.checkpoint is not None:
-            settings = read_settings(entry.checkpoint)
+            runner = entry_runner(entry)
             for env, world in worlds:
-                settings.check_world(_world(sources[env], world))
+                runner.check_world(_world(sources[env], world))
 
 
 @lru_cache(maxsize=16)
@@ -128,11 +129,25 @@ def _world(source: EnvironmentSize, world: int):
     return build_world(source, world)
 
 
+def entry_runner(
+    entry: MethodEntry, steps: int | None = None, base: dict[str, Any] | None = None
+) -> MethodRunner:
+    """The :class:`~rlpomcp.rl.runner.MethodRunner` of ``entry``'s episodes: move budget ``steps`` and
+    the episode settings ``base`` (:func:`episode_base`) as overrides (one per process and settings)."""
+    overrides = (base or {}) | ({} if steps is None else {"steps": steps})
+    return _runner(entry.method, str(entry.checkpoint or ""), tuple(sorted(overrides.items())))
+
+
+@lru_cache(maxsize=32)
+def _runner(method: str, checkpoint: str, overrides: tuple[tuple[str, Any], ...]) -> MethodRunner:
+    from rlpomcp.rl.runner import MethodRunner
+
+    return MethodRunner.resolve(method, Path(checkpoint) if checkpoint else None, dict(overrides))
+
+
 @lru_cache(maxsize=32)
 def _policy(method: str, checkpoint: str):
-    from rlpomcp.methods import MethodOptions, make_policy
-
-    return make_policy(method, MethodOptions(checkpoint=Path(checkpoint) if checkpoint else None))
+    return _runner(method, checkpoint, ()).policy()
 
 
 def deployment_of(world: Any) -> str:
@@ -271,9 +286,8 @@ def run_one(
     the RMSE probe) and return its row; with ``map_path`` also keep its final posterior map there, with
     ``decisions_path`` the decisions of a learned RL-POMCP policy (pickled
     :class:`~rlpomcp.evaluation.dependence.RecordedDecision` list)."""
-    from rlpomcp.ipp import EpisodeConfig
-
     world = _world(source or EnvironmentSize(key.env, 1, 1), key.world)
+    config = entry_runner(entry, steps, base).episode_config(key.objective)
     move_policy, recorder = _policy(entry.method, str(entry.checkpoint or "")), None
     if decisions_path is not None:
         from rlpomcp.evaluation.dependence import recording
@@ -281,7 +295,6 @@ def run_one(
         move_policy, recorder = recording(move_policy)
         recorder.group, recorder.episode = (key.env, key.objective), (key.world, key.seed)
     policy = _TimedPolicy(move_policy)
-    config = EpisodeConfig(steps=steps, objective=key.objective, **base)
     episode = _ProbedEpisode(world, config, key.seed)
     policy.reset(episode)
     while not episode.done:

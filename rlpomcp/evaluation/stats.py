@@ -46,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.records import EvalEpisode
 
 CONFIDENCE = 0.95
@@ -380,10 +381,10 @@ class Headline(NamedTuple):
 #: The paper's three headline comparisons (its figures for reference), and two against the searched baseline.
 HEADLINES = (
     ("learned parameter selection vs end-to-end RL", "gnn-rl-pomcp", "gnn-rl", 9.53),
-    ("learned parameter selection vs naive POMCP", "gnn-rl-pomcp", "naive-pomcp", 3.82),
-    ("empirically tuned vs naive POMCP", "tuned-pomcp", "naive-pomcp", 0.3),
+    ("learned parameter selection vs naive POMCP", "gnn-rl-pomcp", REFERENCE_METHOD, 3.82),
+    ("empirically tuned vs naive POMCP", "tuned-pomcp", REFERENCE_METHOD, 0.3),
     ("learned parameter selection vs searched fixed parameters", "gnn-rl-pomcp", "searched-pomcp", None),
-    ("searched fixed parameters vs naive POMCP", "searched-pomcp", "naive-pomcp", None),
+    ("searched fixed parameters vs naive POMCP", "searched-pomcp", REFERENCE_METHOD, None),
 )
 
 

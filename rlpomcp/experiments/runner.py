@@ -35,6 +35,7 @@ from rlpomcp.experiments.config import ExperimentConfig
 from rlpomcp.experiments.session import init_ray
 from rlpomcp.experiments.storage import eval_uri, upload_dir
 from rlpomcp.experiments.train import TrialOutcome, train
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.progress import note
 from rlpomcp.roots import project_root
 from rlpomcp.tracking import PRIMARY_METRIC, artifact_root, default_tracking_uri
@@ -210,7 +211,7 @@ def log_to_mlflow(
                 client.log_metric(run_id, f"eval/{s.env}/{s.objective}/mean_reward", s.reward.value)
         changes = []
         for p in result.pairs:
-            if p.method == label and p.baseline == "naive-pomcp" and math.isfinite(p.change_pct.value):
+            if p.method == label and p.baseline == REFERENCE_METHOD and math.isfinite(p.change_pct.value):
                 client.log_metric(
                     run_id, f"eval/{p.env}/{p.objective}/change_pct_vs_naive", p.change_pct.value
                 )

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from rlpomcp.errors import UsageError
+from rlpomcp.methods import REFERENCE_METHOD
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ def validation_env_config(env_config: dict[str, Any], cfg: ValidationConfig):
     from rlpomcp.rl.envs import EnvConfig
 
     env = EnvConfig.from_dict(dict(env_config))
-    control = cfg.control or env.reward.control or "naive-pomcp"
+    control = cfg.control or env.reward.control or REFERENCE_METHOD
     reward = replace(
         env.reward, control=control, scales=dict(env.reward.scales) if control == env.reward.control else {}
     )

@@ -113,6 +113,12 @@ class MethodRunner:
         self.settings.check_episode(replace(config, **fixed), "this run")
         return config
 
+    def fixed_episode(self) -> dict[str, Any]:
+        """The episode settings a checkpoint fixes (:data:`~rlpomcp.rl.settings.FIXED_EPISODE_FIELDS`), as
+        this runner's episodes use them."""
+        config = self.episode_config()
+        return {k: getattr(config, k) for k in FIXED_EPISODE_FIELDS}
+
     def options(self) -> MethodOptions:
         """What the method's factory is given."""
         return MethodOptions(checkpoint=self.checkpoint, params=self.params, params_source=self.params_source)

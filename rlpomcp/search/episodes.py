@@ -33,13 +33,14 @@ import numpy as np
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import EpisodeConfig, run_episode
-from rlpomcp.methods import MethodOptions, make_policy
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.objectives import OBJECTIVES
 from rlpomcp.planner.params import PlannerParams
+from rlpomcp.rl.runner import MethodRunner
 from rlpomcp.scenarios import SPLITS, make_world, parse_spec
 
 #: The planner a trial's parameters run in (``searched-pomcp`` runs the same one).
-TRIAL_METHOD = "naive-pomcp"
+TRIAL_METHOD = REFERENCE_METHOD
 #: The references of the pooled score.
 REFERENCE_METHODS = ("greedy", "random")
 #: ``--objective`` value of a search pooled over every objective.
@@ -119,10 +120,12 @@ class EpisodeSet:
         """Cumulative reward of ``method`` on every episode, per objective (in :meth:`keys` order)."""
         out: dict[str, list[float]] = {o: [] for o in self.objectives}
         worlds = {w: make_world(self.scenario, w, self.split) for w in self.windows}
+        overrides = {"steps": self.steps, "rollout_budget": self.rollout_budget}
+        runner = MethodRunner.resolve(method, None, overrides, params=params)
         for objective in self.objectives:
-            config = EpisodeConfig(steps=self.steps, rollout_budget=self.rollout_budget, objective=objective)
+            config = runner.episode_config(objective)
             for key in self.keys():
-                policy = make_policy(method, MethodOptions(params=params))
+                policy = runner.policy()
                 trace = run_episode(worlds[key.window], policy, config, key.seed)
                 out[objective].append(float(trace.cumulative_reward))
         return out

@@ -33,6 +33,7 @@ import numpy as np
 
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EpisodeKey, MethodEntry, episode_seed
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.objectives import OBJECTIVE_NAMES
 from rlpomcp.planner.params import PlannerParams
 from rlpomcp.records import EvalEpisode
@@ -51,10 +52,9 @@ GRID: tuple[tuple[str, int, float, float, int], ...] = (
     ("wide-deep", 300, 0.95, 0.005, 15),
 )
 #: Methods every oracle run plays besides the grid: the three fixed baselines and the two references.
-BASE_METHODS = ("naive-pomcp", "tuned-pomcp", "searched-pomcp", "random", "greedy")
+BASE_METHODS = (REFERENCE_METHOD, "tuned-pomcp", "searched-pomcp", "random", "greedy")
 #: Methods the oracle may pick (the references are not parameter settings).
 REFERENCES = ("random", "greedy")
-NAIVE = "naive-pomcp"
 ROWS_FILE = "episodes.jsonl"
 SETTINGS_FILE = "oracle.json"
 
@@ -207,14 +207,14 @@ def oracle_table(rows: Sequence[EvalEpisode]) -> list[OracleLine]:
             for w in {w for w, _, _ in cube_raw}
             if all((w, s, m) in cube_raw for s in seeds for m in methods)
         )
-        if len(seeds) < 2 or not worlds or NAIVE not in settings or "random" not in methods:
+        if len(seeds) < 2 or not worlds or REFERENCE_METHOD not in settings or "random" not in methods:
             continue
         cube = np.array([[[cube_raw[(w, s, m)] for m in methods] for s in seeds] for w in worlds])
         R = cube[:, :, [methods.index(m) for m in settings]]
         rand = cube[:, :, methods.index("random")]
         best = cube.max(axis=2)
         scale = (best - rand).mean(axis=1)  # per world, over both seeds
-        naive = R[:, :, settings.index(NAIVE)]
+        naive = R[:, :, settings.index(REFERENCE_METHOD)]
         # cross-fitted oracle: pick on seed a, score on seed b (both ways)
         pick = R.argmax(axis=2)  # (worlds, seeds)
         other = 1 - np.arange(2)
@@ -227,7 +227,7 @@ def oracle_table(rows: Sequence[EvalEpisode]) -> list[OracleLine]:
             ("in-sample oracle", insample, _shares(pick, settings)),
             ("best single setting", single, {settings[means[a].argmax()]: 0.5 for a in range(2)}),
         ]
-        contenders += [(m, R[:, :, i], {}) for i, m in enumerate(settings) if m != NAIVE]
+        contenders += [(m, R[:, :, i], {}) for i, m in enumerate(settings) if m != REFERENCE_METHOD]
         for name, scores, picked in contenders:
             diff = (scores - naive).mean(axis=1)
             out.append(OracleLine(env, objective, name, len(worlds), _ci(diff, scale), picked))
