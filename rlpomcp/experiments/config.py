@@ -16,7 +16,7 @@ import yaml
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EvalConfig
 from rlpomcp.experiments.validation import ValidationConfig
-from rlpomcp.methods import METHODS as LEARNING_METHODS
+from rlpomcp.methods import METHODS
 from rlpomcp.registry import check_keys
 
 #: The experiment files shipped in the package (``rlpomcp/tune_configs``, the checkout's ``tune_configs/``).
@@ -236,11 +236,9 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
     if not methods:
         raise UsageError("methods: give at least one method")
     for m in methods:
-        if m not in LEARNING_METHODS:
-            raise UsageError(
-                f"methods: unknown method {m!r}; known methods: {', '.join(LEARNING_METHODS.names())}"
-            )
-        if not LEARNING_METHODS.get(m).trainable:
+        if m not in METHODS:
+            raise UsageError(f"methods: unknown method {m!r}; known methods: {', '.join(METHODS.names())}")
+        if not METHODS.get(m).trainable:
             raise UsageError(f"methods: {m!r} has nothing to train (it is evaluated as the baseline)")
     seeds = raw.pop("seeds", (0,))
     seeds = tuple(seeds) if isinstance(seeds, (list, tuple)) else (seeds,)

@@ -50,9 +50,7 @@ from ray.rllib.utils.metrics import (
 
 from rlpomcp.errors import RlpomcpError, UsageError
 from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
-from rlpomcp.methods import METHODS as LEARNING_METHODS
-from rlpomcp.methods import MethodSpec as LearningMethod
-from rlpomcp.methods import module_class
+from rlpomcp.methods import METHODS, MethodSpec, module_class
 
 logger = logging.getLogger(__name__)
 
@@ -387,14 +385,14 @@ class TrialOutcome(NamedTuple):
     validation: tuple = ()
 
 
-def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
+def env_config_for(exp: ExperimentConfig, method: MethodSpec) -> dict[str, Any]:
     """The trial's ``env_config``: the experiment's env overrides plus the method's encoder."""
     from rlpomcp.rl.envs import EnvConfig
 
     return EnvConfig.from_dict(dict(exp.env) | {"encoder": method.encoder, "method": method.name}).to_dict()
 
 
-def module_spec_for(exp: ExperimentConfig, method: LearningMethod):
+def module_spec_for(exp: ExperimentConfig, method: MethodSpec):
     """The method's RLModuleSpec with the experiment's model overrides."""
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
@@ -407,7 +405,7 @@ def ppo_config(exp: ExperimentConfig, method_name: str, seed: int = 0):
     :class:`SettingsPPO`."""
     from rlpomcp.experiments.callbacks import RLPOMCPCallbacks
 
-    method = LEARNING_METHODS.get(method_name)
+    method = METHODS.get(method_name)
     s, r = exp.scale, exp.run
     config = (
         SettingsPPOConfig()
@@ -465,7 +463,7 @@ def prepare_control(exp: ExperimentConfig, cache_dir: Path, progress: bool = Tru
     from rlpomcp.rl.control import ControlCache
     from rlpomcp.rl.envs import EnvConfig
 
-    env = EnvConfig.from_dict(env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])))
+    env = EnvConfig.from_dict(env_config_for(exp, METHODS.get(exp.methods[0])))
     if not env.reward.control and not exp.validation.every:
         return exp
     reward = dict(exp.env.get("reward") or {})
@@ -477,9 +475,7 @@ def prepare_control(exp: ExperimentConfig, cache_dir: Path, progress: bool = Tru
     reward["cache"] = env.reward.cache or str(Path(cache_dir).resolve())
     exp = replace(exp, env=dict(exp.env) | {"reward": reward})
     if exp.validation.every:
-        venv = validation_env_config(
-            env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])), exp.validation
-        )
+        venv = validation_env_config(env_config_for(exp, METHODS.get(exp.methods[0])), exp.validation)
         ControlCache(venv.control_spec(), venv.reward.cache or cache_dir).fill(
             validation_keys(venv, exp.validation), progress=progress
         )
@@ -499,9 +495,9 @@ def _param_space(exp: ExperimentConfig) -> dict[str, Any]:
     from ray import tune
 
     base = ppo_config(exp, exp.methods[0], exp.seeds[0]).to_dict()
-    env_configs = [env_config_for(exp, LEARNING_METHODS.get(m)) for m in exp.methods]
-    specs = {m: module_spec_for(exp, LEARNING_METHODS.get(m)) for m in exp.methods}
-    envs = {m: LEARNING_METHODS.get(m).env for m in exp.methods}
+    env_configs = [env_config_for(exp, METHODS.get(m)) for m in exp.methods]
+    specs = {m: module_spec_for(exp, METHODS.get(m)) for m in exp.methods}
+    envs = {m: METHODS.get(m).env for m in exp.methods}
     base["env_config"] = tune.grid_search(env_configs)
     base["seed"] = tune.grid_search(list(exp.seeds))
     base["env"] = tune.sample_from(lambda config: envs[config["env_config"]["method"]])
