@@ -171,9 +171,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     }
     cfg = protocol_config(EvalConfig(methods=classical, **sources), args)
     checkpoints = list(args.checkpoint)
-    for c in checkpoints:
-        if not Path(c).exists():
-            raise UsageError(f"checkpoint {c} does not exist")
     if args.experiment:
         checkpoints += trained_checkpoints(args.experiment, root)[1]
     entries = method_entries(cfg.methods, checkpoints)
