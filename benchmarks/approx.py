@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from rlpomcp.base import EPISODE_DEFAULTS
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.objectives import OBJECTIVE_NAMES
 
 if TYPE_CHECKING:
@@ -119,7 +120,7 @@ def run_one(scenario: str, objective: str, seed: int, episode_seed: int, mode: s
 
     world = make_bench_world(scenario, seed)
     policy = PlannerPolicy(
-        POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), "naive-pomcp"
+        POMCPPlanner(POMCPConfig(belief=mode)), FixedParameters(NAIVE_PARAMS), REFERENCE_METHOD
     )
     t0 = time.thread_time()
     trace = run_episode(world, policy, EpisodeConfig(steps=steps, objective=objective), episode_seed)

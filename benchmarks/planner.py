@@ -46,6 +46,7 @@ from typing import Any
 
 from rlpomcp import argtypes
 from rlpomcp.base import EPISODE_DEFAULTS
+from rlpomcp.methods import REFERENCE_METHOD
 
 log = logging.getLogger(__name__)
 
@@ -213,7 +214,7 @@ def run_planner_bench(
     ref_per_call = ref_time / ref_calls if ref_calls else None
     episode_s = trace = modes = None
     if episode_steps > 0:
-        policy = PlannerPolicy(POMCPPlanner(config), FixedParameters(NAIVE_PARAMS), "naive-pomcp")
+        policy = PlannerPolicy(POMCPPlanner(config), FixedParameters(NAIVE_PARAMS), REFERENCE_METHOD)
         t0 = time.thread_time()
         trace = run_episode(world, policy, EpisodeConfig(steps=episode_steps), seed)
         episode_s = round(time.thread_time() - t0, 4)

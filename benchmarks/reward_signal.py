@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.objectives import OBJECTIVE_NAMES
 
 
@@ -39,7 +40,7 @@ def play_setting(label: str, params: dict | None, scenario: str, key: tuple, ste
 
     world, objective, seed = key
     options = MethodOptions(params=PlannerParams(**params)) if params else MethodOptions()
-    policy = make_policy("naive-pomcp", options)
+    policy = make_policy(REFERENCE_METHOD, options)
     trace = run_episode(
         make_world(scenario, int(world), "train"),
         policy,
@@ -67,10 +68,11 @@ def measure(
 
     env = EnvConfig.from_dict(
         {"scenario": scenario, "steps": steps, "world_pool": windows, "world_sampling": "balanced",
-         "seeds_per_world": 1, "reward": {"control": "naive-pomcp"}}
+         "seeds_per_world": 1, "reward": {"control": REFERENCE_METHOD}}
     )  # fmt: skip
     keys = env.episode_keys()
-    control = ControlCache(ControlSpec("naive-pomcp", scenario, "train", steps, 5, 5000, "textbook"), cache)
+    spec = ControlSpec(REFERENCE_METHOD, scenario, "train", steps, 5, 5000, "textbook")
+    control = ControlCache(spec, cache)
     control.fill(keys, progress=True)
     scales = control.scales(keys)
     stats = RewardStats.load()

@@ -25,6 +25,7 @@ from typing import Any
 from rlpomcp.evaluation.protocol import BASELINES
 from rlpomcp.evaluation.stats import MIN_UNITS, RANDOM, Headline, Interval, MethodSummary, PairedSummary
 from rlpomcp.evaluation.table import CSV_FILE, JSON_FILE, LATEX_FILE, TableOne, reading_note, table_markdown
+from rlpomcp.methods import REFERENCE_METHOD
 
 REPORT_FILE = "report.md"
 #: The artifact (in the MLflow run) of the sortable table of paired comparisons.
@@ -136,7 +137,7 @@ def short_table(
 ) -> str:
     """Plain text for a terminal: per (env, objective, method) the mean [CI] and change % vs naive-pomcp
     [CI] with its half-width."""
-    change = {(p.env, p.objective, p.method): p.change_pct for p in pairs if p.baseline == "naive-pomcp"}
+    change = {(p.env, p.objective, p.method): p.change_pct for p in pairs if p.baseline == REFERENCE_METHOD}
     head = (
         f"{'environment':<22}{'objective':<10}{'method':<24}{'n':>4}  "
         f"{'mean reward [95% CI]':<36}{'vs naive % [95% CI]':>24}{'half-width':>12}"

@@ -33,13 +33,14 @@ import numpy as np
 
 from rlpomcp.evaluation import stats
 from rlpomcp.evaluation.stats import RANDOM, Headline, Interval, MethodSummary, PairedSummary
+from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.records import EvalEpisode
 
 #: The paired comparisons of the table are against this method.
-BASELINE = "naive-pomcp"
+BASELINE = REFERENCE_METHOD
 #: Rows in the paper's order, with their group.
 TABLE_ORDER: tuple[tuple[str, str], ...] = (
-    ("naive-pomcp", "classical"),
+    (REFERENCE_METHOD, "classical"),
     ("tuned-pomcp", "classical"),
     ("searched-pomcp", "classical"),
     ("greedy", "no planner"),
