@@ -12,7 +12,7 @@ in ``[-1, 1]``, log scale for rollouts and the t-test threshold: :mod:`rlpomcp.r
 * **Swap change**: for each decision, the policy is asked again with the observation of another episode
   of the same environment and objective at the same move index (the next such episode in order; recurrent
   state as it stood); the mean ``|change|`` of the parameter divided by its standard deviation over all
-  decisions. 0: the observation does not matter; around 1 or more: it matters as much as
+  decisions. 0: the observation does not matter; at 1 or more: it matters as much as
   everything else that moves the parameter.
 
 :func:`state_dependence` plays the episodes with the policy, recording (move index, encoded observation,
