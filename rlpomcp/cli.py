@@ -18,9 +18,8 @@ import os
 import re
 import sys
 from collections.abc import Iterator, Sequence
-from pathlib import Path
 
-from rlpomcp import __version__
+from rlpomcp import __version__, cliflags
 from rlpomcp.errors import RlpomcpError, UsageError
 from rlpomcp.progress import announce_compilation
 from rlpomcp.roots import ROOT_ENV, set_project_root
@@ -74,15 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
             module.register_bench(bench_sub)
     for command in _leaf_parsers(parser):
         if "--root" not in command._option_string_actions:
-            command.add_argument("--root", type=Path, default=None, help=ROOT_HELP)
+            cliflags.root(command)
     return parser
-
-
-#: The one definition of ``--root``, added to every command by :func:`build_parser`.
-ROOT_HELP = (
-    "project root: where runs/, mlruns/ and the corpus store corpus/ are (default $RLPOMCP_ROOT, else the "
-    "current directory; $RLPOMCP_STORE moves the store)"
-)
 
 
 def _leaf_parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:

@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("rlpomcp.world",),  # 6 fields, lattices, sensors
     ("rlpomcp.belief",),  # 7 the GP belief
     ("rlpomcp.scenarios",),  # 8 worlds from data
-    ("rlpomcp.ipp", "rlpomcp.plot"),  # 9 the episode loop; maps of a world and a trace
+    ("rlpomcp.ipp", "rlpomcp.plot", "rlpomcp.cliflags"),  # 9 the episode loop; maps; shared CLI flags
     ("rlpomcp.planner", "rlpomcp.baselines"),  # 10 move policies
     ("rlpomcp.rl",),  # 11 environments, encoders, modules, inference, run settings
     ("rlpomcp.evaluation",),  # 12 protocol, episodes, statistics, report
@@ -56,7 +56,7 @@ JOBS: tuple[str, ...] = (
     "GP belief: squared-exponential kernel, incremental Cholesky, ML-II refits, fantasy conditioning",
     "the scenarios: worlds built from the shipped data",
     "the one episode loop (simulation, evaluation, RL envs and deployment all use it); maps of a world and a "
-    "trace",
+    "trace; the command-line flags several commands share",
     "move policies: POMCP with t-test commitment, `naive-pomcp`, `tuned-pomcp`; lawnmower, random, greedy",
     "gymnasium envs (`ParameterSelection`, `EndToEnd`), encoders, GNN / LSTM / MLP RLModules, inference "
     "without Ray, run settings",

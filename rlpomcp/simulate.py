@@ -15,71 +15,48 @@ import json
 import sys
 from pathlib import Path
 
-from rlpomcp import argtypes
+from rlpomcp import cliflags
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import run_episode
 from rlpomcp.methods import METHODS, MethodOptions, make_policy, split_method
-from rlpomcp.objectives import OBJECTIVES, ZSCORES
 from rlpomcp.planner.params import PARAM_RANGES, PlannerParams
 from rlpomcp.records import EpisodeTrace
 from rlpomcp.rl.policies import checkpoint_for
 from rlpomcp.rl.settings import episode_config_for, read_settings, resolve_method
 from rlpomcp.scenarios import SCENARIOS, SPLITS, list_windows, make_world
 
-#: Bounds of ``simulate`` (stated in its ``--help``).
-MAX_STEPS = 10_000
-MAX_ROLLOUT_BUDGET = 100_000_000
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``scenarios`` and ``simulate``."""
     p = sub.add_parser("scenarios", help="list the scenario families and their variants")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(p)
+    # a switch here, not a split's name: no other command has it, so it is not a shared flag
     p.add_argument("--split", action="store_true", help="also print each family's train/held-out split")
     p.set_defaults(func=cmd_scenarios)
 
     p = sub.add_parser("windows", help="list a glider scenario's windows of a split (seed k builds the k-th)")
-    p.add_argument("--scenario", required=True, help="ocean-ctd[:variable] or lake-chlorophyll")
-    p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.scenario(p, required=True, help="ocean-ctd[:variable] or lake-chlorophyll")
+    cliflags.split(p)
+    cliflags.json_output(p)
     p.set_defaults(func=cmd_windows)
 
     p = sub.add_parser("simulate", help="run one IPP episode and print its result")
-    p.add_argument(
-        "--scenario", default=None, help="family[:variant], see `rlpomcp scenarios` (bay-camera with --world)"
-    )
-    p.add_argument(
-        "--method",
-        default=None,
+    cliflags.scenario(p, help="family[:variant], see `rlpomcp scenarios` (bay-camera with --world)")
+    cliflags.method(
+        p,
         help=f"one of: {', '.join(METHODS.names())} (read from --checkpoint when one is given); "
         "searched-pomcp@SCENARIO or searched-pomcp@FILE.json take another search's parameters",
     )
-    p.add_argument("--objective", default="entropy", help=f"one of: {', '.join(OBJECTIVES.names())}")
-    p.add_argument(
-        "--zscore", default=None, help=f"z-score of EI/PI: {' or '.join(ZSCORES)} (default textbook)"
+    cliflags.objective(p)
+    cliflags.zscore(p)
+    cliflags.steps(p, default=None, default_help=f"{EPISODE_DEFAULTS.steps}, or the checkpoint's")
+    cliflags.seed(p, help="seed of the world, the belief and the policy")
+    cliflags.split(p)
+    cliflags.rollout_budget(
+        p, default=None, default_help=f"{EPISODE_DEFAULTS.rollout_budget}, or the checkpoint's"
     )
-    p.add_argument(
-        "--steps",
-        type=argtypes.bounded_int(1, MAX_STEPS),
-        default=None,
-        help=f"move budget, 1 to {MAX_STEPS:,} (default 50, or the checkpoint's)",
-    )
-    p.add_argument(
-        "--seed",
-        type=argtypes.seed,
-        default=0,
-        help=f"seed of the world, the belief and the policy, 0 to {argtypes.MAX_SEED:,} (default 0)",
-    )
-    p.add_argument("--split", default="test", help="train or test (held-out) windows (default test)")
-    p.add_argument(
-        "--rollout-budget",
-        type=argtypes.bounded_int(0, MAX_ROLLOUT_BUDGET),
-        default=None,
-        help=f"planner rollouts for the whole episode, 0 to {MAX_ROLLOUT_BUDGET:,} "
-        f"(default {EPISODE_DEFAULTS.rollout_budget}, or the checkpoint's)",
-    )
-    p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint (learned methods)")
+    cliflags.checkpoint(p, help="trained checkpoint (learned methods)")
     p.add_argument(
         "--params",
         default=None,
@@ -93,28 +70,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="searched-pomcp: read its parameters from this searched-parameters file "
         "(written by `rlpomcp search-params`; same as --method searched-pomcp@FILE)",
     )
-    add_world_args(p)
-    p.add_argument("--json", action="store_true", help="print the full result as JSON")
+    cliflags.world_args(p)
+    cliflags.json_output(p, help="print the full result as JSON")
     p.add_argument("--plot", type=Path, default=None, help="draw the field, mask and path to this PNG")
     p.set_defaults(func=cmd_simulate)
-
-
-def add_world_args(p: argparse.ArgumentParser) -> None:
-    """``--dataset / --window / --world / --mask`` (shared with ``evaluate`` and ``deploy``)."""
-    p.add_argument("--dataset", default=None, help="glider deployment id to run on (see `rlpomcp windows`)")
-    p.add_argument(
-        "--window",
-        type=int,
-        default=None,
-        help="window index within --dataset (the last part of its window_id)",
-    )
-    p.add_argument(
-        "--world",
-        type=Path,
-        default=None,
-        help="your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world",
-    )
-    p.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
 
 
 def world_for(

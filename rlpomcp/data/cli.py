@@ -14,6 +14,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from rlpomcp import cliflags
 from rlpomcp.errors import FetchError, UsageError
 
 SERVER_NAMES = ("ioos-gliders", "secoora", "cencoos")
@@ -45,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--dataset", action="append", default=None, help="fetch this dataset id (repeatable)")
     p.add_argument("--search", default=None, help="full-text catalogue search (presets choose one)")
-    p.add_argument("--workers", type=int, default=4, help="datasets fetched at once (default 4)")
+    cliflags.workers(p, default=4, help="datasets fetched at once")
     p.add_argument("--timeout", type=float, default=120.0, help="read timeout per request, s (default 120)")
     p.add_argument("--connect-timeout", type=float, default=10.0, help="connect timeout, s (default 10)")
     p.add_argument("--retries", type=int, default=3, help="retries on 5xx/connection errors (default 3)")
@@ -98,7 +99,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_ingest)
 
     p = dsub.add_parser("servers", help="list the ERDDAP server presets of `data fetch --server`")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(p)
     p.set_defaults(func=cmd_servers)
 
     listings = (
@@ -107,7 +108,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     for name, func, what in listings:
         p = dsub.add_parser(name, help=what)
-        p.add_argument("--json", action="store_true", help="print JSON")
+        cliflags.json_output(p)
         _store_arg(p)
         p.set_defaults(func=func)
 
@@ -125,7 +126,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_verify)
 
     p = dsub.add_parser("review", help="re-judge the corpus and draw a contact sheet of kept/rejected tracks")
-    p.add_argument("--out", type=Path, default=None, help="contact sheet PNG to write (none if omitted)")
+    cliflags.out(p, help="contact sheet PNG to write (none if omitted)")
     p.add_argument(
         "--reject",
         action="append",

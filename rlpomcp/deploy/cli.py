@@ -9,7 +9,7 @@ import math
 import sys
 from pathlib import Path
 
-from rlpomcp import argtypes
+from rlpomcp import argtypes, cliflags
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.deploy import MAX_MEASUREMENTS, MAX_POSES, PHYSICAL_BOUND
 from rlpomcp.errors import RlpomcpError, UsageError
@@ -75,13 +75,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=EPISODE_DEFAULTS.steps,
         help=f"the move budget, 1 to {MAX_MEASUREMENTS:,} (default {EPISODE_DEFAULTS.steps})",
     )
-    p.add_argument("--objective", default="entropy", help="entropy, ei or pi")
-    p.add_argument(
-        "--method",
-        default=None,
-        help="e.g. naive-pomcp (the default), gnn-rl-pomcp (read from --checkpoint when one is given)",
+    cliflags.objective(p)
+    cliflags.method(
+        p, help="e.g. naive-pomcp (the default), gnn-rl-pomcp (read from --checkpoint when one is given)"
     )
-    p.add_argument("--checkpoint", type=Path, default=None, help="trained checkpoint for a learned method")
+    cliflags.checkpoint(p, help="trained checkpoint for a learned method")
     p.add_argument(
         "--start", default=None, help="x,y (or x,y,depth) start position; default the first corner"
     )
@@ -99,7 +97,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="seconds to wait for each reply of the robot; none in time aborts the mission (default: wait)",
     )
-    p.add_argument("--seed", type=argtypes.seed, default=0, help=f"0 to {argtypes.MAX_SEED:,} (default 0)")
+    cliflags.seed(p, help="seed of the random seed samples and the planner")
     p.add_argument("--log", type=Path, default=None, help="write the full trace as JSON here")
     p.set_defaults(func=cmd_deploy)
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from rlpomcp import cliflags
 from rlpomcp.errors import UsageError
 
 
@@ -113,6 +114,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--field", default="light-field", help="scenario whose test world is measured")
     p.add_argument("--world", type=int, default=0, help="world seed of the scenario's test split")
     p.add_argument("--noise", type=float, default=0.0, help="sensor noise standard deviation (default 0)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    cliflags.seed(p, help="seed of the sensor noise")
     p.add_argument("command", nargs=argparse.REMAINDER, help="-- rlpomcp deploy ...")
     p.set_defaults(func=_cmd_sim_robot)

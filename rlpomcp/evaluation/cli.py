@@ -12,6 +12,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from rlpomcp import cliflags
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import CLASSICAL_METHODS, SIZES, EvalConfig, method_entries
 
@@ -24,55 +25,42 @@ def _add_protocol_flags(p: argparse.ArgumentParser, size_default: str | None) ->
         "--size", default=size_default, help=f"protocol size: {' or '.join(SIZES)} (default {size_default})"
     )
     p.add_argument("--environments", default=None, help="comma-separated environment specs of the size")
-    p.add_argument("--objectives", default=None, help="comma-separated objectives (default entropy,ei,pi)")
-    p.add_argument("--steps", type=int, default=None, help="moves per episode (default: the size's)")
-    p.add_argument(
-        "--worlds", type=int, default=None, help="held-out worlds per environment (default: the size's)"
-    )
-    p.add_argument("--seeds", type=int, default=None, help="seeds per world (default: the size's)")
-    p.add_argument(
-        "--workers", type=int, default=None, help="processes running episodes (default: every core)"
-    )
-    p.add_argument("--out", type=Path, default=None, help="output folder (rows, figures, report.md)")
+    cliflags.objectives(p)
+    cliflags.steps(p, default=None, default_help="the size's")
+    cliflags.worlds(p)
+    cliflags.seeds(p)
+    cliflags.workers(p)
+    cliflags.out(p, help="output folder (rows, figures, report.md)")
     p.add_argument("--fresh", action="store_true", help="start over instead of resuming the output folder")
-    p.add_argument(
-        "--root", type=Path, default=None, help="where runs/ and mlruns/ are (default: current dir)"
-    )
+    cliflags.root(p)
     p.add_argument("--no-mlflow", action="store_true", help="do not log the evaluation run to MLflow")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    cliflags.quiet(p)
+    cliflags.json_output(p, help="print the summary as JSON")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``evaluate`` and ``report``."""
     p = sub.add_parser("evaluate", help="the paired evaluation protocol: methods x environments x objectives")
-    p.add_argument(
-        "--methods",
-        default=None,
+    cliflags.methods(
+        p,
         help=f"comma-separated methods (default {','.join(CLASSICAL_METHODS)}; 'none' for only "
         "checkpoints); a learned one without a --checkpoint of its own runs its shipped policy; "
         "searched-pomcp@SCENARIO or searched-pomcp@FILE.json: searched-pomcp with another search's "
         "parameters, in its own row",
     )
-    p.add_argument(
-        "--checkpoint", type=Path, action="append", default=[], help="a trained checkpoint (repeatable)"
-    )
+    cliflags.checkpoint(p, repeatable=True, help="a trained checkpoint")
     p.add_argument(
         "--experiment", default=None, help="also evaluate every trial of experiment NAME (from its storage)"
     )
-    p.add_argument(
-        "--dataset",
-        default=None,
+    cliflags.dataset(
+        p,
         help="run the protocol on the windows of this ingested deployment (see `rlpomcp data list`) "
         "instead of the size's environments",
     )
-    p.add_argument(
-        "--world",
-        type=Path,
-        default=None,
-        help="run the protocol on your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world",
+    cliflags.world(
+        p, help="run the protocol on your own raster (.npy, GeoTIFF, netCDF grid) as a bay-camera world"
     )
-    p.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
+    cliflags.mask(p)
     _add_protocol_flags(p, "quick")
     p.set_defaults(func=cmd_evaluate)
 

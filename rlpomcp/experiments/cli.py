@@ -12,8 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from rlpomcp import argtypes
-from rlpomcp.base import EPISODE_DEFAULTS
+from rlpomcp import argtypes, cliflags
 from rlpomcp.errors import UsageError
 
 
@@ -33,19 +32,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="where checkpoints and evaluation go: a folder or a pyarrow.fs URI (s3://, gs://, file://); "
         "beats $RLPOMCP_STORAGE and run.storage (default: ROOT/runs)",
     )
-    p.add_argument(
-        "--tracking-uri",
-        default=None,
-        help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///ROOT/mlruns/mlflow.db)",
-    )
+    cliflags.tracking_uri(p)
     p.add_argument(
         "--check",
         action="store_true",
         help="validate the YAML by building the PPO config, environments, modules and evaluation settings "
         "(no Ray session), then print it",
     )
-    p.add_argument("--quiet", action="store_true", help="no per-iteration progress lines")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    cliflags.quiet(p, help="no per-iteration progress lines")
+    cliflags.json_output(p, help="print the report as JSON")
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser(
@@ -54,33 +49,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     p.add_argument("--port", type=argtypes.bounded_int(1, 65535), default=5000, help="port (default 5000)")
-    p.add_argument(
-        "--tracking-uri",
-        default=None,
-        help="MLflow tracking URI (default: $MLFLOW_TRACKING_URI, else sqlite:///ROOT/mlruns/mlflow.db)",
-    )
+    cliflags.tracking_uri(p)
     p.add_argument("--dry-run", action="store_true", help="print the addresses, do not start the server")
     p.set_defaults(func=cmd_mlflow_ui)
 
     rl = sub.add_parser("rl", help="RL utilities")
     rl_sub = rl.add_subparsers(dest="rl_command", required=True)
     p = rl_sub.add_parser("reward-stats", help="measure mu_obj, sigma_obj on the training windows")
-    p.add_argument("--scenario", default="ocean-ctd", help="scenario of the training windows")
-    p.add_argument(
-        "--windows",
-        type=argtypes.bounded_int(1, 10_000),
-        default=20,
-        help="training windows to measure on, 1 to 10,000 (default 20)",
+    cliflags.scenario(p, default="ocean-ctd", help="scenario of the training windows")
+    cliflags.windows(
+        p, default=20, high=10_000, help="training windows to measure on, 1 to 10,000 (default 20)"
     )
-    p.add_argument(
-        "--steps",
-        type=argtypes.bounded_int(1, 10_000),
-        default=EPISODE_DEFAULTS.steps,
-        help=f"moves per episode, 1 to 10,000 (default {EPISODE_DEFAULTS.steps})",
-    )
-    p.add_argument(
-        "--out",
-        type=Path,
+    cliflags.steps(p)
+    cliflags.out(
+        p,
         default=Path("reward_stats.json"),
         help="file to write (default ./reward_stats.json; in a checkout, pass "
         "rlpomcp/assets/reward_stats.json to replace the shipped one)",
@@ -94,7 +76,7 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
     )
     p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
-    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
+    cliflags.method(p, default="gnn-rl-pomcp", help="method to measure")
     p.add_argument(
         "--iterations",
         type=argtypes.bounded_int(1, 1000),
@@ -114,7 +96,7 @@ def register_bench(bench: argparse._SubParsersAction) -> None:
         help="env steps of the step-cost breakdown (plan, GP update, encoder, module, RLlib), 0: none "
         "(default 100)",
     )
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(p)
     p.set_defaults(func=cmd_bench_train)
 
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rlpomcp import cliflags
 from rlpomcp.errors import UsageError
 from rlpomcp.rl.checkpoint import MODULE_FILE
 from rlpomcp.rl.settings import SETTINGS_FILE, file_sha256, read_settings
@@ -265,7 +266,7 @@ def register(sub: Any) -> None:
         "DIR --trust-pickle` turns an RLlib pickle checkpoint into the safe form that every command loads.",
     )
     p.add_argument("--runs", type=Path, default=None, help="where your experiments are (default ./runs)")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(p)
     p.set_defaults(func=_cmd_policies)
     actions = p.add_subparsers(dest="policies_command", metavar="{convert}")
     c = actions.add_parser(

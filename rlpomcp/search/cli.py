@@ -14,9 +14,8 @@ import argparse
 import json
 from pathlib import Path
 
-from rlpomcp.base import EPISODE_DEFAULTS
+from rlpomcp import cliflags
 from rlpomcp.errors import UsageError
-from rlpomcp.objectives import OBJECTIVES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,25 +26,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Ray Tune search over rollouts, gamma, t-test p and max depth on a fixed, paired set "
         "of training episodes; the best parameters go to <out>/<scenario>.<objective>.json.",
     )
-    p.add_argument("--scenario", required=True, help="family[:variant], see `rlpomcp scenarios`")
-    p.add_argument(
-        "--objective",
-        required=True,
-        help=f"one of: {', '.join(OBJECTIVES.names())}, or all (pooled: mean gain over greedy)",
-    )
+    cliflags.scenario(p, required=True)
+    cliflags.objective(p, required=True, pooled=True)
     p.add_argument("--budget", type=int, default=40, help="trials (default 40)")
     p.add_argument("--algo", default="optuna", help="optuna (TPE, default), hyperopt or grid")
-    p.add_argument("--windows", type=int, default=4, help="training windows (world seeds 0..K-1, default 4)")
-    p.add_argument("--seeds", type=int, default=2, help="episode seeds per window (0..M-1, default 2)")
-    steps, budget = EPISODE_DEFAULTS.steps, EPISODE_DEFAULTS.rollout_budget
-    p.add_argument("--steps", type=int, default=steps, help=f"move budget of an episode (default {steps})")
-    p.add_argument(
-        "--rollout-budget", type=int, default=budget, help=f"planner rollouts per episode ({budget:,})"
-    )
-    p.add_argument("--split", default="train", help="split the episodes come from (default train)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search algorithm")
-    p.add_argument("--out", type=Path, default=Path("searched_params"), help="directory of the params file")
-    p.add_argument("--quiet", action="store_true", help="no per-trial lines")
+    cliflags.windows(p, default=4, help="training windows (world seeds 0..K-1, default 4)")
+    cliflags.seeds(p, default=2, help="episode seeds per window (0..M-1)")
+    cliflags.steps(p)
+    cliflags.rollout_budget(p)
+    cliflags.split(p, default="train", help="split the episodes come from (default train)")
+    cliflags.seed(p, help="seed of the search algorithm")
+    cliflags.out(p, default=Path("searched_params"), help="directory of the params file")
+    cliflags.quiet(p, help="no per-trial lines")
     p.set_defaults(func=cmd_search_params)
 
 

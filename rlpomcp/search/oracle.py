@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rlpomcp import cliflags
 from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EpisodeKey, MethodEntry, episode_seed
 from rlpomcp.objectives import OBJECTIVE_NAMES
@@ -280,14 +281,14 @@ def register(sub) -> None:
     osub = p.add_subparsers(dest="oracle_command", required=True)
     r = osub.add_parser("run", help="play the grid of fixed settings on held-out worlds, two seeds each")
     r.add_argument("--environment", default="ocean-ctd", help="environment spec (default ocean-ctd)")
-    r.add_argument("--worlds", type=int, default=0, help="held-out worlds (0: all corpus windows)")
+    cliflags.worlds(r, default=0, help="held-out worlds (0: all corpus windows)")
     r.add_argument("--stride", type=int, default=1, help="take every STRIDE-th held-out world")
-    r.add_argument("--objectives", default=",".join(OBJECTIVE_NAMES), help="comma-separated objectives")
-    r.add_argument("--steps", type=int, default=50, help="moves per episode (default 50)")
-    r.add_argument("--rollout-budget", type=int, default=5000, help="rollouts per episode (default 5000)")
-    r.add_argument("--workers", type=int, default=0, help="processes (default: every core)")
-    r.add_argument("--out", type=Path, required=True, help="output folder (resumable)")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    cliflags.objectives(r, default=",".join(OBJECTIVE_NAMES))
+    cliflags.steps(r)
+    cliflags.rollout_budget(r)
+    cliflags.workers(r, default=0, help="processes")
+    cliflags.out(r, required=True, help="output folder (resumable)")
+    cliflags.quiet(r)
     r.set_defaults(func=cmd_oracle)
     t = osub.add_parser("report", help="the oracle table of an oracle run's folder")
     t.add_argument("out", type=Path, help="an oracle run's folder")
