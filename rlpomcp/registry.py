@@ -15,7 +15,7 @@ import dataclasses
 import importlib
 import math
 import typing
-from collections.abc import Collection, Iterator, Mapping
+from collections.abc import Callable, Collection, Iterator, Mapping
 from typing import Any, Generic, TypeVar
 
 from rlpomcp.errors import UsageError
@@ -88,18 +88,45 @@ def _plain_type(hint: Any) -> Any:
     return origin if origin in (int, float, str, bool, dict, tuple, list) else None
 
 
-def check_types(cls: type, raw: Mapping[str, Any], where: str) -> None:
+def setting(
+    default: Any = dataclasses.MISSING,
+    *,
+    default_factory: Any = dataclasses.MISSING,
+    minimum: float | None = None,
+    above: float | None = None,
+    parse: Callable[[Any, str], Any] | None = None,
+) -> Any:
+    """A dataclass field with the bounds :func:`load_dataclass` checks (``typed=True``) when it reads the
+    field from a file: ``minimum`` (``value >= minimum``), ``above`` (``value > above``), or ``parse``, a
+    function of the raw value and its ``where.key`` name that returns the value (or raises UsageError)."""
+    metadata = {k: v for k, v in (("minimum", minimum), ("above", above), ("parse", parse)) if v is not None}
+    return dataclasses.field(default=default, default_factory=default_factory, metadata=metadata)
+
+
+def check_types(cls: type, raw: Mapping[str, Any], where: str) -> dict[str, Any]:
     """UsageError naming ``where.key`` for a value of the wrong JSON/YAML type for dataclass ``cls``'s field:
     a bool where a number is wanted (or the reverse), a string for a number, a number that is not finite
     (``.inf``, ``.nan``), a non-integer for an integer, a scalar for a list or mapping, a list whose items
-    are not of the field's item type. Fields typed otherwise (unions, ``Any``) are left to the dataclass."""
+    are not of the field's item type, a value outside the field's :func:`setting` bounds. Fields typed
+    otherwise (unions, ``Any``) are left to the dataclass.
+
+    Returns the values in the field's type: an integral number for an ``int`` field as an int, a list
+    for a ``tuple`` field as a tuple (a scalar as a one-item tuple: YAML's ``objectives: ei``), a field
+    with a ``parse`` function as what it returns.
+    """
     hints = typing.get_type_hints(cls)
+    meta = {f.name: f.metadata for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    values = dict(raw)
     for key, value in raw.items():
+        name = f"{where}.{key}"
+        info = meta.get(key, {})
+        if "parse" in info:
+            values[key] = info["parse"](value, name)
+            continue
         hint = hints.get(key)
         kind = _plain_type(hint)
         if kind is None:
             continue
-        name = f"{where}.{key}"
         if kind is bool:
             if not isinstance(value, bool):
                 raise UsageError(f"{name}={value!r} must be true or false")
@@ -108,20 +135,31 @@ def check_types(cls: type, raw: Mapping[str, Any], where: str) -> None:
                 raise UsageError(f"{name}={value!r} must be a number")
             if not math.isfinite(value):
                 raise UsageError(f"{name}={value!r} must be a finite number")
-            if kind is int and int(value) != value:
-                raise UsageError(f"{name}={value!r} must be an integer")
+            if kind is int:
+                if int(value) != value:
+                    raise UsageError(f"{name}={value!r} must be an integer")
+                value = values[key] = int(value)
+            if "minimum" in info and value < info["minimum"]:
+                raise UsageError(f"{name}={value} must be >= {info['minimum']:g}")
+            if "above" in info and value <= info["above"]:
+                raise UsageError(f"{name}={value} must be > {info['above']:g}")
         elif kind is str:
             if not isinstance(value, str):
                 raise UsageError(f"{name}={value!r} must be a string")
         elif kind is dict:
             if not isinstance(value, Mapping):
                 raise UsageError(f"{name}={value!r} must be a mapping")
+        elif kind is tuple and not isinstance(value, (list, tuple, Mapping)):
+            values[key] = (value,)
         elif not isinstance(value, (list, tuple)):
             raise UsageError(f"{name}={value!r} must be a list")
         else:
             item = _plain_type(next(iter(typing.get_args(hint)), None))
             if item is str and not all(isinstance(v, str) for v in value):
                 raise UsageError(f"{name}={list(value)!r} must be a list of strings")
+            if kind is tuple:
+                values[key] = tuple(value)
+    return values
 
 
 def load_dataclass(
@@ -137,8 +175,9 @@ def load_dataclass(
     is read through here, so an unknown key is always the same one-line UsageError naming ``where.key``
     and the known keys, never silently dropped. Keys in ``ignore`` that ``cls`` does not declare are
     skipped (what another library adds, e.g. RLlib's own ``model_config`` keys); a missing required key or
-    a value the dataclass refuses is a UsageError too. ``typed``: each value's type is checked first
-    (:func:`check_types`), for a file read from disk that nothing else has checked.
+    a value the dataclass refuses is a UsageError too. ``typed``: each value's type and bounds are checked
+    first and the value put in its field's type (:func:`check_types`), for a file read from disk that
+    nothing else has checked.
     """
     if raw is None:
         raw = {}
@@ -148,7 +187,7 @@ def load_dataclass(
     values = {str(k): v for k, v in raw.items() if k in names or k not in ignore}
     check_keys(cls, values, where)
     if typed:
-        check_types(cls, values, where)
+        values = check_types(cls, values, where)
     try:
         return cls(**values)
     except TypeError as err:

@@ -8,7 +8,7 @@ import pytest
 
 from rlpomcp.errors import UsageError
 from rlpomcp.planner.pomcp import POMCPConfig
-from rlpomcp.registry import load_dataclass
+from rlpomcp.registry import load_dataclass, setting
 from rlpomcp.rl.envs import EnvConfig
 
 
@@ -16,6 +16,20 @@ from rlpomcp.rl.envs import EnvConfig
 class _Settings:
     name: str
     size: int = 3
+
+
+def _upper(value: object, where: str) -> str:
+    if not isinstance(value, str):
+        raise UsageError(f"{where}={value!r} must be a word")
+    return value.upper()
+
+
+@dataclass(frozen=True)
+class _Bounded:
+    count: int = setting(1, minimum=1)
+    timeout: float = setting(1.0, above=0)
+    names: tuple[str, ...] = ()
+    code: str = setting("A", parse=_upper)
 
 
 def test_known_keys_build_the_record_and_none_means_every_default():
@@ -51,3 +65,26 @@ def test_the_environment_and_the_planner_settings_go_through_it():
         "ei",
         5000,
     )
+
+
+def test_typed_loading_puts_each_value_in_its_fields_type():
+    got = load_dataclass(_Bounded, {"count": 2.0, "names": ["a", "b"], "code": "x"}, "b", typed=True)
+    assert got == _Bounded(count=2, names=("a", "b"), code="X")
+    assert type(got.count) is int
+    assert load_dataclass(_Bounded, {"names": "a"}, "b", typed=True).names == ("a",)  # YAML's `names: a`
+
+
+@pytest.mark.parametrize(
+    ("raw", "message"),
+    [
+        ({"count": 0}, r"^b\.count=0 must be >= 1$"),
+        ({"timeout": 0}, r"^b\.timeout=0 must be > 0$"),
+        ({"count": 1.5}, r"^b\.count=1\.5 must be an integer$"),
+        ({"count": True}, r"^b\.count=True must be a number$"),
+        ({"names": {"a": 1}}, r"^b\.names=\{'a': 1\} must be a list$"),
+        ({"code": 3}, r"^b\.code=3 must be a word$"),
+    ],
+)
+def test_typed_loading_names_the_key_of_a_value_out_of_its_fields_bounds(raw: dict, message: str):
+    with pytest.raises(UsageError, match=message):
+        load_dataclass(_Bounded, raw, "b", typed=True)

@@ -6,7 +6,6 @@ Every error names the offending key (``scale.num_env_runners=-1 must be >= 0``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,7 +16,7 @@ from rlpomcp.errors import UsageError
 from rlpomcp.evaluation.protocol import EvalConfig
 from rlpomcp.experiments.validation import ValidationConfig
 from rlpomcp.methods import METHODS as LEARNING_METHODS
-from rlpomcp.registry import check_keys
+from rlpomcp.registry import check_keys, load_dataclass, setting
 
 #: The experiment files shipped in the package (``rlpomcp/tune_configs``, the checkout's ``tune_configs/``).
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "tune_configs"
@@ -27,6 +26,20 @@ def config_dirs() -> tuple[Path, ...]:
     """Where ``rlpomcp experiment NAME`` looks for ``NAME.yaml``, in order: ``./tune_configs`` (the user's
     own files, in the current directory), then the package's."""
     return tuple(dict.fromkeys([Path.cwd() / "tune_configs", CONFIG_DIR]))
+
+
+def _resources(raw: Any, where: str) -> dict[str, float]:
+    """A mapping of Ray custom resource names to non-negative amounts."""
+    if not isinstance(raw, dict):
+        raise UsageError(
+            f"{where}: expected a mapping of resource name to amount, e.g. {{worker_node: 0.01}}"
+        )
+    for name, amount in raw.items():
+        if isinstance(amount, bool) or not isinstance(amount, (int, float)) or amount < 0:
+            raise UsageError(f"{where}.{name}={amount!r} must be a number >= 0")
+        if name in ("CPU", "GPU"):
+            raise UsageError(f"{where}.{name}: CPUs and GPUs have their own scale.num_* keys")
+    return {str(k): float(v) for k, v in raw.items()}
 
 
 @dataclass(frozen=True)
@@ -56,19 +69,19 @@ class ScaleConfig:
             its clip still bounds the step). Needs ``num_env_runners >= 1``.
     """
 
-    num_env_runners: int = 2
-    num_envs_per_env_runner: int = 1
-    num_cpus_per_env_runner: float = 0.5
-    num_cpus_for_main_process: float = 1.0
-    rollout_fragment_length: int = 50
-    train_batch_size: int = 100
-    minibatch_size: int = 128
-    num_epochs: int = 30
-    max_concurrent_trials: int = 1
-    num_learners: int = 0
-    num_gpus_per_learner: float = 0.0
-    custom_resources_for_main_process: dict[str, float] = field(default_factory=dict)
-    custom_resources_per_env_runner: dict[str, float] = field(default_factory=dict)
+    num_env_runners: int = setting(2, minimum=0)
+    num_envs_per_env_runner: int = setting(1, minimum=1)
+    num_cpus_per_env_runner: float = setting(0.5, minimum=0)
+    num_cpus_for_main_process: float = setting(1.0, minimum=0)
+    rollout_fragment_length: int = setting(50, minimum=1)
+    train_batch_size: int = setting(100, minimum=1)
+    minibatch_size: int = setting(128, minimum=1)
+    num_epochs: int = setting(30, minimum=1)
+    max_concurrent_trials: int = setting(1, minimum=0)
+    num_learners: int = setting(0, minimum=0)
+    num_gpus_per_learner: float = setting(0.0, minimum=0)
+    custom_resources_for_main_process: dict[str, float] = setting(default_factory=dict, parse=_resources)
+    custom_resources_per_env_runner: dict[str, float] = setting(default_factory=dict, parse=_resources)
     overlap_sampling: bool = False
 
 
@@ -96,13 +109,13 @@ class RunConfigSpec:
             override it (see :mod:`rlpomcp.experiments.storage`).
     """
 
-    iterations: int = 4
-    time_budget_s: float = 0.0
-    checkpoint_every: int = 2
-    max_failures: int = 1
+    iterations: int = setting(4, minimum=1)
+    time_budget_s: float = setting(0.0, minimum=0)
+    checkpoint_every: int = setting(2, minimum=0)
+    max_failures: int = setting(1, minimum=0)
     restart_failed_env_runners: bool = True
-    max_num_env_runner_restarts: int = 10
-    sample_timeout_s: float = 60.0
+    max_num_env_runner_restarts: int = setting(10, minimum=0)
+    sample_timeout_s: float = setting(60.0, above=0)
     storage: str = ""
 
 
@@ -149,79 +162,6 @@ _SECTIONS = {
     "evaluation": EvalConfig,
     "validation": ValidationConfig,
 }
-_NON_NEGATIVE = {
-    "num_env_runners",
-    "num_learners",
-    "num_gpus_per_learner",
-    "max_failures",
-    "checkpoint_every",
-    "max_concurrent_trials",
-    "max_num_env_runner_restarts",
-    "num_cpus_per_env_runner",
-    "num_cpus_for_main_process",
-    "time_budget_s",
-}
-_ABOVE_ZERO = {"sample_timeout_s"}
-_POSITIVE = {
-    "num_envs_per_env_runner",
-    "rollout_fragment_length",
-    "train_batch_size",
-    "minibatch_size",
-    "num_epochs",
-    "iterations",
-}
-
-
-def _typed(cls: type, raw: Any, where: str) -> Any:
-    """Build dataclass ``cls`` from ``raw``, naming ``where.key`` in every error."""
-    if raw is None:
-        raw = {}
-    if not isinstance(raw, dict):
-        raise UsageError(f"{where}: expected a mapping, got {type(raw).__name__}")
-    check_keys(cls, raw, where)
-    values: dict[str, Any] = {}
-    for key, value in raw.items():
-        default = getattr(cls(), key)
-        if isinstance(default, bool):
-            if not isinstance(value, bool):
-                raise UsageError(f"{where}.{key}={value!r} must be true or false")
-        elif isinstance(default, (int, float)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise UsageError(f"{where}.{key}={value!r} must be a number")
-            if not math.isfinite(value):
-                raise UsageError(f"{where}.{key}={value} must be a finite number")
-            if isinstance(default, int) and not isinstance(default, bool):
-                if int(value) != value:
-                    raise UsageError(f"{where}.{key}={value!r} must be an integer")
-                value = int(value)
-            if key in _NON_NEGATIVE and value < 0:
-                raise UsageError(f"{where}.{key}={value} must be >= 0")
-            if key in _POSITIVE and value < 1:
-                raise UsageError(f"{where}.{key}={value} must be >= 1")
-            if key in _ABOVE_ZERO and value <= 0:
-                raise UsageError(f"{where}.{key}={value} must be > 0")
-        elif isinstance(default, tuple):
-            value = tuple(value) if isinstance(value, (list, tuple)) else (value,)
-        elif isinstance(default, str) and not isinstance(value, str):
-            raise UsageError(f"{where}.{key}={value!r} must be a string")
-        elif isinstance(default, dict):
-            value = _resources(value, f"{where}.{key}")
-        values[key] = value
-    return cls(**values)
-
-
-def _resources(raw: Any, where: str) -> dict[str, float]:
-    """A mapping of Ray custom resource names to non-negative amounts."""
-    if not isinstance(raw, dict):
-        raise UsageError(
-            f"{where}: expected a mapping of resource name to amount, e.g. {{worker_node: 0.01}}"
-        )
-    for name, amount in raw.items():
-        if isinstance(amount, bool) or not isinstance(amount, (int, float)) or amount < 0:
-            raise UsageError(f"{where}.{name}={amount!r} must be a number >= 0")
-        if name in ("CPU", "GPU"):
-            raise UsageError(f"{where}.{name}: CPUs and GPUs have their own scale.num_* keys")
-    return {str(k): float(v) for k, v in raw.items()}
 
 
 def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
@@ -231,7 +171,7 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
     check_keys(ExperimentConfig, raw, name)
     raw = dict(raw)
     raw.setdefault("name", name)
-    sections = {k: _typed(cls, raw.pop(k, None), k) for k, cls in _SECTIONS.items()}
+    sections = {k: load_dataclass(cls, raw.pop(k, None), k, typed=True) for k, cls in _SECTIONS.items()}
     methods = tuple(raw.pop("methods", ("gnn-rl-pomcp",)) or ())
     if not methods:
         raise UsageError("methods: give at least one method")
