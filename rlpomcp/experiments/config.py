@@ -17,6 +17,7 @@ from rlpomcp.evaluation.protocol import EvalConfig
 from rlpomcp.experiments.validation import ValidationConfig
 from rlpomcp.methods import METHODS as LEARNING_METHODS
 from rlpomcp.registry import check_keys, load_dataclass, setting
+from rlpomcp.rl.envs import EnvConfig
 
 #: The experiment files shipped in the package (``rlpomcp/tune_configs``, the checkout's ``tune_configs/``).
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "tune_configs"
@@ -128,8 +129,8 @@ class ExperimentConfig:
         description: one line for humans.
         methods: Table I methods to train (the trainable ones).
         seeds: training seeds (the Tune grid is methods x seeds).
-        env: overrides of :class:`~rlpomcp.rl.envs.EnvConfig` (``method`` and ``encoder`` come from the
-            method).
+        env: the environments' settings (:class:`~rlpomcp.rl.envs.EnvConfig`, read once from the file's
+            ``env`` section; each trial's ``method`` and ``encoder`` come from its method).
         model: per-method overrides of the RLModule's ``model_config``.
         ppo: extra ``PPOConfig.training`` keyword arguments (RLlib's defaults otherwise).
         scale: compute per trial.
@@ -143,7 +144,7 @@ class ExperimentConfig:
     description: str = ""
     methods: tuple[str, ...] = ("gnn-rl-pomcp",)
     seeds: tuple[int, ...] = (0,)
-    env: dict[str, Any] = field(default_factory=dict)
+    env: EnvConfig = field(default_factory=EnvConfig)
     model: dict[str, dict[str, Any]] = field(default_factory=dict)
     ppo: dict[str, Any] = field(default_factory=dict)
     scale: ScaleConfig = field(default_factory=ScaleConfig)
@@ -152,8 +153,8 @@ class ExperimentConfig:
     validation: ValidationConfig = field(default_factory=ValidationConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict (what MLflow logs as parameters)."""
-        return asdict(self)
+        """Plain dict (what MLflow logs as parameters), the environment's as :meth:`EnvConfig.to_dict`."""
+        return asdict(self) | {"env": self.env.to_dict()}
 
 
 _SECTIONS = {
@@ -189,22 +190,22 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
     for key in ("env", "model", "ppo"):
         if not isinstance(raw.get(key, {}) or {}, dict):
             raise UsageError(f"{key}: expected a mapping")
+    env = raw.pop("env", {}) or {}
+    for key in ("method", "encoder"):
+        if key in env:
+            raise UsageError(f"env.{key}: set by the method; remove it")
     model = raw.pop("model", {}) or {}
     for m in model:
         if m not in methods:
             raise UsageError(f"model.{m}: not one of this experiment's methods ({', '.join(methods)})")
-    exp = ExperimentConfig(methods=methods, seeds=seeds, model=model, **sections, **raw)
+    exp = ExperimentConfig(
+        methods=methods, seeds=seeds, env=EnvConfig.from_dict(env), model=model, **sections, **raw
+    )
     _check_consistency(exp)
     return exp
 
 
 def _check_consistency(exp: ExperimentConfig) -> None:
-    from rlpomcp.rl.envs import EnvConfig
-
-    for key in ("method", "encoder"):
-        if key in exp.env:
-            raise UsageError(f"env.{key}: set by the method; remove it")
-    EnvConfig.from_dict(dict(exp.env))
     s = exp.scale
     if s.overlap_sampling and s.num_env_runners == 0:
         raise UsageError(

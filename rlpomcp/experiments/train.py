@@ -53,6 +53,7 @@ from rlpomcp.experiments.config import ExperimentConfig, ScaleConfig
 from rlpomcp.methods import METHODS as LEARNING_METHODS
 from rlpomcp.methods import MethodSpec as LearningMethod
 from rlpomcp.methods import module_class
+from rlpomcp.rl.envs import EnvConfig
 
 logger = logging.getLogger(__name__)
 
@@ -387,11 +388,14 @@ class TrialOutcome(NamedTuple):
     validation: tuple = ()
 
 
-def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
-    """The trial's ``env_config``: the experiment's env overrides plus the method's encoder."""
-    from rlpomcp.rl.envs import EnvConfig
+def trial_env(exp: ExperimentConfig, method: LearningMethod) -> EnvConfig:
+    """A trial's environment settings: the experiment's, with the method's name and encoder."""
+    return replace(exp.env, encoder=method.encoder, method=method.name)
 
-    return EnvConfig.from_dict(dict(exp.env) | {"encoder": method.encoder, "method": method.name}).to_dict()
+
+def env_config_for(exp: ExperimentConfig, method: LearningMethod) -> dict[str, Any]:
+    """The trial's ``env_config``: :func:`trial_env` as the plain dict RLlib passes to the env runners."""
+    return trial_env(exp, method).to_dict()
 
 
 def module_spec_for(exp: ExperimentConfig, method: LearningMethod):
@@ -463,19 +467,18 @@ def prepare_control(exp: ExperimentConfig, cache_dir: Path, progress: bool = Tru
     again. Without a control, ``exp`` unchanged."""
     from rlpomcp.experiments.validation import validation_env_config, validation_keys
     from rlpomcp.rl.control import ControlCache
-    from rlpomcp.rl.envs import EnvConfig
 
-    env = EnvConfig.from_dict(env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])))
+    env = trial_env(exp, LEARNING_METHODS.get(exp.methods[0]))
     if not env.reward.control and not exp.validation.every:
         return exp
-    reward = dict(exp.env.get("reward") or {})
+    reward = exp.env.reward
     if env.reward.control:
         cache = ControlCache(env.control_spec(), cache_dir)
         keys = env.episode_keys()
         cache.fill(keys, progress=progress)
-        reward["scales"] = dict(env.reward.scales) or cache.scales(keys)
-    reward["cache"] = env.reward.cache or str(Path(cache_dir).resolve())
-    exp = replace(exp, env=dict(exp.env) | {"reward": reward})
+        reward = replace(reward, scales=dict(env.reward.scales) or cache.scales(keys))
+    reward = replace(reward, cache=env.reward.cache or str(Path(cache_dir).resolve()))
+    exp = replace(exp, env=replace(exp.env, reward=reward))
     if exp.validation.every:
         venv = validation_env_config(
             env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])), exp.validation

@@ -22,17 +22,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from rlpomcp.base import EPISODE_DEFAULTS, EpisodeConfig, legal_or_first
+from rlpomcp.base import EpisodeConfig, legal_or_first
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import Episode
 from rlpomcp.objectives import OBJECTIVE_NAMES, OBJECTIVES
-from rlpomcp.registry import load_dataclass
+from rlpomcp.registry import load_dataclass, setting
 from rlpomcp.rl.actions import action_to_params
 from rlpomcp.rl.encoders import ENCODERS, GRAPH_MAX_POINTS, make_encoder
 from rlpomcp.rl.reward import RewardConfig, RewardStats, paired_reward, shaped_reward
@@ -74,6 +74,28 @@ def pool_windows(
     return tuple(out)
 
 
+#: The :class:`~rlpomcp.base.EpisodeConfig` fields an environment dict holds as flat keys.
+EPISODE_KEYS = ("steps", "seed_samples", "rollout_budget", "zscore")
+
+
+def _episode(raw: Any, where: str, typed: bool) -> EpisodeConfig:
+    """The :class:`~rlpomcp.base.EpisodeConfig` of an environment from its settings (a mapping of
+    :data:`EPISODE_KEYS`, or one already built); errors name ``env.<key>`` as the flat keys do."""
+    if isinstance(raw, EpisodeConfig):
+        return raw
+    where = where.removesuffix(".episode")
+    if isinstance(raw, Mapping):
+        for key in ("steps", "seed_samples"):
+            value = raw.get(key, 1)
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and value < 1:
+                raise UsageError(f"{where} {key}={value} must be >= 1")
+        if "objective" in raw:
+            raise UsageError(
+                f"{where}.episode.objective: an environment draws its objectives; set env.objectives"
+            )
+    return load_dataclass(EpisodeConfig, raw, where, typed=typed)
+
+
 @dataclass(frozen=True)
 class EnvConfig:
     """What both environments are built from (the RLlib ``env_config``).
@@ -84,19 +106,19 @@ class EnvConfig:
         objectives: objectives drawn uniformly per episode (all three trained at once).
         encoder: observation encoder name (``metadata``, ``fixed-length``, ``graph``, ``last-sample``).
         max_points: maximum samples of a ``graph`` observation.
-        steps: move budget per episode (the paper's 50).
-        rollout_budget: planner rollouts for the whole episode.
-        seed_samples: random samples that seed the belief.
+        episode: the episodes' settings (:class:`~rlpomcp.base.EpisodeConfig`: move budget, seed samples,
+            rollout budget, z-score); its ``objective`` is the first of ``objectives`` (each episode runs
+            the one drawn for it, :meth:`episode_config`). In a dict (:meth:`from_dict`, :meth:`to_dict`)
+            its fields are the flat keys ``steps``, ``seed_samples``, ``rollout_budget`` and ``zscore``.
         world_pool: how many windows of the split episodes are drawn from.
         world_sampling: ``first`` (windows ``0 .. world_pool - 1``) or ``balanced`` (in turn from each
             deployment, :func:`pool_windows`).
         seeds_per_world: 0 for a fresh episode seed every episode; ``k >= 1`` for the fixed seeds
             ``1000 * window + s``, ``s < k`` (a finite pool of episodes, needed by ``reward.control``).
-        zscore: z-score convention of EI and PI.
         reward_stats: path of the reward statistics file (the shipped one when empty).
         reward: the reward paid (:class:`~rlpomcp.rl.reward.RewardConfig`: the paper's shaped reward, or the
             paired difference against ``reward.control``).
-        planner: overrides of the planner's ``POMCPConfig`` fields.
+        planner: overrides of the planner's ``POMCPConfig`` fields (checked against it when built).
         method: the Table I method the environment trains (recorded, not used by the environment).
     """
 
@@ -105,21 +127,29 @@ class EnvConfig:
     objectives: tuple[str, ...] = OBJECTIVE_NAMES
     encoder: str = "graph"
     max_points: int = GRAPH_MAX_POINTS
-    steps: int = EPISODE_DEFAULTS.steps
-    rollout_budget: int = EPISODE_DEFAULTS.rollout_budget
-    seed_samples: int = EPISODE_DEFAULTS.seed_samples
+    episode: EpisodeConfig = setting(
+        default_factory=EpisodeConfig, parse=lambda raw, where: _episode(raw, where, True)
+    )
     world_pool: int = 64
     world_sampling: str = "first"
     seeds_per_world: int = 0
-    zscore: str = EPISODE_DEFAULTS.zscore
     reward_stats: str = ""
     reward: RewardConfig = field(default_factory=RewardConfig)
     planner: dict[str, Any] = field(default_factory=dict)
     method: str = ""
 
     def __post_init__(self) -> None:
+        from rlpomcp.planner.pomcp import POMCPConfig
         from rlpomcp.registry import choose
 
+        object.__setattr__(self, "objectives", tuple(self.objectives))
+        if not self.objectives:
+            raise UsageError("env objectives: give at least one objective")
+        for name in self.objectives:
+            OBJECTIVES.get(name)
+        episode = _episode(self.episode, "env", False)
+        object.__setattr__(self, "episode", replace(episode, objective=self.objectives[0]))
+        load_dataclass(POMCPConfig, self.planner, "env.planner")
         if isinstance(self.reward, Mapping):
             object.__setattr__(self, "reward", load_dataclass(RewardConfig, self.reward, "env.reward"))
         elif not isinstance(self.reward, RewardConfig):
@@ -134,28 +164,57 @@ class EnvConfig:
                 "env.reward.control needs a finite episode pool: set env.seeds_per_world >= 1 (each control "
                 "episode is then played once and cached)"
             )
-        object.__setattr__(self, "objectives", tuple(self.objectives))
-        if not self.objectives:
-            raise UsageError("env objectives: give at least one objective")
-        for name in self.objectives:
-            OBJECTIVES.get(name)
         ENCODERS.get(self.encoder)
-        for key in ("max_points", "steps", "world_pool", "seed_samples"):
+        for key in ("max_points", "world_pool"):
             if int(getattr(self, key)) < 1:
                 raise UsageError(f"env {key}={getattr(self, key)} must be >= 1")
 
     @classmethod
-    def from_dict(cls, raw: dict[str, Any] | None) -> EnvConfig:
-        """Build from a plain dict (an RLlib ``EnvContext`` too); unknown keys raise a UsageError."""
-        return load_dataclass(cls, dict(raw or {}), "env")
+    def from_dict(cls, raw: Mapping[str, Any] | None, typed: bool = False) -> EnvConfig:
+        """Build from a plain dict (an RLlib ``EnvContext`` too) whose episode settings are flat keys
+        (``steps``, ``seed_samples``, ``rollout_budget``, ``zscore``, as :meth:`to_dict` writes them) or an
+        ``episode`` mapping; unknown keys raise a UsageError. ``typed``: each value's type is checked (a
+        file read from disk, :func:`~rlpomcp.registry.load_dataclass`)."""
+        values = dict(raw or {})
+        flat = {k: values.pop(k) for k in EPISODE_KEYS if k in values}
+        if flat:
+            if "episode" in values:
+                raise UsageError(
+                    f"env: give the episode settings as env.{next(iter(flat))} or under env.episode, not both"
+                )
+            values["episode"] = flat
+        return load_dataclass(cls, values, "env", typed=typed)
+
+    @property
+    def steps(self) -> int:
+        """The move budget of an episode (``episode.steps``)."""
+        return self.episode.steps
+
+    @property
+    def seed_samples(self) -> int:
+        """Random samples that seed the belief (``episode.seed_samples``)."""
+        return self.episode.seed_samples
+
+    @property
+    def rollout_budget(self) -> int:
+        """Planner rollouts for the whole episode (``episode.rollout_budget``)."""
+        return self.episode.rollout_budget
+
+    @property
+    def zscore(self) -> str:
+        """The z-score convention of EI and PI (``episode.zscore``)."""
+        return self.episode.zscore
 
     def episode_config(self, objective: str) -> EpisodeConfig:
         """The settings of this environment's episodes of ``objective``."""
-        return EpisodeConfig(self.steps, self.seed_samples, self.rollout_budget, objective, self.zscore)
+        return replace(self.episode, objective=objective)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict for RLlib's ``env_config`` and MLflow."""
+        """Plain dict for RLlib's ``env_config``, MLflow and the run settings: the episode settings as the
+        flat keys :meth:`from_dict` reads."""
         d = asdict(self)
+        episode = d.pop("episode")
+        d.update({k: episode[k] for k in EPISODE_KEYS})
         d["objectives"] = list(self.objectives)
         return d
 

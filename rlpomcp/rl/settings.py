@@ -159,7 +159,7 @@ class RunSettings:
         method = METHODS.get(self.method)
         if not method.trainable:
             raise UsageError(f"method {self.method!r} has no trained model")
-        env = load_dataclass(EnvConfig, self.env, "env", typed=True)
+        env = EnvConfig.from_dict(self.env, typed=True)
         try:
             family, variant = parse_spec(env.scenario)
         except UsageError as err:

@@ -25,12 +25,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, field, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.errors import UsageError
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import MethodOptions, make_policy
@@ -63,8 +62,8 @@ class EpisodeSet:
         windows: world seeds.
         seeds: episode seeds (each window is run with each).
         split: ``train`` (searches tune on training windows) or ``test``.
-        steps: move budget of an episode.
-        rollout_budget: planner rollouts of an episode.
+        episode: the episodes' settings (:class:`~rlpomcp.base.EpisodeConfig`: move budget, rollout
+            budget ...); its ``objective`` is the first of ``objectives`` (each run replaces it).
     """
 
     scenario: str
@@ -72,8 +71,7 @@ class EpisodeSet:
     windows: tuple[int, ...]
     seeds: tuple[int, ...]
     split: str = "train"
-    steps: int = EPISODE_DEFAULTS.steps
-    rollout_budget: int = EPISODE_DEFAULTS.rollout_budget
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
 
     def __post_init__(self) -> None:
         parse_spec(self.scenario)
@@ -83,19 +81,50 @@ class EpisodeSet:
             raise UsageError(f"unknown split {self.split!r}; choose one of: {', '.join(SPLITS)}")
         if not self.windows or not self.seeds:
             raise UsageError("a search needs at least one window and one seed (--windows/--seeds >= 1)")
-        EpisodeConfig(steps=self.steps, rollout_budget=self.rollout_budget)
+        object.__setattr__(self, "episode", replace(self.episode, objective=self.objectives[0]))
 
     @classmethod
     def build(
-        cls, scenario: str, objective: str, windows: int, seeds: int, **kwargs: int | str
+        cls,
+        scenario: str,
+        objective: str,
+        windows: int,
+        seeds: int,
+        split: str = "train",
+        **episode: int | str,
     ) -> EpisodeSet:
-        """Windows ``0..windows-1`` times seeds ``0..seeds-1``; ``objective`` may be ``all``."""
+        """Windows ``0..windows-1`` times seeds ``0..seeds-1``; ``objective`` may be ``all``; ``episode``:
+        the :class:`~rlpomcp.base.EpisodeConfig` fields that differ from the defaults (``steps=20``)."""
         if windows < 1 or seeds < 1:
             raise UsageError(f"--windows {windows} --seeds {seeds}: both must be >= 1")
         if objective != POOLED:
             OBJECTIVES.get(objective)
         objectives = tuple(OBJECTIVES.names()) if objective == POOLED else (objective,)
-        return cls(scenario, objectives, tuple(range(windows)), tuple(range(seeds)), **kwargs)  # type: ignore[arg-type]
+        config = EpisodeConfig(objective=objectives[0], **episode)  # type: ignore[arg-type]
+        return cls(scenario, objectives, tuple(range(windows)), tuple(range(seeds)), split, config)
+
+    @property
+    def steps(self) -> int:
+        """The move budget of an episode (``episode.steps``)."""
+        return self.episode.steps
+
+    @property
+    def rollout_budget(self) -> int:
+        """Planner rollouts of an episode (``episode.rollout_budget``)."""
+        return self.episode.rollout_budget
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict (the search record's ``episodes``), the episode's move and rollout
+        budgets as the flat keys ``steps`` and ``rollout_budget``."""
+        return {
+            "scenario": self.scenario,
+            "objectives": self.objectives,
+            "windows": self.windows,
+            "seeds": self.seeds,
+            "split": self.split,
+            "steps": self.episode.steps,
+            "rollout_budget": self.episode.rollout_budget,
+        }
 
     @property
     def objective(self) -> str:
@@ -112,7 +141,7 @@ class EpisodeSet:
 
     def digest(self) -> str:
         """A short hash of everything that defines the episodes (equal digests: paired trials)."""
-        text = json.dumps(asdict(self), sort_keys=True)
+        text = json.dumps(self.to_dict(), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def run(self, method: str, params: PlannerParams | None = None) -> dict[str, list[float]]:
@@ -120,7 +149,7 @@ class EpisodeSet:
         out: dict[str, list[float]] = {o: [] for o in self.objectives}
         worlds = {w: make_world(self.scenario, w, self.split) for w in self.windows}
         for objective in self.objectives:
-            config = EpisodeConfig(steps=self.steps, rollout_budget=self.rollout_budget, objective=objective)
+            config = replace(self.episode, objective=objective)
             for key in self.keys():
                 policy = make_policy(method, MethodOptions(params=params))
                 trace = run_episode(worlds[key.window], policy, config, key.seed)

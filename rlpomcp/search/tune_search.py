@@ -22,7 +22,7 @@ import math
 import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NamedTuple, TextIO
@@ -198,11 +198,7 @@ def references(episodes: EpisodeSet) -> dict[str, dict[str, list[float]]]:
 
 
 def _reference(episodes: EpisodeSet, method: str, objective: str) -> list[float]:
-    one = EpisodeSet(
-        episodes.scenario, (objective,), episodes.windows, episodes.seeds, episodes.split, episodes.steps,
-        episodes.rollout_budget,
-    )  # fmt: skip
-    return one.run(method)[objective]
+    return replace(episodes, objectives=(objective,)).run(method)[objective]
 
 
 def source_commit() -> str:
@@ -348,7 +344,7 @@ def run_search(
             "best_score": float(best["score"]),
             "best_gain_vs_greedy": float(best["gain_vs_greedy"]),
             "score": "mean cumulative reward" if len(episodes.objectives) == 1 else "mean gain over greedy",
-            "episodes": asdict(episodes) | {"worlds": worlds, "digest": episodes.digest()},
+            "episodes": episodes.to_dict() | {"worlds": worlds, "digest": episodes.digest()},
             "references": {m: {o: float(sum(v) / len(v)) for o, v in d.items()} for m, d in refs.items()},
             "commit": commit,
             "rlpomcp_version": __version__,
