@@ -147,7 +147,8 @@ def _leaf(*path: str):
         (["bench", "train"], {"method": "gnn-rl-pomcp", "json": False}),
         (["data", "fetch", "--server", "x"], {"workers": 4, "dataset": None}),
         (["sim-robot"], {"seed": 0, "world": 0}),
-        (["policies"], {"json": False, "root": None}),
+        (["policies"], {"json": False}),
+        (["windows", "--scenario", "ocean-ctd"], {"split": "test", "json": False, "root": None}),
     ],
 )
 def test_each_command_keeps_its_defaults(argv: list[str], expected: dict):

@@ -480,9 +480,7 @@ def prepare_control(exp: ExperimentConfig, cache_dir: Path, progress: bool = Tru
     reward = replace(reward, cache=env.reward.cache or str(Path(cache_dir).resolve()))
     exp = replace(exp, env=replace(exp.env, reward=reward))
     if exp.validation.every:
-        venv = validation_env_config(
-            env_config_for(exp, LEARNING_METHODS.get(exp.methods[0])), exp.validation
-        )
+        venv = validation_env_config(trial_env(exp, LEARNING_METHODS.get(exp.methods[0])), exp.validation)
         ControlCache(venv.control_spec(), venv.reward.cache or cache_dir).fill(
             validation_keys(venv, exp.validation), progress=progress
         )

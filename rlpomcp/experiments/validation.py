@@ -12,14 +12,17 @@ and a figure (:func:`validation_figure`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from rlpomcp.errors import UsageError
+
+if TYPE_CHECKING:
+    from rlpomcp.rl.envs import EnvConfig
 
 
 @dataclass(frozen=True)
@@ -72,14 +75,15 @@ class ValidationPoint(NamedTuple):
         return {k: float(v) for k, v in self._asdict().items()}
 
 
-def validation_env_config(env_config: dict[str, Any], cfg: ValidationConfig):
-    """The env settings the validation episodes use: the training env's, with the control of ``cfg``, one
-    seed pool and the training pool's scales."""
+def validation_env_config(env_config: Mapping[str, Any] | EnvConfig, cfg: ValidationConfig) -> EnvConfig:
+    """The env settings the validation episodes use: the training env's (an ``EnvConfig``, or RLlib's
+    ``env_config`` dict of one), with the control of ``cfg``, one seed pool and the training pool's
+    scales."""
     from dataclasses import replace
 
     from rlpomcp.rl.envs import EnvConfig
 
-    env = EnvConfig.from_dict(dict(env_config))
+    env = env_config if isinstance(env_config, EnvConfig) else EnvConfig.from_dict(env_config)
     control = cfg.control or env.reward.control or "naive-pomcp"
     reward = replace(
         env.reward, control=control, scales=dict(env.reward.scales) if control == env.reward.control else {}
