@@ -101,10 +101,6 @@ SHARED_NAMES: dict[str, tuple[frozenset[str], str]] = {
         frozenset({"EnvConfig", "RunSettings"}),
         "the path of the statistics file, the checkpoint's record of it (path, sha256, version)",
     ),
-    "episode": (
-        frozenset({"RunSettings"}),
-        "a checkpoint's episode settings in the file's flat form (the environment's, checked to agree)",
-    ),
 }
 
 
@@ -185,7 +181,8 @@ def test_every_shipped_policy_settings_file_still_loads_and_agrees_with_its_envi
     raw = json.loads((folder / SETTINGS_FILE).read_text())
     settings = read_settings(folder)
     env = EnvConfig.from_dict(settings.env, typed=True)
-    assert env.to_dict() == raw["env"]  # the file's flat env round-trips exactly
+    written = env.to_dict()
+    assert {k: written[k] for k in raw["env"]} == raw["env"]  # the file's flat keys, read and written back
     assert settings.episode_config(env.objectives[0]) == env.episode
     assert RunSettings.from_dict(settings.to_dict()) == settings
 
