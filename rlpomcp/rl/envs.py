@@ -78,7 +78,7 @@ def pool_windows(
 EPISODE_KEYS = ("steps", "seed_samples", "rollout_budget", "zscore")
 
 
-def _episode(raw: Any, where: str, typed: bool) -> EpisodeConfig:
+def _episode(raw: Any, where: str, typed: bool = True) -> EpisodeConfig:
     """The :class:`~rlpomcp.base.EpisodeConfig` of an environment from its settings (a mapping of
     :data:`EPISODE_KEYS`, or one already built); errors name ``env.<key>`` as the flat keys do."""
     if isinstance(raw, EpisodeConfig):
@@ -127,9 +127,7 @@ class EnvConfig:
     objectives: tuple[str, ...] = OBJECTIVE_NAMES
     encoder: str = "graph"
     max_points: int = GRAPH_MAX_POINTS
-    episode: EpisodeConfig = setting(
-        default_factory=EpisodeConfig, parse=lambda raw, where: _episode(raw, where, True)
-    )
+    episode: EpisodeConfig = setting(default_factory=EpisodeConfig, parse=_episode)
     world_pool: int = 64
     world_sampling: str = "first"
     seeds_per_world: int = 0
