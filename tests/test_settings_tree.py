@@ -167,6 +167,7 @@ def test_an_experiment_file_env_section_is_parsed_once_into_an_environment():
     assert isinstance(exp.env, EnvConfig)
     assert (exp.env.episode.steps, exp.env.world_pool) == (9, 3)
     assert exp.to_dict()["env"]["steps"] == 9  # MLflow's env.steps, as before
+    assert parse_experiment(exp.to_dict(), "tiny") == exp  # `experiment --check` prints a file that loads
 
 
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.yaml")), ids=lambda p: p.stem)

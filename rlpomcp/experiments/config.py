@@ -120,6 +120,10 @@ class RunConfigSpec:
     storage: str = ""
 
 
+#: The ``env`` keys each trial's method sets (an experiment file may not).
+METHOD_ENV_KEYS = ("method", "encoder")
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """One experiment: methods x seeds trained with PPO, then evaluated.
@@ -153,8 +157,10 @@ class ExperimentConfig:
     validation: ValidationConfig = field(default_factory=ValidationConfig)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict (what MLflow logs as parameters), the environment's as :meth:`EnvConfig.to_dict`."""
-        return asdict(self) | {"env": self.env.to_dict()}
+        """Plain dict (what MLflow logs as parameters; :func:`parse_experiment` reads it back), the
+        environment's as :meth:`EnvConfig.to_dict` less what each trial's method sets."""
+        env = {k: v for k, v in self.env.to_dict().items() if k not in METHOD_ENV_KEYS}
+        return asdict(self) | {"env": env}
 
 
 _SECTIONS = {
@@ -191,7 +197,7 @@ def parse_experiment(raw: Any, name: str = "experiment") -> ExperimentConfig:
         if not isinstance(raw.get(key, {}) or {}, dict):
             raise UsageError(f"{key}: expected a mapping")
     env = raw.pop("env", {}) or {}
-    for key in ("method", "encoder"):
+    for key in METHOD_ENV_KEYS:
         if key in env:
             raise UsageError(f"env.{key}: set by the method; remove it")
     model = raw.pop("model", {}) or {}
