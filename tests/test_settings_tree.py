@@ -150,6 +150,11 @@ def test_an_environment_holds_its_episode_settings_and_writes_them_as_flat_keys(
         ({"zscore": "wrong"}, "z-score convention"),
         ({"steps": 3, "episode": {"steps": 3}}, "env.steps or under env.episode, not both"),
         ({"planner": {"nope": 1}}, "unknown key env.planner.nope"),
+        (
+            {"stepz": 3},
+            r"unknown key env\.stepz; known keys of env: .*max_points, steps, seed_samples, "
+            r"rollout_budget, zscore, episode, world_pool",
+        ),
     ],
 )
 def test_a_bad_episode_or_planner_setting_of_an_environment_names_its_key(raw: dict, message: str):

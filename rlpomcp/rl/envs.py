@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import gymnasium as gym
@@ -174,6 +174,13 @@ class EnvConfig:
         ``episode`` mapping; unknown keys raise a UsageError. ``typed``: each value's type is checked (a
         file read from disk, :func:`~rlpomcp.registry.load_dataclass`)."""
         values = dict(raw or {})
+        known = [
+            k for f in fields(cls) for k in ((*EPISODE_KEYS, "episode") if f.name == "episode" else (f.name,))
+        ]
+        unknown = [k for k in values if k not in known]
+        if unknown:
+            keys = ", ".join(f"env.{k}" for k in unknown)
+            raise UsageError(f"unknown key {keys}; known keys of env: {', '.join(known)}")
         flat = {k: values.pop(k) for k in EPISODE_KEYS if k in values}
         if flat:
             if "episode" in values:
