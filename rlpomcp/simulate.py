@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``scenarios`` and ``simulate``."""
     p = sub.add_parser("scenarios", help="list the scenario families and their variants")
     cliflags.json_output(p)
-    # a switch here, not a split's name: no other command has it, so it is not a shared flag
+    # a switch, not the name of a split as cliflags.split takes it (listed in tests/test_cliflags.py)
     p.add_argument("--split", action="store_true", help="also print each family's train/held-out split")
     p.set_defaults(func=cmd_scenarios)
 
