@@ -190,26 +190,6 @@ class EnvConfig:
             values["episode"] = flat
         return load_dataclass(cls, values, "env", typed=typed)
 
-    @property
-    def steps(self) -> int:
-        """The move budget of an episode (``episode.steps``)."""
-        return self.episode.steps
-
-    @property
-    def seed_samples(self) -> int:
-        """Random samples that seed the belief (``episode.seed_samples``)."""
-        return self.episode.seed_samples
-
-    @property
-    def rollout_budget(self) -> int:
-        """Planner rollouts for the whole episode (``episode.rollout_budget``)."""
-        return self.episode.rollout_budget
-
-    @property
-    def zscore(self) -> str:
-        """The z-score convention of EI and PI (``episode.zscore``)."""
-        return self.episode.zscore
-
     def episode_config(self, objective: str) -> EpisodeConfig:
         """The settings of this environment's episodes of ``objective``."""
         return replace(self.episode, objective=objective)
@@ -250,8 +230,8 @@ class EnvConfig:
         if not self.reward.control:
             return None
         return ControlSpec(
-            self.reward.control, self.scenario, self.split, self.steps, self.seed_samples,
-            self.rollout_budget, self.zscore,
+            self.reward.control, self.scenario, self.split, self.episode.steps, self.episode.seed_samples,
+            self.episode.rollout_budget, self.episode.zscore,
         )  # fmt: skip
 
 

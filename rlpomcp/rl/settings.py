@@ -179,9 +179,10 @@ class RunSettings:
             EpisodeConfig, {**self.episode, "objective": env.objectives[0]}, "episode", typed=True
         )
         for key in ("steps", *FIXED_EPISODE_FIELDS):
-            if getattr(episode, key) != getattr(env, key):
+            if getattr(episode, key) != getattr(env.episode, key):
                 raise UsageError(
-                    f"episode.{key}={getattr(episode, key)!r} contradicts env.{key}={getattr(env, key)!r}"
+                    f"episode.{key}={getattr(episode, key)!r} contradicts "
+                    f"env.{key}={getattr(env.episode, key)!r}"
                 )
         load_dataclass(POMCPConfig, self.planner, "planner", typed=True)
         seed = self.experiment.get("seed", 0)

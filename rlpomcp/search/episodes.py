@@ -103,16 +103,6 @@ class EpisodeSet:
         config = EpisodeConfig(objective=objectives[0], **episode)  # type: ignore[arg-type]
         return cls(scenario, objectives, tuple(range(windows)), tuple(range(seeds)), split, config)
 
-    @property
-    def steps(self) -> int:
-        """The move budget of an episode (``episode.steps``)."""
-        return self.episode.steps
-
-    @property
-    def rollout_budget(self) -> int:
-        """Planner rollouts of an episode (``episode.rollout_budget``)."""
-        return self.episode.rollout_budget
-
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain dict (the search record's ``episodes``), the episode's move and rollout
         budgets as the flat keys ``steps`` and ``rollout_budget``."""

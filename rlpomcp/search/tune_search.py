@@ -369,8 +369,8 @@ def _log_parent(
     e = spec.episodes
     settings = {
         "scenario": e.scenario, "objective": e.objective, "algorithm": spec.algorithm, "budget": spec.budget,
-        "windows": len(e.windows), "seeds": len(e.seeds), "split": e.split, "steps": e.steps,
-        "rollout_budget": e.rollout_budget, "search_seed": spec.seed, "commit": record["commit"],
+        "windows": len(e.windows), "seeds": len(e.seeds), "split": e.split, "steps": e.episode.steps,
+        "rollout_budget": e.episode.rollout_budget, "search_seed": spec.seed, "commit": record["commit"],
     }  # fmt: skip
     for key, value in settings.items():
         client.log_param(run_id, key, value)
