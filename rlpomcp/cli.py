@@ -19,9 +19,8 @@ import os
 import re
 import sys
 from collections.abc import Iterator, Sequence
-from pathlib import Path
 
-from rlpomcp import __version__
+from rlpomcp import __version__, cliflags
 from rlpomcp.errors import RlpomcpError, UsageError
 from rlpomcp.progress import announce_compilation
 from rlpomcp.roots import ROOT_ENV, set_project_root
@@ -73,17 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def add_root(parser: argparse.ArgumentParser) -> None:
-    """Give every runnable command of ``parser`` the one ``--root`` flag (:data:`ROOT_HELP`)."""
+    """Give every runnable command of ``parser`` the one ``--root`` flag (:func:`rlpomcp.cliflags.root`)."""
     for command in _leaf_parsers(parser):
         if "--root" not in command._option_string_actions:
-            command.add_argument("--root", type=Path, default=None, help=ROOT_HELP)
-
-
-#: The one definition of ``--root``, added to every command by :func:`add_root`.
-ROOT_HELP = (
-    "project root: where runs/, mlruns/ and the corpus store corpus/ are (default $RLPOMCP_ROOT, else the "
-    "current directory; $RLPOMCP_STORE moves the store)"
-)
+            cliflags.root(command)
 
 
 def _leaf_parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:

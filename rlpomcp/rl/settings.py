@@ -160,7 +160,7 @@ class RunSettings:
         method = METHODS.get(self.method)
         if not method.trainable:
             raise UsageError(f"method {self.method!r} has no trained model")
-        env = load_dataclass(EnvConfig, self.env, "env", typed=True)
+        env = EnvConfig.from_dict(self.env, typed=True)
         try:
             family, variant = parse_spec(env.scenario)
         except UsageError as err:
@@ -180,9 +180,10 @@ class RunSettings:
             EpisodeConfig, {**self.episode, "objective": env.objectives[0]}, "episode", typed=True
         )
         for key in ("steps", *FIXED_EPISODE_FIELDS):
-            if getattr(episode, key) != getattr(env, key):
+            if getattr(episode, key) != getattr(env.episode, key):
                 raise UsageError(
-                    f"episode.{key}={getattr(episode, key)!r} contradicts env.{key}={getattr(env, key)!r}"
+                    f"episode.{key}={getattr(episode, key)!r} contradicts "
+                    f"env.{key}={getattr(env.episode, key)!r}"
                 )
         load_dataclass(POMCPConfig, self.planner, "planner", typed=True)
         seed = self.experiment.get("seed", 0)
