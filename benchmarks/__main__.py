@@ -12,6 +12,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from rlpomcp import cliflags
 from rlpomcp.cli import CommandParser, add_root, run
 
 PROG = "python -m benchmarks"
@@ -28,7 +29,7 @@ class BenchParser(CommandParser):
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every benchmark command."""
     parser = BenchParser(prog=PROG, description="Benchmark figures of rlpomcp (planner, training), as JSON.")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    cliflags.verbose(parser)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=BenchParser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rlpomcp import cliflags
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.objectives import OBJECTIVE_NAMES
@@ -243,20 +244,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``approx``."""
     p = sub.add_parser("approx", help="paired episodes: approximate vs exact planning belief (CI, Wilcoxon)")
     p.add_argument("--scenario", action="append", help=f"scenario (repeatable; default {DEFAULT_SCENARIOS})")
-    p.add_argument(
-        "--world",
-        type=Path,
-        help="your own raster (.npy, GeoTIFF, netCDF grid), after the --scenario ones (alone if none)",
+    cliflags.world(
+        p, help="your own raster (.npy, GeoTIFF, netCDF grid), after the --scenario ones (alone if none)"
     )
-    p.add_argument("--mask", help="with --world: which pixels are masked, e.g. 'land:>0'")
+    cliflags.mask(p)
     p.add_argument("--objective", action="append", choices=OBJECTIVES, help="objective (repeatable; all)")
-    p.add_argument("--seeds", type=int, default=4, help="held-out seeds 0..N-1 per scenario (default 4)")
-    p.add_argument(
-        "--steps",
-        type=int,
-        default=EPISODE_DEFAULTS.steps,
-        help=f"moves per episode (default {EPISODE_DEFAULTS.steps})",
-    )
+    cliflags.seeds(p, default=4, help="held-out seeds 0..N-1 per scenario")
+    cliflags.steps(p)
     p.add_argument("--noise", action="store_true", help="also run the reseeded exact yardstick")
     p.add_argument(
         "--approx",
@@ -265,8 +259,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the approximate planning belief (default auto: the planner's default)",
     )
     p.add_argument("--exact-cache", type=Path, help="JSON-lines file of exact episodes to reuse and extend")
-    p.add_argument("--out", type=Path, help="append each paired episode to this JSON-lines file")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.out(p, help="append each paired episode to this JSON-lines file")
+    cliflags.json_output(p)
     p.set_defaults(func=cmd_approx)
 
 

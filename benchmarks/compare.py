@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rlpomcp import cliflags
 from rlpomcp.evaluation.stats import Interval, t_interval
 from rlpomcp.ipp import EpisodeConfig, run_episode
 from rlpomcp.methods import METHODS, make_policy
@@ -147,13 +148,17 @@ def compare(
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     p = argparse.ArgumentParser(prog="python -m benchmarks.compare")
-    p.add_argument("--scenario", required=True)
-    p.add_argument("--methods", default="greedy,naive-pomcp,tuned-pomcp,searched-pomcp,random")
-    p.add_argument("--objectives", default="entropy,ei,pi")
-    p.add_argument("--seeds", type=int, default=20, help="episodes 0..N-1")
+    cliflags.scenario(p, required=True)
+    cliflags.methods(
+        p,
+        default="greedy,naive-pomcp,tuned-pomcp,searched-pomcp,random",
+        help="methods, the first the reference",
+    )
+    cliflags.objectives(p, default="entropy,ei,pi")
+    cliflags.seeds(p, default=20, help="episodes 0..N-1")
     p.add_argument("--first-seed", type=int, default=0)
-    p.add_argument("--split", default="test")
-    p.add_argument("--steps", type=int, default=50)
+    cliflags.split(p)
+    cliflags.steps(p)
     p.add_argument("--json", default=None, help="also write the per-episode rewards here")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from rlpomcp import cliflags
+
 #: (label, max_points, real samples per observation).
 CASES = (
     ("ocean cap 256", 256, 205),
@@ -88,5 +90,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("gnn", help="GNN learner cost per sample-epoch vs the graph cap and belief size")
     p.add_argument("--batch", type=argtypes.bounded_int(1, 4096), default=128, help="minibatch (default 128)")
     p.add_argument("--repeats", type=argtypes.bounded_int(1, 100), default=3, help="timed passes (default 3)")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(p)
     p.set_defaults(func=_cmd)

@@ -27,6 +27,8 @@ import subprocess
 import sys
 from typing import Any
 
+from rlpomcp import cliflags
+
 
 def paper_module(method_name: str) -> Any:
     """The method's RLModule as the paper experiment builds it (full, not inference-only)."""
@@ -75,7 +77,7 @@ def count_instructions(module: Any, size: int, steps: int) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.learner_step", description=__doc__)
-    parser.add_argument("--method", default="gnn-rl-pomcp")
+    cliflags.method(parser, default="gnn-rl-pomcp")
     parser.add_argument("--size", type=int, default=128, help="minibatch size (default 128)")
     parser.add_argument("--repeats", type=int, default=5, help="timed steps, median (default 5)")
     parser.add_argument(

@@ -41,10 +41,9 @@ import resource
 import sys
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
-from rlpomcp import argtypes
+from rlpomcp import cliflags
 from rlpomcp.base import EPISODE_DEFAULTS
 from rlpomcp.methods import REFERENCE_METHOD
 
@@ -86,20 +85,16 @@ class PlannerBench:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``planner``."""
     q = sub.add_parser("planner", help="planner speed vs the reference path (gen_calls_per_s, speedup, ...)")
-    q.add_argument(
-        "--scenario", default=None, help="world to plan in, or 'all' (default ocean-ctd; none beside --world)"
-    )
-    q.add_argument(
-        "--world", type=Path, default=None, help="your own raster (.npy, GeoTIFF, netCDF): one more table row"
-    )
-    q.add_argument("--mask", default=None, help="with --world: which pixels are masked, e.g. 'land:>0'")
+    cliflags.scenario(q, help="world to plan in, or 'all' (default ocean-ctd; none beside --world)")
+    cliflags.world(q, help="your own raster (.npy, GeoTIFF, netCDF): one more table row")
+    cliflags.mask(q)
     q.add_argument(
         "--belief",
         default="auto",
         choices=("auto", "exact", "binned", "local"),
         help="planning belief (auto)",
     )
-    q.add_argument("--seed", type=argtypes.seed, default=0, help="world and belief seed (0 to 2**32 - 1)")
+    cliflags.seed(q, help="world and belief seed")
     q.add_argument(
         "--samples", type=int, default=None, help="samples in the belief (200; with 'all', 50 moves' worth)"
     )
@@ -115,7 +110,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=EPISODE_DEFAULTS.steps,
         help=f"steps of the naive-pomcp episode (default {EPISODE_DEFAULTS.steps}; 0: none)",
     )
-    q.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(q)
     q.set_defaults(func=cmd_planner)
 
 

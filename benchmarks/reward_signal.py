@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rlpomcp import cliflags
 from rlpomcp.methods import REFERENCE_METHOD
 from rlpomcp.objectives import OBJECTIVE_NAMES
 
@@ -112,15 +113,15 @@ def main(argv: list[str] | None = None) -> int:
     from rlpomcp.search.oracle import GRID
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default="ocean-ctd")
-    p.add_argument("--windows", type=int, default=20, help="training windows (balanced over deployments)")
-    p.add_argument("--steps", type=int, default=50)
+    cliflags.scenario(p, default="ocean-ctd")
+    cliflags.windows(p, default=20, help="training windows (balanced over deployments)")
+    cliflags.steps(p)
     p.add_argument("--settings", default="naive,cheap-myopic,eager-commit,wide-deep",
                    help="naive and labels of rlpomcp.search.oracle.GRID")  # fmt: skip
     p.add_argument(
         "--cache", type=Path, default=None, help="control-episode cache folder (a run's runs/.control-cache)"
     )
-    p.add_argument("--workers", type=int, default=0)
+    cliflags.workers(p, default=0)
     args = p.parse_args(argv)
     grid = {
         label: dict(zip(("rollouts", "gamma", "ttest_p", "max_depth"), v, strict=True)) for label, *v in GRID

@@ -78,7 +78,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from rlpomcp import argtypes
+from rlpomcp import argtypes, cliflags
 
 #: Planning steps of the paper's training run: 32 workers x 50 steps x 250 updates.
 PAPER_STEPS = 400_000
@@ -261,7 +261,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "train", help="env steps/s with 2 env runners on quickstart settings, projected wall time"
     )
     p.add_argument("--config", default="quickstart", help="experiment whose settings are measured")
-    p.add_argument("--method", default="gnn-rl-pomcp", help="method to measure")
+    cliflags.method(p, default="gnn-rl-pomcp", help="method to measure")
     p.add_argument(
         "--iterations",
         type=argtypes.bounded_int(1, 1000),
@@ -281,7 +281,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="env steps of the step-cost breakdown (plan, GP update, encoder, module, RLlib), 0: none "
         "(default 100)",
     )
-    p.add_argument("--json", action="store_true", help="print JSON")
+    cliflags.json_output(p)
     p.set_defaults(func=cmd_train)
 
 

@@ -63,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rlpomcp", description="Learned parameter selection for POMCP informative path planning."
     )
     parser.add_argument("--version", action="version", version=f"rlpomcp {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    cliflags.verbose(parser)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)

@@ -165,9 +165,11 @@ def method(p: Parser, *, default: str | None = None, help: str | None = None) ->
     p.add_argument("--method", default=default, help=text)
 
 
-def methods(p: Parser, *, help: str) -> None:
-    """``--methods``: a comma-separated list of methods."""
-    p.add_argument("--methods", default=None, help=help)
+def methods(p: Parser, *, help: str, default: str | None = None) -> None:
+    """``--methods``: a comma-separated list of methods (``default`` None: the command's own)."""
+    p.add_argument(
+        "--methods", default=default, help=help if default is None else f"{help} (default {default})"
+    )
 
 
 def checkpoint(p: Parser, *, repeatable: bool = False, help: str = "trained checkpoint") -> None:
@@ -221,6 +223,11 @@ def out(p: Parser, *, help: str, default: Path | None = None, required: bool = F
 def json_output(p: Parser, *, help: str = "print JSON") -> None:
     """``--json``: print the result as JSON instead of text."""
     p.add_argument("--json", action="store_true", help=help)
+
+
+def verbose(p: Parser) -> None:
+    """``-v / --verbose``: log at INFO level."""
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
 
 
 def quiet(p: Parser, *, help: str = "no progress bar") -> None:

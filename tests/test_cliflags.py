@@ -19,20 +19,8 @@ from rlpomcp.base import EPISODE_DEFAULTS, EpisodeConfig
 from rlpomcp.cli import build_parser
 
 ROOT = Path(rlpomcp.__file__).parent
-
-#: Benchmark and diagnostic modules that leave the package for a top-level ``benchmarks/``; their flags
-#: are switched to ``cliflags`` when they move, until then they are not counted.
-LAB_MODULES = frozenset(
-    {
-        "bench.py",
-        "planner/approx_eval.py",
-        "experiments/bench.py",
-        "experiments/roofline.py",
-        "experiments/step_cost.py",
-        "search/compare.py",
-        "rl/gnn_bench.py",
-    }
-)
+#: The checkout's benchmarks: their flags come from ``cliflags`` too.
+BENCHMARKS = ROOT.parent / "benchmarks"
 
 #: (module, flag) pairs whose flag shares a name with another command's but not its meaning.
 DIFFERENT_MEANINGS: dict[tuple[str, str], str] = {
@@ -40,6 +28,15 @@ DIFFERENT_MEANINGS: dict[tuple[str, str], str] = {
     ("deploy/simrobot.py", "--world"): "`sim-robot --world` is a world seed, not a raster file",
     ("data/cli.py", "--dataset"): "`data fetch --dataset` is a repeatable id to download, not one to run on",
     ("data/cli.py", "--start"): "`data fetch --start` is a first day, `deploy --start` a position",
+    ("benchmarks/approx.py", "--noise"): "a reseeded yardstick, not sensor noise",
+    ("benchmarks/learner_step.py", "--size"): "a minibatch, not a protocol size",
+    ("benchmarks/learner_step.py", "--repeats"): "timed SGD steps, not graph passes",
+    ("benchmarks/planner.py", "--depth"): "the planning depth, not a depth lattice",
+    ("benchmarks/reward_signal.py", "--cache"): "control episodes, not Slocum .cac files",
+    ("benchmarks/approx.py", "--scenario"): "`approx --scenario` is repeatable, a list of scenarios",
+    ("benchmarks/approx.py", "--objective"): "`approx --objective` is repeatable, a list of objectives",
+    ("benchmarks/compare.py", "--json"): "`benchmarks.compare --json` is a file the rewards are written to",
+    ("benchmarks/learner_step.py", "--steps"): "`learner_step --steps` counts SGD steps, not moves",
 }
 
 
@@ -58,25 +55,28 @@ def flag_definitions(source: str) -> list[tuple[str, int]]:
     return found
 
 
-def duplicate_flags(root: Path) -> list[str]:
+def duplicate_flags(root: Path, *others: Path) -> list[str]:
     """``module:line --flag`` for every definition of a shared flag outside ``cliflags``, and of any
-    other flag defined more than once, in the package under ``root``."""
+    other flag defined more than once, in the package under ``root`` and the folders ``others`` (their
+    modules named ``FOLDER/module.py``)."""
     shared = {flag for flag, _ in flag_definitions((root / "cliflags.py").read_text())}
     where: dict[str, list[str]] = defaultdict(list)
-    for path in sorted(root.rglob("*.py")):
-        module = path.relative_to(root).as_posix()
-        if module == "cliflags.py" or module in LAB_MODULES:
-            continue
-        for flag, line in flag_definitions(path.read_text()):
-            if (module, flag) not in DIFFERENT_MEANINGS:
-                where[flag].append(f"{module}:{line} {flag}")
+    folders = [(root, "")] + [(other, f"{other.name}/") for other in others]
+    for base, prefix in folders:
+        for path in sorted(base.rglob("*.py")):
+            module = prefix + path.relative_to(base).as_posix()
+            if module == "cliflags.py":
+                continue
+            for flag, line in flag_definitions(path.read_text()):
+                if (module, flag) not in DIFFERENT_MEANINGS:
+                    where[flag].append(f"{module}:{line} {flag}")
     return sorted(
         place for flag, places in where.items() if flag in shared or len(places) > 1 for place in places
     )
 
 
 def test_no_shared_flag_is_defined_outside_cliflags():
-    assert duplicate_flags(ROOT) == []
+    assert duplicate_flags(ROOT, BENCHMARKS) == []
 
 
 def test_the_scan_finds_a_planted_second_scenario_flag(tmp_path: Path):
@@ -93,7 +93,8 @@ def test_the_scan_finds_a_planted_second_scenario_flag(tmp_path: Path):
 
 def test_each_different_meaning_exception_is_still_in_the_source():
     for module, flag in DIFFERENT_MEANINGS:
-        assert flag in {f for f, _ in flag_definitions((ROOT / module).read_text())}, (module, flag)
+        path = ROOT.parent / module if module.startswith("benchmarks/") else ROOT / module
+        assert flag in {f for f, _ in flag_definitions(path.read_text())}, (module, flag)
 
 
 def test_episode_flag_help_is_the_episode_fields_description():
@@ -144,7 +145,6 @@ def _leaf(*path: str):
             ["deploy", "--area", "0,0,5,5", "--spacing", "1"],
             {"objective": "entropy", "seed": 0, "method": None},
         ),
-        (["bench", "train"], {"method": "gnn-rl-pomcp", "json": False}),
         (["data", "fetch", "--server", "x"], {"workers": 4, "dataset": None}),
         (["sim-robot"], {"seed": 0, "world": 0}),
         (["policies"], {"json": False}),
