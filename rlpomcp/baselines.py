@@ -27,6 +27,7 @@ import numpy as np
 
 from rlpomcp.base import MethodOptions
 from rlpomcp.ipp import Episode, MovePolicy
+from rlpomcp.methods import MethodSpec
 from rlpomcp.records import Decision
 from rlpomcp.world.lattice import Lattice
 
@@ -234,3 +235,20 @@ def make_random(options: MethodOptions) -> MovePolicy:
 def make_greedy(options: MethodOptions) -> MovePolicy:
     """Factory registered as ``greedy``."""
     return Greedy()
+
+
+#: The methods this module provides, registered in :data:`rlpomcp.methods.METHODS` through the
+#: ``rlpomcp.methods`` entry point.
+METHOD_SPECS: tuple[MethodSpec, ...] = (
+    MethodSpec(
+        "lawnmower",
+        "Lawnmower",
+        "baseline",
+        "rlpomcp.baselines:make_lawnmower",
+        "boustrophedon survey, as field teams run",
+    ),
+    MethodSpec("random", "Random", "baseline", "rlpomcp.baselines:make_random", "uniform random legal moves"),
+    MethodSpec(
+        "greedy", "Greedy", "baseline", "rlpomcp.baselines:make_greedy", "best one-step move by the objective"
+    ),
+)

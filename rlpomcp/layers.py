@@ -76,27 +76,6 @@ JOBS: tuple[str, ...] = (
     "module of `rlpomcp/` imports them",
 )
 
-#: ``"module:attr"`` strings that name a higher layer, each allowed here with the reason. The method
-#: registry (layer 4) holds its factories and RLModules as such paths so that listing methods imports no
-#: torch; until the packages that own them register them from above, these are the only upward references
-#: the check lets through. Cycles through them are not reported. A new upward string is a violation.
-UPWARD_REFERENCES: dict[tuple[str, str], str] = {
-    (module, ref): "the method registry names its factories and RLModules (imported when a policy is built)"
-    for module, ref in (
-        ("rlpomcp.methods", "rlpomcp.baselines:make_lawnmower"),
-        ("rlpomcp.methods", "rlpomcp.baselines:make_random"),
-        ("rlpomcp.methods", "rlpomcp.baselines:make_greedy"),
-        ("rlpomcp.methods", "rlpomcp.planner.policies:make_naive_pomcp"),
-        ("rlpomcp.methods", "rlpomcp.planner.policies:make_tuned_pomcp"),
-        ("rlpomcp.methods", "rlpomcp.search.method:make_searched_pomcp"),
-        ("rlpomcp.methods", "rlpomcp.search.method:check_params_source"),
-        ("rlpomcp.methods", "rlpomcp.rl.inference:make_learned"),
-        ("rlpomcp.methods", "rlpomcp.rl.modules.gnn:GNNModule"),
-        ("rlpomcp.methods", "rlpomcp.rl.modules.lstm:LSTMModule"),
-        ("rlpomcp.methods", "rlpomcp.rl.modules.mlp:MLPModule"),
-    )
-}
-
 #: Import cycles allowed here (their modules), each with the reason. Any other cycle is reported.
 KNOWN_CYCLES: dict[frozenset[str], str] = {
     frozenset({"rlpomcp.data.readers", "rlpomcp.data.seaexplorer", "rlpomcp.data.slocum"}): (
@@ -218,7 +197,7 @@ def _references(module: str, source: str) -> Iterator[tuple[int, str, str]]:
 
 def violations(root: Path) -> list[Violation]:
     """Every import and ``"module:attr"`` string in the package at ``root`` (the ``rlpomcp`` directory)
-    against :data:`LAYERS`; the strings of :data:`UPWARD_REFERENCES` excepted."""
+    against :data:`LAYERS`."""
     found: list[Violation] = []
     for module, source, is_package in _sources(root):
         for line, target in imports(source, module, is_package):
@@ -227,21 +206,21 @@ def violations(root: Path) -> list[Violation]:
                 found.append(Violation(module, line, target, why))
         for line, ref, target in _references(module, source):
             why = check_import(module, target)
-            if why is not None and (module, ref) not in UPWARD_REFERENCES:
+            if why is not None:
                 found.append(Violation(module, line, ref, f'a "module:attr" string: {why}'))
     return found
 
 
 def import_graph(root: Path) -> dict[str, set[str]]:
-    """Module -> the package's modules it imports or names in a ``"module:attr"`` string (those of
-    :data:`UPWARD_REFERENCES` left out). ``from pkg import name`` is an edge to ``pkg`` (its
+    """Module -> the package's modules it imports or names in a ``"module:attr"`` string.
+    ``from pkg import name`` is an edge to ``pkg`` (its
     ``__init__`` runs) unless ``pkg.name`` is a module."""
     sources = list(_sources(root))
     modules = {module for module, _, _ in sources}
     graph: dict[str, set[str]] = {module: set() for module in modules}
     for module, source, is_package in sources:
         targets = [target for _, target in imports(source, module, is_package)]
-        targets += [t for _, ref, t in _references(module, source) if (module, ref) not in UPWARD_REFERENCES]
+        targets += [t for _, _, t in _references(module, source)]
         for target in targets:
             while target not in modules and "." in target:
                 target = target.rpartition(".")[0]

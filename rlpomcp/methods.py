@@ -2,11 +2,14 @@
 
 Every reader (the CLI, experiments, evaluation, inference, deploy, search) looks methods up here: what
 the method is (``kind``), which environment, encoder and RLModule train it (the paper's Table I), and
-the ``module:attr`` path of the factory that builds its move policy. Factories are imported only when a
-policy is built, so listing methods imports no torch. A method name may carry a parameter source,
-``METHOD@SOURCE`` (only the methods of :data:`SOURCED_METHODS`: ``searched-pomcp@FILE.json`` reads that
-searched-parameters file, ``searched-pomcp@SCENARIO`` the shipped files searched on that scenario), so two
-parameter sets of one method can be evaluated side by side.
+the ``module:attr`` path of the factory that builds its move policy. The registry names no module above
+it: the packages that own methods register them from above, each through an ``rlpomcp.methods`` entry
+point (``pyproject.toml``) naming a tuple of :class:`MethodSpec` (``rlpomcp.baselines``,
+``rlpomcp.planner.methods``, ``rlpomcp.search.methods``, ``rlpomcp.rl.methods``), read on the first lookup.
+A package of your own registers its methods the same way. Factories are imported only when a policy is
+built, so listing methods imports no torch. A method with a ``source_check`` takes a parameter source,
+``METHOD@SOURCE`` (``searched-pomcp@FILE.json``, ``searched-pomcp@SCENARIO``), so two parameter sets of one
+method can be evaluated side by side.
 
 Layer 4 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
 ``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``); never a layer
@@ -20,7 +23,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from rlpomcp.base import MethodOptions, MovePolicy, PlannerParams
-from rlpomcp.errors import UsageError
+from rlpomcp.errors import RlpomcpError, UsageError
 from rlpomcp.registry import Registry
 
 __all__ = [
@@ -29,12 +32,13 @@ __all__ = [
     "MethodOptions",
     "MethodSpec",
     "REFERENCE_METHOD",
-    "SOURCED_METHODS",
+    "ENTRY_POINT_GROUP",
     "check_method",
     "classical_methods",
     "fixed_params",
     "make_policy",
     "module_class",
+    "sourced_methods",
     "split_method",
     "trainable_methods",
 ]
@@ -65,6 +69,8 @@ class MethodSpec:
         model_config: defaults of the module's ``model_config``.
         params: the fixed planner parameters a planner method starts from, which ``MethodOptions.params``
             (``simulate --params``) replaces; None for a method that takes no fixed parameters.
+        source_check: ``module:attr`` of the function that checks a ``METHOD@SOURCE`` parameter source
+            (raises on a bad one); None for a method that takes no source.
     """
 
     name: str
@@ -77,6 +83,7 @@ class MethodSpec:
     module: str | None = None
     model_config: dict[str, Any] = field(default_factory=dict)
     params: PlannerParams | None = None
+    source_check: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -102,119 +109,33 @@ class MethodSpec:
         return factory(self.name, options) if self.kind == "learned" else factory(options)
 
 
-_GNN = "rlpomcp.rl.modules.gnn:GNNModule"
-_LSTM = "rlpomcp.rl.modules.lstm:LSTMModule"
-_MLP = "rlpomcp.rl.modules.mlp:MLPModule"
-_LEARNED = "rlpomcp.rl.inference:make_learned"
-_SEQ = {"max_seq_len": 50}
-
-METHODS: Registry[MethodSpec] = Registry("method")
-for _spec in (
-    MethodSpec(
-        "lawnmower",
-        "Lawnmower",
-        "baseline",
-        "rlpomcp.baselines:make_lawnmower",
-        "boustrophedon survey, as field teams run",
-    ),
-    MethodSpec("random", "Random", "baseline", "rlpomcp.baselines:make_random", "uniform random legal moves"),
-    MethodSpec(
-        "greedy", "Greedy", "baseline", "rlpomcp.baselines:make_greedy", "best one-step move by the objective"
-    ),
-    MethodSpec(
-        REFERENCE_METHOD,
-        "Naive POMCP",
-        "planner",
-        "rlpomcp.planner.policies:make_naive_pomcp",
-        "POMCP with fixed conservative parameters + t-test",
-        # 100 rollouts (the default 5,000-rollout budget over 50 moves), a middle discount, a medium
-        # horizon, and a strict t-test (p < 0.01) so that only clearly separated moves are committed
-        params=PlannerParams(rollouts=100, gamma=0.9, ttest_p=0.01, max_depth=10),
-    ),
-    MethodSpec(
-        "tuned-pomcp",
-        "Empirically Tuned POMCP",
-        "planner",
-        "rlpomcp.planner.policies:make_tuned_pomcp",
-        "POMCP with Beta(6,1) rollout allocation, t-test 0.05, best-arm early stop",
-        # the predecessor's gamma 0.8 and t-test 0.05; its rollouts come from the Beta curve
-        params=PlannerParams(rollouts=100, gamma=0.8, ttest_p=0.05, max_depth=10),
-    ),
-    MethodSpec(
-        "searched-pomcp",
-        "Searched POMCP",
-        "planner",
-        "rlpomcp.search.method:make_searched_pomcp",
-        "POMCP with fixed parameters found by a Ray Tune search on Ocean-CTD training windows",
-    ),
-    MethodSpec(
-        "gnn-rl",
-        "GNN RL",
-        "learned",
-        _LEARNED,
-        "GNN RL: a trained GNN picks the moves, no planner (the shipped policy, or --checkpoint)",
-        "EndToEnd",
-        "graph",
-        _GNN,
-    ),
-    MethodSpec(
-        "lstm-rl",
-        "LSTM RL",
-        "learned",
-        _LEARNED,
-        "LSTM RL: a trained LSTM picks the moves, no planner (needs --checkpoint)",
-        "EndToEnd",
-        "last-sample",
-        _LSTM,
-        _SEQ,
-    ),
-    MethodSpec(
-        "metadata-rl-pomcp",
-        "Metadata RL-POMCP",
-        "learned",
-        _LEARNED,
-        "Metadata RL-POMCP: parameters from the metadata only (needs --checkpoint)",
-        "ParameterSelection",
-        "metadata",
-        _MLP,
-    ),
-    MethodSpec(
-        "fixed-length-rl-pomcp",
-        "Fixed-Length RL-POMCP",
-        "learned",
-        _LEARNED,
-        "Fixed-Length RL-POMCP: parameters from the last 10 samples (needs --checkpoint)",
-        "ParameterSelection",
-        "fixed-length",
-        _MLP,
-    ),
-    MethodSpec(
-        "gnn-rl-pomcp",
-        "GNN RL-POMCP",
-        "learned",
-        _LEARNED,
-        "GNN RL-POMCP: a trained GNN sets the planner's parameters (the shipped policy, or --checkpoint)",
-        "ParameterSelection",
-        "graph",
-        _GNN,
-    ),
-    MethodSpec(
-        "lstm-rl-pomcp",
-        "LSTM RL-POMCP",
-        "learned",
-        _LEARNED,
-        "LSTM RL-POMCP: a trained LSTM sets the planner's parameters (needs --checkpoint)",
-        "ParameterSelection",
-        "last-sample",
-        _LSTM,
-        _SEQ,
-    ),
-):
-    METHODS.register(_spec.name, _spec, _spec.help)
+#: The entry-point group the packages register their methods under.
+ENTRY_POINT_GROUP = "rlpomcp.methods"
 
 
-#: Methods whose name may end in ``@SOURCE``, and the ``module:attr`` of the function that checks a source.
-SOURCED_METHODS: dict[str, str] = {"searched-pomcp": "rlpomcp.search.method:check_params_source"}
+def _register_entry_points() -> None:
+    """Register every :class:`MethodSpec` the installed packages declare (entry point group
+    :data:`ENTRY_POINT_GROUP`): baselines, then planner methods, then learned ones, each package's in its
+    own order."""
+    from importlib.metadata import entry_points
+
+    found = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda ep: ep.name)
+    if not found:
+        raise RlpomcpError(
+            f"no methods are registered: the {ENTRY_POINT_GROUP!r} entry points of rlpomcp are missing; "
+            "install it (`make setup`, or `pip install -e .` in the checkout)"
+        )
+    specs = [spec for ep in found for spec in ep.load()]
+    for spec in sorted(specs, key=lambda spec: KINDS.index(spec.kind)):
+        METHODS.register(spec.name, spec, spec.help)
+
+
+METHODS: Registry[MethodSpec] = Registry("method", loader=_register_entry_points)
+
+
+def sourced_methods() -> list[str]:
+    """The methods whose name may end in ``@SOURCE`` (those with a ``source_check``)."""
+    return [n for n in METHODS.names() if METHODS.get(n).source_check is not None]
 
 
 def split_method(name: str) -> tuple[str, str | None]:
@@ -226,9 +147,9 @@ def split_method(name: str) -> tuple[str, str | None]:
     METHODS.get(base)
     if not sep:
         return base, None
-    if base not in SOURCED_METHODS:
+    if METHODS.get(base).source_check is None:
         raise UsageError(
-            f"method {name!r}: @SOURCE is taken only by {', '.join(SOURCED_METHODS)} "
+            f"method {name!r}: @SOURCE is taken only by {', '.join(sourced_methods())} "
             "(a searched-parameters file or a scenario)"
         )
     if not source:
@@ -241,7 +162,7 @@ def check_method(name: str) -> str:
     return the registered method."""
     base, source = split_method(name)
     if source is not None:
-        module, _, attr = SOURCED_METHODS[base].partition(":")
+        module, _, attr = str(METHODS.get(base).source_check).partition(":")
         getattr(importlib.import_module(module), attr)(source)
     return base
 

@@ -26,10 +26,17 @@ T = TypeVar("T")
 class Registry(Generic[T]):
     """A name -> object map whose lookup error lists the known names."""
 
-    def __init__(self, kind: str) -> None:
+    def __init__(self, kind: str, loader: Callable[[], None] | None = None) -> None:
         self.kind = kind
         self._entries: dict[str, T | str] = {}
         self._help: dict[str, str] = {}
+        self._loader = loader
+
+    def _load(self) -> None:
+        """Run the loader (once, before the first lookup): it registers the entries from above."""
+        if self._loader is not None:
+            loader, self._loader = self._loader, None
+            loader()
 
     def register(self, name: str, entry: T | str, help: str = "") -> None:
         """Add ``name``; ``entry`` is the object or a lazy ``"module:attribute"`` path."""
@@ -40,6 +47,7 @@ class Registry(Generic[T]):
 
     def get(self, name: str) -> T:
         """Return the entry for ``name``, importing it if it was registered lazily."""
+        self._load()
         if name not in self._entries:
             raise UsageError(f"unknown {self.kind} {name!r}; known {self.kind}s: {', '.join(self.names())}")
         entry = self._entries[name]
@@ -56,12 +64,15 @@ class Registry(Generic[T]):
 
     def names(self) -> list[str]:
         """Registered names in registration order."""
+        self._load()
         return list(self._entries)
 
     def __contains__(self, name: object) -> bool:
+        self._load()
         return name in self._entries
 
     def __iter__(self) -> Iterator[str]:
+        self._load()
         return iter(self._entries)
 
 

@@ -12,7 +12,6 @@ from rlpomcp.layers import (
     JOBS,
     KNOWN_CYCLES,
     LAYERS,
-    UPWARD_REFERENCES,
     check_import,
     cycles,
     import_graph,
@@ -150,15 +149,9 @@ def test_module_attr_strings_are_only_exact_references_of_the_package():
     ]
 
 
-def test_the_allowed_upward_strings_are_all_still_in_the_package():
-    named = {
-        (module_name(path, ROOT), ref)
-        for path in ROOT.rglob("*.py")
-        if module_name(path, ROOT) != "rlpomcp.layers"
-        for _, ref, _ in references(path.read_text())
-    }
-    assert set(UPWARD_REFERENCES) <= named, "drop the allowed strings that are gone"
-    assert all(reason for reason in UPWARD_REFERENCES.values())
+def test_the_method_registry_names_no_module_above_it():
+    refs = [ref for _, ref, _ in references((ROOT / "methods.py").read_text())]
+    assert refs == [], "the packages that own methods register them (entry points), methods.py names none"
 
 
 def test_an_in_package_import_cycle_is_caught_lazy_or_not(tmp_path):

@@ -17,18 +17,21 @@ from typing import TYPE_CHECKING
 from scipy.special import betainc
 
 from rlpomcp.base import PARAM_RANGES, Decision, MethodOptions, ParameterPolicy, PlannerParams
-from rlpomcp.methods import REFERENCE_METHOD, fixed_params
-from rlpomcp.planner.params import FixedParameters
+from rlpomcp.methods import REFERENCE_METHOD
+from rlpomcp.planner.params import NAIVE_PARAMS, TUNED_PARAMS, FixedParameters
 from rlpomcp.planner.pomcp import POMCPConfig, POMCPPlanner
 
 if TYPE_CHECKING:
     from rlpomcp.ipp import Episode
 
-#: ``naive-pomcp``'s fixed parameters, as the method registry states them (100 rollouts, gamma 0.9,
-#: t-test p < 0.01, depth 10).
-NAIVE_PARAMS = fixed_params(REFERENCE_METHOD)
-#: ``tuned-pomcp``'s fixed parameters (its rollouts come from the Beta curve), as the registry states them.
-TUNED_PARAMS = fixed_params("tuned-pomcp")
+__all__ = [
+    "NAIVE_PARAMS",
+    "TUNED_PARAMS",
+    "BetaRolloutSchedule",
+    "PlannerPolicy",
+    "make_naive_pomcp",
+    "make_tuned_pomcp",
+]
 
 
 class PlannerPolicy:
