@@ -1,22 +1,12 @@
 """Cleaning of one parsed glider table: what is dropped, and how many rows each rule dropped.
 
-The rules run in this order on a table with columns ``time, latitude, longitude, depth, <variables>``:
-
-1. **position**: a row whose time, latitude, longitude or depth is missing (NaN / NaT) or not finite
-   is dropped: a sample with no place or time cannot be put in a window.
-2. **readings**: per variable, a NaN, infinite or exactly zero reading is set to NaN (zero is the
-   fill value some glider pipelines write for "no reading"). A row is kept when at least one
-   variable is still valid, so a row with a good temperature and a missing salinity keeps its
-   temperature and carries NaN for salinity. Rows with no valid variable are dropped.
-3. **duplicates**: a row that repeats an earlier row's ``(time, latitude, longitude, depth)`` is
-   dropped (the first is kept). The key includes position and depth because ERDDAP profile datasets
-   (IOOS Glider DAC) stamp every sample of a profile with the *profile* time: a timestamp alone is
-   shared by ~100 distinct samples there, while a repeated (time, place, depth) is the same sample
-   sent twice.
-
-The kept rows are then sorted by time (stable, so a profile's samples keep their order). No kept row
-is a :class:`~rlpomcp.errors.DataError` naming the file and which rule emptied it.
-"""
+:func:`clean_table` runs three rules in order on a table with columns ``time, latitude, longitude, depth,
+<variables>``: **position** (a row with a missing or non-finite time, latitude, longitude or depth is
+dropped), **readings** (a NaN, infinite or exactly zero reading becomes NaN; a row with no valid variable
+left is dropped) and **duplicates** (a row repeating an earlier ``(time, latitude, longitude, depth)`` is
+dropped). The kept rows are sorted by time (stably). No kept row is a :class:`~rlpomcp.errors.DataError`
+naming the file and the rule that emptied it. Why each rule is what it is: docs/design/data.md
+("Cleaning")."""
 
 from __future__ import annotations
 

@@ -1,24 +1,13 @@
 """The corpus the scenarios read: the store's kept datasets, the embedded default and the split.
 
-:func:`corpus_trajectories` is the one seam between the data layer and the scenarios. It reads the
-corpus store (:func:`~rlpomcp.data.store.default_store_path`); on first use it builds the shipped real
-data into the store: the **embedded default corpus** of 21 real glider deployments
-(``rlpomcp/assets/glider/corpus/``: the readers' tables as zstd parquet, ``index.json``, and each
-deployment's PROVENANCE beside it), so a fresh clone has a corpus without a network. ``index.json`` gives
-each its ``generation`` (1: the first 13; 2: the 8 shipped next), which orders the window pools
-(:func:`corpus_order`). Only datasets the
-quality filter keeps (thresholds and the person's reject list) are returned, one at a time: a corpus of
-a thousand deployments is never all in memory.
-
-**The split** is :mod:`rlpomcp.data.split`'s: per deployment, for every variable, decided when the
-dataset lands and never moved. The shipped index pins SG542 as held out (see :data:`PINNED`).
-
-**Ingest** (:func:`ingest_paths`) never loses data silently: an id already in the store is refused
-unless ``replace`` (overwrite), ``as_id`` (land under another id) or ``append`` (merge the new rows
-into the dataset of that id, e.g. more dives of the same glider) is given; one unreadable file is
-reported and the rest land. Ids must match :data:`~rlpomcp.data.store.DATASET_ID_PATTERN`, and rows that
-another dataset already holds are refused (:func:`~rlpomcp.data.store.land_trajectory`).
-"""
+:func:`corpus_trajectories` is the one seam between the data layer and the scenarios. It reads the corpus
+store (:func:`~rlpomcp.data.store.default_store_path`), building the embedded default corpus
+(``rlpomcp/assets/glider/corpus/``) into it on first use, and yields, one at a time, the datasets the
+quality filter keeps. :func:`corpus_order` orders the window pools by each deployment's ``generation`` in
+``index.json``. The split is :mod:`rlpomcp.data.split`'s; :data:`PINNED` pins the shipped held-out
+deployments. :func:`ingest_paths` lands new files without losing data silently: an existing id is refused
+unless ``replace``, ``as_id`` or ``append`` is given, and one unreadable file is reported while the rest
+land. More: docs/design/data.md ("The corpus")."""
 
 from __future__ import annotations
 

@@ -1,27 +1,13 @@
 """Every netCDF glider layout as one reader: open, recognise the layout by content, pull the samples.
 
-Layouts recognised (by dimensions, variable names and attributes, never by folder or file name):
-
-``seaglider-ctd`` / ``seaglider-sg``
-    Seaglider basestation per-dive files; the CTD samples lie on ``ctd_data_point`` (newer basestation)
-    or ``sg_data_point`` (older). ``ctd_time`` / ``ctd_depth`` / ``ctd_pressure`` are preferred over
-    the engineering ``time`` / ``depth``.
-``og1``
-    OceanGliders OG1 trajectories (``N_MEASUREMENTS``, upper-case ``TIME, LATITUDE, LONGITUDE, DEPTH,
-    PRES, TEMP, PSAL, CNDC, CHLA``); Spray's lower-case ``n_measurements`` variant too.
-``erddap-row``
-    ERDDAP tabledap ``.nc`` replies (one flat ``row`` dimension, strings as char arrays); the per-sample
-    ``precise_time / precise_lat / precise_lon`` are preferred over the per-profile ``time`` etc.
-``ngdac``
-    IOOS NGDAC v2 profile files (``time`` dimension, ``lat`` / ``lon``, ``profile_id`` scalar).
-``timeseries``
-    pyglider / VOTO timeseries and bare timeseries files (``time`` dimension), including files without
-    attributes whose time is a MATLAB datenum.
-
-QARTOD / IOOS flags are honoured: a reading whose ``qartod_<var>_primary_flag`` or ``<VAR>_qc`` /
-``<VAR>_QC`` flag is 3 (suspect) or 4 (fail) is blanked, and the counts are reported. Units are
-normalised to ``degC, PSU, S/m, dbar, m`` (``mS cm-1`` and ``bar`` converted).
-"""
+Layouts, recognised by dimensions, variable names and attributes (never by folder or file name):
+``seaglider-ctd`` / ``seaglider-sg`` (Seaglider basestation dives on ``ctd_data_point`` or the older
+``sg_data_point``), ``og1`` (OceanGliders OG1, and Spray's lower-case variant), ``erddap-row`` (ERDDAP
+tabledap ``.nc`` replies; the per-sample ``precise_*`` coordinates preferred), ``ngdac`` (IOOS NGDAC v2
+profiles) and ``timeseries`` (pyglider / VOTO and bare timeseries, including a MATLAB datenum time).
+A reading flagged 3 (suspect) or 4 (fail) by ``qartod_<var>_primary_flag`` or ``<VAR>_qc`` / ``<VAR>_QC``
+is blanked and counted. Units are normalised to ``degC, PSU, S/m, dbar, m``. More: docs/design/data.md
+("Readers")."""
 
 from __future__ import annotations
 

@@ -1,23 +1,12 @@
 """Quality filtering of trajectories: the automated form of the paper's manual review.
 
-Three levels, every threshold in :class:`QualityConfig`:
-
-* **rows** (:func:`filter_rows`, applied when a dataset lands in the store): rows shallower than
-  ``min_depth_m`` (in air, or drifting at the surface) and rows whose salinity is below
-  ``min_salinity`` (the conductivity cell out of the water: salinity ~0, temperature of the air) are
-  dropped, with a count per rule. QARTOD-flagged readings are blanked by the readers already.
-* **a trajectory** (:func:`assess`) is kept when it is big enough (rows, duration, spatial extent). Long
-  gaps in time or distance do **not** reject it: a glider that sits at the surface for hours, or a file
-  that holds two missions, is cut into segments at every gap longer than ``max_time_gap_h`` or
-  ``max_distance_gap_km``, and no window straddles a gap (:mod:`rlpomcp.data.windows`). The verdict
-  reports the largest gaps and the number of segments.
-* **a window** is rejected when its value range is below ``min_range_<variable>`` (e.g. 0.1 C), so
-  rescaling to [0, 1] never stretches sensor noise.
-
-Every measured value and every reason for a rejection is reported in a :class:`QualityVerdict`. A
-person can overrule the filter with a reject list (one dataset id a line, ``#`` starts a comment),
-which :func:`assess` honours.
-"""
+Three levels, every threshold in :class:`QualityConfig`: :func:`filter_rows` drops rows shallower than
+``min_depth_m`` or with salinity below ``min_salinity`` when a dataset lands; :func:`assess` keeps a
+trajectory that is big enough (rows, duration, extent) and cuts it into segments at long gaps in time or
+distance instead of rejecting it; a window whose value range is below ``min_range_<variable>`` is
+rejected (:mod:`rlpomcp.data.windows`). Every measured value and every reason is in a
+:class:`QualityVerdict`; a person's reject list (one dataset id a line, ``#`` starts a comment) overrules
+the filter. Why each rule: docs/design/data.md ("Quality")."""
 
 from __future__ import annotations
 

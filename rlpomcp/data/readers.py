@@ -1,25 +1,14 @@
 """Readers for real glider files: each gives one cleaned, tidy :class:`Trajectory`.
 
-Formats, recognised by content (:func:`detect_format`), never by folder:
-
-* **netCDF** in every glider layout (:mod:`rlpomcp.data.netcdf`): Seaglider basestation dives
-  (``ctd_data_point`` and the older ``sg_data_point``), OceanGliders OG1, IOOS NGDAC profiles, ERDDAP
-  ``.nc`` replies (flat ``row``; QARTOD flags honoured), pyglider / VOTO timeseries and bare timeseries
-  with a MATLAB datenum time. Several files of one platform (dives, profiles) read as one trajectory.
-* **ERDDAP tabledap** ``.csvp`` (header ``name (units)``) and ``.csv`` (a second header row of units),
-  given as a path (``.gz`` or not), raw bytes (gzipped or not) or text (a server reply body).
-* **plain CSV** whose column names are known (``time``, ``latitude``, ``depth_m``, ``temperature_C``...)
-  or mapped with ``columns={"time": "my_time", ...}`` (``data ingest --columns``).
-* **raw glider logs**, read a deployment's files at once (:func:`read_raw`): Slocum binaries
-  ``.sbd/.tbd``, ``.dbd/.ebd``, ``.dcd/.ecd`` and DBD_ASC text (:mod:`rlpomcp.data.slocum`), SeaExplorer
-  navigation + payload logs (:mod:`rlpomcp.data.seaexplorer`). A defective file among them is skipped
-  and named in a :class:`FileProblem`, never fatal for the rest.
-
-Every reader renames variables to the canonical ``temperature, salinity, conductivity, chlorophyll``,
-turns pressure into depth with ``gsw.z_from_p`` when the file has no depth, normalises units and
-runs :func:`rlpomcp.data.clean.clean_table`. These readers are the only code that parses files.
-Any malformed input is a one-line :class:`~rlpomcp.errors.DataError` naming the file.
-"""
+Formats are recognised by content (:func:`detect_format`), never by folder: netCDF in every glider layout
+(:mod:`rlpomcp.data.netcdf`), ERDDAP tabledap ``.csvp`` / ``.csv`` (a path, bytes or a reply body, gzipped
+or not), plain CSV with known or mapped column names (``columns=``, ``data ingest --columns``), and raw
+glider logs read a deployment at a time (:func:`read_raw`: :mod:`rlpomcp.data.slocum`,
+:mod:`rlpomcp.data.seaexplorer`; a defective file is skipped and named in a :class:`FileProblem`).
+Every reader gives the canonical variables (``temperature, salinity, conductivity, chlorophyll``), depth
+from pressure (``gsw.z_from_p``) when the file has none and normalised units, and runs
+:func:`rlpomcp.data.clean.clean_table`. These readers are the only code that parses files; malformed
+input is a one-line :class:`~rlpomcp.errors.DataError` naming the file. More: docs/design/data.md."""
 
 from __future__ import annotations
 

@@ -1,23 +1,12 @@
 """SeaExplorer (Alseamar) raw logs: navigation ``*.gli.sub.N`` and payload ``*.pld1.raw.N`` (or ``.sub.N``).
 
-Both are semicolon-separated text (often gzipped), one header line, times ``DD/MM/YYYY HH:MM:SS[.fff]``
-UTC, positions NMEA ``[-]DDMM.mmm``. Recognised by content (:func:`seaexplorer_kind`: the first header
-field is ``Timestamp`` with ``NavState`` for navigation, ``PLD_REALTIMECLOCK`` for payload).
-
-**Joining.** The payload rows carry the science (``GPCTD_TEMPERATURE`` degC, ``GPCTD_CONDUCTIVITY``
-S/m, ``GPCTD_PRESSURE`` dbar; ``LEGATO_*`` likewise; chlorophyll ``FLBBCD_CHL_SCALED`` mg m-3) and the
-navigation's position copy (``NAV_LATITUDE`` / ``NAV_LONGITUDE``); the navigation rows carry the fixes
-themselves (``Lat`` / ``Lon``). Rows of every file are concatenated and sorted by time; a row repeating
-an earlier one's time (a yo written twice) is dropped.
-
-**Positions.** A SeaExplorer holds its last GPS fix in ``Lat``/``Lon`` while under water and repeats it
-after surfacing until a new fix arrives (oceglider's notes on the raw files, Kelley et al.). So a *fix*
-is a navigation row whose position differs from the row before it (and the first row); a sample's
-position is the fixes linearly interpolated in time, the convention of the IOOS Glider DAC (see
-:mod:`rlpomcp.data.slocum`). Without navigation files the payload's ``NAV_LATITUDE``/``NAV_LONGITUDE``
-are used the same way. Depth comes from the CTD pressure (``gsw.z_from_p``), else ``NAV_DEPTH``;
-salinity is derived with ``gsw.SP_from_C`` where the log has none.
-"""
+Both are semicolon-separated text (often gzipped) with one header line, recognised by content
+(:func:`seaexplorer_kind`). The payload rows carry the science (``GPCTD_*`` / ``LEGATO_*``, chlorophyll
+``FLBBCD_CHL_SCALED``); rows of every file are joined, sorted by time, and a repeated time is dropped.
+A sample's position is the GPS fixes (a navigation row whose position differs from the row before it)
+linearly interpolated in time, the IOOS Glider DAC convention; depth comes from the CTD pressure, else
+``NAV_DEPTH``; salinity is derived with ``gsw.SP_from_C`` where the log has none. Why fixes are found this
+way, and the column names: docs/design/data.md ("Raw glider logs"; oceglider's notes, Kelley et al.)."""
 
 from __future__ import annotations
 

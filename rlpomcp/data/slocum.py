@@ -1,35 +1,14 @@
 """Slocum glider files as the glider writes them: Dinkum binaries (through ``dbdreader``) and DBD_ASC text.
 
-Formats, recognised by content (:func:`slocum_kind`):
-
-* **binary** ``.sbd/.tbd`` (decimated), ``.dbd/.ebd`` (full), ``.mbd/.nbd``: start with
-  ``dbd_label: DBD(dinkum_binary_data)file``; each needs its sensor-list cache file (``<crc>.cac``),
-  looked for with :func:`find_cache_dir`;
-* **compressed binary** ``.dcd/.ecd`` (and ``.scd/.tcd``...): LZ4 blocks (a 2-byte big-endian size, then
-  the block) whose first block decompresses to that header;
-* **DBD_ASC** (``dbd2asc`` output, Rutgers' tools): ``dbd_label: DBD_ASC(dinkum_binary_data_ascii)file``,
-  ``num_ascii_tags`` header lines, then sensor names, units and byte sizes, then space-separated rows
-  (``NaN`` where a sensor was not updated). Latitude-like columns (units ``lat`` / ``lon``) are NMEA
-  ``[-]DDMM.mmmm``, converted by :func:`nmea_to_degrees`.
-
-**Joining.** Flight files (time base ``m_present_time``) give positions and, without a CTD pressure,
-depth (``m_depth``); science files (time base ``sci_m_present_time``) give ``sci_water_temp`` (degC),
-``sci_water_cond`` (S/m), ``sci_water_pressure`` (bar, times 10 to dbar) and chlorophyll
-(:data:`CHLOROPHYLL_SENSORS`, ug/l = mg m-3). One output row per science time at which a variable was
-updated; depth from the CTD pressure interpolated in time (``gsw.z_from_p``), and salinity derived with
-``gsw.SP_from_C`` from conductivity, temperature and pressure (as ``pyglider`` derives it for Slocums).
-
-**Positions.** The IOOS Glider DAC convention, as SECOORA/Rutgers' GUTILS (``interpolate_gps``) applies
-it: a sample's position is the valid GPS fixes (``m_gps_lat`` / ``m_gps_lon``; dbdreader's bogus-value
-filter, ``|lat| <= 90``, ``|lon| <= 180``) linearly interpolated in time, held at the first / last fix
-outside their span. The dead-reckoned ``m_lat`` / ``m_lon`` (which drift with the current between fixes
-and jump at each surfacing) are used only when a deployment has fewer than two fixes, and ``attrs``
-says so.
-
-**Defects** never stop the rest: a file that cannot be read (not a DBD file, no cache, truncated) or
-holds no record of a wanted sensor is skipped, and records timed more than a day before the file was
-opened or more than 30 days after (corrupt timestamps) are dropped; each is one :class:`FileProblem`.
-"""
+Formats, recognised by content (:func:`slocum_kind`): binary ``.sbd/.tbd``, ``.dbd/.ebd``, ``.mbd/.nbd``
+(each needs its sensor-list cache, found with :func:`find_cache_dir`), LZ4-compressed ``.dcd/.ecd`` (and
+``.scd/.tcd``), and DBD_ASC text from ``dbd2asc`` (NMEA coordinates converted by :func:`nmea_to_degrees`).
+Flight files give positions (and ``m_depth``), science files the CTD and chlorophyll
+(:data:`CHLOROPHYLL_SENSORS`): one row per science time, depth from the CTD pressure, salinity from
+``gsw.SP_from_C``. Positions are the valid GPS fixes linearly interpolated in time (the IOOS Glider DAC
+convention, as GUTILS' ``interpolate_gps``); dead-reckoned ``m_lat`` / ``m_lon`` only with fewer than two
+fixes. A defective file or corrupt timestamps never stop the rest: each is one :class:`FileProblem`.
+Sensor names, units and the reasons: docs/design/data.md ("Raw glider logs")."""
 
 from __future__ import annotations
 

@@ -1,26 +1,13 @@
 """The train / held-out split: decided once per deployment, never moved by adding data.
 
-**The rule** (:data:`SPLIT_RULE`). A deployment is held out when
-
-1. the shipped corpus or the person pins it (``pinned`` in the manifest's split, written when the
-   embedded corpus is built and by ``data ingest --held-out yes|no``, never rewritten by an ingest of
-   another dataset), else
-2. it overlaps a dataset already in the store in time *and* place (the same glider data under another
-   id, e.g. a file of the shipped corpus ingested again): it takes that dataset's side, so the same
-   rows can never sit on both sides, else
-3. ``sha256("rlpomcp-split-v1:" + dataset_id)``, read as a fraction in [0, 1), is below
-   :data:`HELD_OUT_FRACTION` (0.2).
-
-The decision is made once, when the dataset first lands, from its own id (and data); adding, replacing
-or removing any other dataset later never changes it. It is recorded in the manifest entry
-(``held_out``, ``held_out_why``). It holds for **every variable and every scenario** at once: no
-deployment has rows on both sides of the split for any variable, and the deployments held out for
-lake-chlorophyll are held out for ocean-ctd too.
-
-:func:`split_record` is the JSON-ready account of it (the rule, per scenario and variable the train and
-held-out dataset ids, a fingerprint) that training saves beside a checkpoint;
-:func:`check_not_trained_on` refuses a world whose deployment was on the training side of such a record.
-"""
+:data:`SPLIT_RULE`: a deployment is held out when it is pinned (by the shipped corpus, or by ``data ingest
+--held-out yes|no``), else when it overlaps a stored dataset in time and place (it takes that dataset's
+side), else when ``sha256("rlpomcp-split-v1:" + dataset_id)`` as a fraction in [0, 1) is below
+:data:`HELD_OUT_FRACTION`. The decision is made when the dataset first lands, recorded in its manifest
+entry (``held_out``, ``held_out_why``), and holds for every variable and every scenario at once.
+:func:`split_record` is the JSON-ready account that training saves beside a checkpoint;
+:func:`check_not_trained_on` refuses a world whose deployment was on that record's training side.
+More: docs/design/data.md ("The split")."""
 
 from __future__ import annotations
 

@@ -1,30 +1,12 @@
 """Windows: a trajectory cut into contiguous, non-overlapping sub-trajectories at one spatial scale.
 
-The paper's pipeline, as done here for one variable of one trajectory (rows sorted by time):
-
-1. keep the rows with a valid reading of the variable and, if ``max_depth`` is set, no deeper than it
-   (optionally only rows ``[start, stop)`` of the table, so that a train/held-out split can cut its
-   own blocks);
-2. project latitude/longitude to metres in the UTM zone of the data (``pyproj``);
-3. cut the rows into contiguous time blocks by along-track horizontal distance: block ``k`` holds the
-   samples whose distance travelled ``s`` (from the first row) satisfies
-   ``floor((s + phase) / extent) == k``. ``phase`` is drawn uniformly in ``[0, extent)`` from the seed,
-   so a seed moves every window boundary and the same seed always gives the same windows. A block's
-   straight-line horizontal size can never exceed its path length, so it fits the extent;
-4. rotate each block to its minimum-area bounding box (scipy ``ConvexHull`` + rotating calipers: the
-   best box has a side on a hull edge), long side along ``x``, origin at the box corner; keep the
-   points inside ``[0, extent] x [0, extent]`` (a guard: with step 3 it keeps every point);
-   A gap longer than ``max_time_gap_h`` or ``max_distance_gap_km`` between consecutive rows also ends
-   a block (a deployment is cut into segments at its gaps; no window straddles one);
-5. reject a block with fewer than ``min_points`` samples, a long side under ``min_span`` metres
-   (one profile has no horizontal structure to plan over) or a value range below ``min_range``
-   (rescaled to [0, 1] it would be sensor noise; the thresholds come from
-   :class:`~rlpomcp.data.quality.QualityConfig`);
-6. rescale the value to [0, 1] within the window (the original range and units are kept).
-
-Depth stays depth below the surface in metres (positive down): it is physically meaningful and the
-lattice spans the window's own depth range.
-"""
+The paper's pipeline for one variable of one trajectory: keep the valid rows (optionally only those no
+deeper than ``max_depth``, or rows ``[start, stop)``), project to UTM metres (``pyproj``), cut contiguous
+blocks by along-track distance with a seeded phase (and at long gaps), rotate each block to its
+minimum-area bounding box, reject blocks too small, too short or too flat (thresholds from
+:class:`~rlpomcp.data.quality.QualityConfig`) and rescale the value to [0, 1] within the window. Depth
+stays metres below the surface. The same seed always gives the same windows. The steps in detail:
+docs/design/data.md ("Windows")."""
 
 from __future__ import annotations
 
