@@ -1,26 +1,14 @@
 """Does a learned RL-POMCP policy use what it measured? Its parameters' dependence on the move index and on
 the observation.
 
-A policy that sets the planner's parameters from the measurements should change them when the
-measurements change; one that plays a clock sets them from the move index (the metadata's remaining
-steps) alone. Two measures, per parameter, in the parameter's action coordinate (its position in its range
-in ``[-1, 1]``, log scale for rollouts and the t-test threshold: :mod:`rlpomcp.rl.actions`):
-
-* **R² by move index**: the share of the parameter's variance over all planning decisions that the
-  per-move-index means explain (``1 - within / total`` sums of squares). 1: a schedule over the move
-  index; 0: the move index says nothing about it.
-* **Swap change**: for each decision, the policy is asked again with the observation of another episode
-  of the same environment and objective at the same move index (the next such episode in order; recurrent
-  state as it stood); the mean ``|change|`` of the parameter divided by its standard deviation over all
-  decisions. 0: the observation does not matter; at 1 or more: it matters as much as
-  everything else that moves the parameter.
-
-:func:`state_dependence` plays the episodes with the policy, recording (move index, encoded observation,
-action) at every planning step (:class:`DecisionRecorder`), then acts on the swapped observations
-(:func:`measure`). The evaluation records the decisions of a few of its own episodes as it plays them
-(no replay), and :func:`move_index_r2` gives the first measure from an evaluation's rows alone (every
-held-out episode).
-"""
+Two measures per parameter, in its action coordinate (:mod:`rlpomcp.rl.actions`): **R² by move index**
+(the share of the parameter's variance the per-move-index means explain; 1 is a schedule, 0 says the move
+index tells nothing) and **swap change** (the mean ``|change|`` when the policy is asked again with the
+observation of another episode at the same move index, over the parameter's standard deviation; 0: the
+observation does not matter). :func:`state_dependence` plays episodes recording each decision
+(:class:`DecisionRecorder`) and :func:`measure` acts on the swapped observations; :func:`move_index_r2`
+gives the first measure from an evaluation's rows alone. Definitions in full:
+docs/design/evaluation.md ("State dependence")."""
 
 from __future__ import annotations
 

@@ -1,19 +1,12 @@
 """The evaluation's figures (PNG, matplotlib's object API on the Agg canvas; no pyplot state).
 
-* ``rewards_<env>.png`` (the paper's Fig. 2-4): per objective, each method's mean cumulative reward (a
-  point) with its 95 % CI as error bars;
-* ``parameters.png`` (Fig. 5): each of the four planner parameters over the episode for every learned
-  RL-POMCP method together (median and inter-quartile band over the held-out episodes at each move), per
-  objective; and ``parameters_<method>.png``, the same for one method alone on the parameters' full
-  ranges, one per RL-POMCP method evaluated (so that methods are compared on the same axes);
-* ``curves_<env>.png`` (Fig. 6): mean cumulative reward against the move index, per objective, and below
-  it the mean map RMSE against the move (measured every few moves, :data:`~.run.RMSE_EVERY`);
-* ``paths_<env>.png``: each method's path on the environment's example episode (:func:`~.run.example_keys`)
-  over the true field, beside the final GP posterior mean and standard deviation it ended with.
-
-The PNGs are small (palette-quantised, 80 dpi) so that a report ships with its figures. :func:`all_figures`
-shows a progress bar while it draws.
-"""
+``rewards_<env>.png`` (the paper's Fig. 2-4: per objective, each method's mean cumulative reward with its
+95 % CI), ``parameters.png`` (Fig. 5: the four planner parameters over the episode for every learned
+RL-POMCP method, median and inter-quartile band) and ``parameters_<method>.png`` (one method on the
+parameters' full ranges), ``curves_<env>.png`` (Fig. 6: mean cumulative reward and map RMSE against the
+move index) and ``paths_<env>.png`` (each method's path on the example episode over the true field, beside
+the final posterior mean and standard deviation). The PNGs are palette-quantised at 80 dpi so that a
+report ships with its figures. Entry point: :func:`all_figures`."""
 
 from __future__ import annotations
 

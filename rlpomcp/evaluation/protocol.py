@@ -1,25 +1,12 @@
 """Which episodes an evaluation runs: environments, worlds, seeds and objectives, the same for every method.
 
-The paper's design: Ocean-CTD over 30 held-out trajectories (one seed each); Lake-Chlorophyll as 5 datasets
-x 3 seeds; Bay-Camera as 2 images x 3 seeds (each variant); the field trial (light-field) as its one world
-x 3 seeds. The **world** (a held-out window or raster, ``make_world(spec, world, "test")``) is separate from
-the **episode seed** (belief seeding, policy sampling): seed ``s`` of world ``w`` is ``1000 * w + s``.
-
-How the world index is read differs by family: glider families (``ocean-ctd``, ``lake-chlorophyll``) build
-held-out window ``w`` of the split's pool (distinct for ``w`` below the pool's size); ``bay-camera:srtm``
-draws one of its held-out tile windows and a start pose from ``w``; ``bay-camera:topobathy`` is one image,
-``w`` draws the start pose; ``light-field`` draws a room (light positions) and a start pose from ``w``.
-
-Every method runs exactly the list :func:`episode_keys` returns, so any two methods are paired episode by
-episode. :data:`SIZES` names the sizes: ``quick`` (tests, the quickstart), ``paper`` and ``full`` (every
-held-out glider window, more worlds and seeds elsewhere: an evaluation with the power to see a few percent).
-A size's glider worlds of :data:`ALL_WORLDS` are counted at run time from the split, so a corpus that grows
-is evaluated whole. Every size plays the protocol's 50 moves.
-
-Besides the named environments, an evaluation can run on a user's own data: ``dataset`` (an ingested
-deployment of the store; its windows are the worlds, on whichever side of the split it lies) or ``world``
-with ``mask`` (a raster, as ``simulate --world`` takes it; the world index draws the start pose).
-"""
+The **world** (a held-out window or raster, ``make_world(spec, world, "test")``) is separate from the
+**episode seed**: seed ``s`` of world ``w`` is ``1000 * w + s``. Every method runs exactly the list
+:func:`episode_keys` returns, so any two methods are paired episode by episode. :data:`SIZES` names the
+sizes (``quick``, ``paper``, ``full``); a size's glider worlds of :data:`ALL_WORLDS` are counted at run time
+from the split, so a growing corpus is evaluated whole. Besides the named environments an evaluation can
+run on an ingested ``dataset`` or on a raster ``world`` with its ``mask``. The paper's design and how each
+family reads the world index: docs/design/evaluation.md ("The protocol")."""
 
 from __future__ import annotations
 

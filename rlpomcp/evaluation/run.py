@@ -1,24 +1,14 @@
 """Run the protocol's episodes for every method, on every core, resumably.
 
-Each finished episode is appended as one JSON line to ``episodes.jsonl`` in the output folder (flushed and
-synced), so a killed evaluation resumed with the same settings runs only what is missing and never counts
-an episode twice; a line cut short by the kill is dropped. At the end the rows are written, in the
-protocol's fixed order, to ``episodes.parquet``. The settings of a run are kept in ``evaluation.json``;
-resuming into a folder that holds another evaluation is refused.
-
-Episodes run in a pool of spawned processes (``workers``; one per core by default), each limited to one
-BLAS / torch thread, each caching its worlds and policies. ``workers=1`` runs in this process.
-
-Besides the protocol's figures each row records the **deployment** its world belongs to
-(:func:`deployment_of`, the cluster the bootstrap resamples) and the **map RMSE every**
-:data:`RMSE_EVERY` **moves** (the belief's posterior mean against the truth at the free lattice poses, as
-the belief stood before the next move; the last entry is the row's final ``rmse``). It costs one
-posterior-mean prediction per entry, a few per cent of an episode's time. For each environment's example
-episode (:func:`example_keys`) the final posterior mean and standard deviation at the free poses are kept
-in ``maps/`` for the example-path figure. For the episodes of :func:`dependence_keys`, a learned RL-POMCP
-method's planning decisions (move index, encoded observation, action) are kept in ``decisions/`` for the
-state-dependence check (:mod:`rlpomcp.evaluation.dependence`).
-"""
+Each finished episode is appended (flushed and synced) as one JSON line to ``episodes.jsonl``, so a killed
+evaluation resumed with the same settings runs only what is missing and never counts an episode twice; at
+the end the rows go, in the protocol's order, to ``episodes.parquet``. The settings are kept in
+``evaluation.json`` and resuming into another evaluation's folder is refused. Episodes run in a pool of
+spawned processes (``workers``), one BLAS / torch thread each; ``workers=1`` runs in this process. Each row
+also records its world's deployment (:func:`deployment_of`) and the map RMSE every :data:`RMSE_EVERY`
+moves; ``maps/`` keeps the example episodes' final posteriors (:func:`example_keys`) and ``decisions/`` the
+learned policies' decisions for :mod:`rlpomcp.evaluation.dependence` (:func:`dependence_keys`).
+More: docs/design/evaluation.md."""
 
 from __future__ import annotations
 

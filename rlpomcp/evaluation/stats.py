@@ -1,44 +1,13 @@
 """Statistics of an evaluation: means with 95 % CIs from a bootstrap by deployment, paired differences,
 Wilcoxon tests, win rates, and a percentage that does not depend on an additive constant of the objective.
 
-**Resampling units and clusters.** Episodes on the same world are not independent, so a world's episodes
-(its seeds) are averaged first and the world is the *unit*; in a cell with one world (the field trial at
-the paper's size) each episode is a unit. Worlds cut from one deployment are not independent either (one
-glider, one day), so units are grouped into *clusters*: a world's ``deployment``
-(:func:`rlpomcp.evaluation.run.deployment_of`: the glider deployment of a window, the raster of a camera
-world, the room of a light-field world; rows without one count each world as its own cluster).
-
-**The bootstrap by deployment** (a two-stage cluster bootstrap): each of :data:`RESAMPLES` resamples draws
-as many clusters as there are, with replacement, then within each drawn cluster as many of its units as it
-has, with replacement; the statistic is recomputed on the units drawn (each unit weighted by how often it
-was drawn) and the 95 % CI is the 2.5 and 97.5 percentiles. With one cluster it is the ordinary bootstrap
-over that cluster's units (the CI is then about those deployments only, which the report's ``deployments``
-column says). The draws are numpy's with a fixed seed (:data:`BOOTSTRAP_SEED`). A cell with fewer than
-:data:`MIN_UNITS` units has no CI (NaN, printed ``n/a``).
-
-**Paired difference** of method A against baseline B: per unit, mean(A - B) over the same episodes; its
-mean, bootstrap CI, and the two-sided Wilcoxon signed-rank p-value over the units (:func:`wilcoxon_p`;
-the test treats units as independent, the CI does not). **Win rate**: the share of episodes where A > B
-(ties count one half).
-
-**Paired differences of independent pairs** (the benchmarks' paired episodes, where no pair shares a world
-with another): :func:`t_interval` (Student's t, the paired t-test's interval), :func:`percentile_bootstrap`
-(scipy's percentile bootstrap of the mean) and :func:`wilcoxon_p` with the zero differences ranked.
-
-**Normalised change** (``change %``): ``100 * mean(A - B) / mean(best - random)``, where for every episode
-``best`` is the highest cumulative reward any evaluated method reached on it and ``random`` is the
-``random`` method's. Cumulative entropy is negative and carries a log constant per sample, so the usual
-``(A - B) / |B|`` changes with that constant; differences do not, and dividing by the spread between random
-moves and the best method on the same episodes makes the figure comparable across objectives and
-environments and invariant to adding a constant to (or positively scaling) one objective's reward.
-Its CI is the same bootstrap of the ratio. The CI's **half-width** is about the smallest effect the
-evaluation could tell from zero.
-
-**Headline aggregates** average the change % over the (environment, objective) cells where both methods
-ran. Their CI resamples clusters *jointly* across the cells: the cells of one environment share their
-worlds, and environments whose worlds come from the same deployments share those (they form one stratum,
-drawn once per resample); each resample recomputes every cell's ratio and the mean over cells.
-"""
+A world's episodes are averaged into one *unit*; units are grouped into *clusters* by deployment
+(:func:`rlpomcp.evaluation.run.deployment_of`). CIs come from a two-stage cluster bootstrap
+(:data:`RESAMPLES` resamples, seed :data:`BOOTSTRAP_SEED`; below :data:`MIN_UNITS` units: NaN). Paired
+differences of method A against baseline B carry a bootstrap CI and a Wilcoxon signed-rank p-value
+(:func:`wilcoxon_p`); independent pairs use :func:`t_interval` or :func:`percentile_bootstrap`. The
+normalised change is ``100 * mean(A - B) / mean(best - random)`` per episode; headline aggregates average
+it over cells, resampling clusters jointly. Why each choice: docs/design/evaluation.md ("Statistics")."""
 
 from __future__ import annotations
 

@@ -1,24 +1,13 @@
 """The paper's Table I layout: every method (a row) against every environment x objective (a column).
 
 Each cell holds the mean cumulative reward with its 95 % CI and the paired ``change %`` against
-:data:`BASELINE` with its CI (the numbers of :mod:`rlpomcp.evaluation.stats`, as the rest of the report
-gives them). Rows follow the paper's groups (:data:`TABLE_ORDER`): the classical planners, the baselines
-without a planner, end-to-end RL, the ablations and the proposed RL-POMCP methods. A trainable method
-with no trained or shipped policy keeps its row, which says ``not trained``.
-
-Below the table stand the paper's three headline aggregates (:data:`PAPER_AGGREGATES`) beside the
-paper's values. The paper states them as "learning-based parameter selection" against "end-to-end
-learning-based approaches" (+9.53 %) and against a baseline (+3.82 %), and "expertly chosen parameters"
-against the same baseline (+0.3 %). Here the first side of the first two is the paper's *proposed*
-methods (GNN and LSTM RL-POMCP), the end-to-end side GNN RL and LSTM RL, the baseline ``naive-pomcp``
-and the expert parameters ``tuned-pomcp``. A side with several methods is their per-episode mean reward
-(a method in its own right for the statistics: as ``change %`` is linear in the method's reward, it is
-also the mean of the pairwise changes); a side is the members that were evaluated, and the aggregate
-names them, so a missing method is never silently averaged in or out.
-
-The table is written as markdown (in ``report.md``), as CSV (one line per method x cell, the long form
-a paper's plotting script reads), as JSON and as a LaTeX ``tabular``: :func:`write_table`.
-"""
+:data:`BASELINE` with its CI (:mod:`rlpomcp.evaluation.stats`). Rows follow the paper's groups
+(:data:`TABLE_ORDER`); a trainable method with no trained or shipped policy keeps its row, marked ``not
+trained``. Below the table stand the paper's three headline aggregates (:data:`PAPER_AGGREGATES`) beside
+the paper's values; a side of several methods is their per-episode mean reward, over the members that were
+evaluated, named in the aggregate. :func:`write_table` writes it as markdown (``report.md``), CSV (the long
+form), JSON and a LaTeX ``tabular``. How the aggregates map the paper's wording to methods:
+docs/design/evaluation.md ("Table I")."""
 
 from __future__ import annotations
 

@@ -1,20 +1,12 @@
 """Records that survive a killed driver: one MLflow run per trial across resumes, no iteration twice.
 
-Tune's stock loggers assume the driver lives: after a SIGKILL and ``--resume`` the MLflow callback opens a
-second run of the same name (the first stays RUNNING forever), and both MLflow and ``progress.csv`` get the
-iterations between the last checkpoint and the kill a second time. Here:
-
-* :class:`ResumableMLflowLoggerCallback` stores each trial's run id in ``<trial dir>/mlflow_run_id`` and, when
-  the trial starts again (a resume, or Tune's retry of a failed trial), continues that run; iterations the
-  run already holds are not logged again (MLflow cannot delete metric points, so the values first logged
-  for a re-run iteration stay; the tag ``rlpomcp.rerun_iterations`` lists them). :func:`close_stale_runs`
-  marks runs left RUNNING by a dead driver as KILLED before a resume; a run that is continued goes back to
-  RUNNING and ends FINISHED or FAILED.
-* :class:`LineageCSVLoggerCallback` / :class:`LineageJsonLoggerCallback` replace Tune's ``progress.csv`` and
-  ``result.json`` writers: when a trial restarts from a checkpoint at iteration k, rows after k (those of
-  the lost branch) are dropped before the re-run rows are appended, so each iteration appears once, with
-  the values of the run that continued.
-"""
+Tune's stock loggers assume the driver lives: after a SIGKILL and ``--resume`` they open a second MLflow run
+and log the iterations between the last checkpoint and the kill twice. :class:`ResumableMLflowLoggerCallback`
+keeps each trial's run id in ``<trial dir>/mlflow_run_id`` and continues that run without logging an
+iteration again (re-run ones are listed in the tag ``rlpomcp.rerun_iterations``); :func:`close_stale_runs`
+marks a dead driver's RUNNING runs KILLED before a resume. :class:`LineageCSVLoggerCallback` and
+:class:`LineageJsonLoggerCallback` replace Tune's ``progress.csv`` and ``result.json`` writers and drop the
+rows of a lost branch, so each iteration appears once. More: docs/design/experiments.md ("Resume")."""
 
 from __future__ import annotations
 

@@ -1,25 +1,13 @@
 """``rlpomcp experiment NAME``: train the Tune grid, evaluate against the baseline, log it all to MLflow.
 
-How to run: ``make experiment NAME=quickstart`` (or ``rlpomcp experiment quickstart``; ``--resume``
-continues an interrupted run, ``--summary`` prints the reward-vs-env-steps table of the trained trials).
-Results to expect for ``quickstart`` (README "What to expect"): 10 PPO updates of 200 env steps (one line
-each on stderr), then the evaluation protocol's short table (every classical method and the trained policy
-on entropy, EI and PI over held-out Ocean-CTD windows, means with 95 % CIs and the normalised change against
-naive-pomcp). So few updates do not make a good policy: the table shows the pipeline works, not the paper's
-result (``rlpomcp report NAME`` evaluates at the paper's size).
-
-Outputs, under the project root (``--root``, the current directory by default):
-
-* ``runs/<name>/`` -- the Tune experiment: one directory per trial with ``checkpoint_000000`` ... (each an
-  RLlib algorithm checkpoint; the policy's module is ``learner_group/learner/rl_module/default_policy``);
-* ``runs/<name>/eval/`` -- the evaluation of this run's checkpoints (:mod:`rlpomcp.evaluation`):
-  ``episodes.parquet``, ``report.md`` and its figures. Running the experiment again trains new trials and
-  replaces it, saying so (:func:`replace_stale_evaluation`); ``--resume`` continues it;
-* ``mlruns/mlflow.db`` -- the MLflow SQLite store (or ``MLFLOW_TRACKING_URI``; :mod:`rlpomcp.tracking`):
-  experiment ``rlpomcp/<name>``, one run per trial with its PPO / RLModule / episode settings as
-  parameters, per-iteration metrics, its last checkpoint (artifact ``checkpoint/``, tag ``checkpoint``) and
-  ``eval/…`` metrics, plus one evaluation run holding the report and figures.
-"""
+Run with ``make experiment NAME=quickstart`` or ``rlpomcp experiment quickstart`` (``--resume`` continues an
+interrupted run, ``--summary`` prints the reward-vs-env-steps table of the trained trials). Outputs, under
+the project root (``--root``): ``runs/<name>/`` (the Tune experiment, one folder per trial with its RLlib
+checkpoints), ``runs/<name>/eval/`` (the evaluation of this run's checkpoints: ``episodes.parquet``,
+``report.md`` and figures; replaced, saying so, when the experiment runs again:
+:func:`replace_stale_evaluation`) and the MLflow store (:mod:`rlpomcp.tracking`: experiment
+``rlpomcp/<name>``, one run per trial plus one evaluation run). What ``quickstart`` shows, and the layout in
+full: README ("What to expect") and docs/design/experiments.md ("Outputs")."""
 
 from __future__ import annotations
 

@@ -1,24 +1,12 @@
 """Where an experiment's durable results live: Tune's ``storage_path`` and everything written beside it.
 
-One setting, the *storage root*, decides where checkpoints, Tune's experiment state, evaluation rows and the
-report go. It is the first of:
-
-1. ``--storage`` on ``rlpomcp experiment`` (one command's choice);
-2. the environment variable ``RLPOMCP_STORAGE`` (the deployment's choice: a cluster's runtime env, the
-   submitting user's shell; it beats the YAML because the experiment file is shared and checked in);
-3. ``run.storage`` in the experiment YAML;
-4. ``<root>/runs`` (the project root, the current directory by default).
-
-The root is a local or shared-filesystem folder (a relative one is taken under the project root) or a
-``pyarrow.fs`` URI (``s3://bucket/prefix``, ``gs://bucket/prefix``, ``file:///abs/path``). An experiment
-``NAME`` lives at ``<root>/NAME`` (:func:`experiment_uri`); its evaluation under ``<root>/NAME/eval/``
-(:func:`eval_uri`). Every node of a cluster must reach the root: a shared filesystem mounted at the same path
-everywhere, or an object store.
-
-Evaluation code writes its rows and report with :func:`write_bytes` / :func:`upload_dir` and reads them
-back with :func:`read_bytes`; a checkpoint in a remote root is copied to a local folder with
-:func:`local_copy` before an RLModule is loaded from it (a local root needs no copy).
-"""
+The *storage root* is the first of ``--storage`` on ``rlpomcp experiment``, ``RLPOMCP_STORAGE`` (it beats
+the YAML, which is shared and checked in), ``run.storage`` in the experiment YAML, and ``<root>/runs``. It
+is a local or shared-filesystem folder (relative: under the project root) or a ``pyarrow.fs`` URI
+(``s3://``, ``gs://``, ``file://``) that every node of a cluster can reach. Experiment ``NAME`` lives at
+:func:`experiment_uri`, its evaluation at :func:`eval_uri`. Evaluation code writes with :func:`write_bytes`
+/ :func:`upload_dir` and reads with :func:`read_bytes`; :func:`local_copy` copies a remote checkpoint to a
+local folder before an RLModule is loaded from it."""
 
 from __future__ import annotations
 

@@ -1,22 +1,12 @@
 """PPO on the new API stack, run by Ray Tune over a grid of methods x seeds, logged to MLflow.
 
-One Tune grid covers the whole experiment: the grid value is each trial's ``env_config`` (which names
-its Table I method); the env name and the RLModule spec are derived from it with ``tune.sample_from``,
-so methods with different environments and modules share one Tuner, one experiment directory and one
-MLflow experiment. Checkpoints every ``run.checkpoint_every`` updates and at the end; ``resume=True``
-continues an interrupted experiment from its directory; failed env runners are restarted by RLlib and a
-failed trial is retried ``run.max_failures`` times by Tune.
-
-Learner threads: torch's intra-op threads in a trial's learner are the CPUs the trial reserves for its main
-process (``num_cpus_for_main_process``) plus, when sampling and learning alternate (the default), its env
-runners' CPUs, which sit idle while it updates; with ``scale.overlap_sampling`` the runners sample beside the
-learner, so it keeps to its own CPUs. Capped at the machine's CPUs; ``RLPOMCP_LEARNER_THREADS`` overrides it
-(``0``: keep Ray's setting); ``python -m benchmarks train --config paper`` measures the learner at each
-setting (docs/design/training-speed.md).
-
-Overlapped sampling (``scale.overlap_sampling``, :class:`SettingsPPO`): the env runners sample the next
-train batch while the learner updates on the current one, instead of RLlib PPO's sample-then-learn.
-"""
+One Tune grid covers the experiment: the grid value is each trial's ``env_config`` (naming its Table I
+method), from which ``tune.sample_from`` derives the env name and the RLModule spec, so methods with
+different environments and modules share one Tuner, experiment folder and MLflow experiment. Checkpoints
+every ``run.checkpoint_every`` updates and at the end; ``resume=True`` continues an interrupted experiment;
+RLlib restarts failed env runners and Tune retries a failed trial ``run.max_failures`` times. The learner's
+torch threads and overlapped sampling (:class:`SettingsPPO`, ``scale.overlap_sampling``;
+``RLPOMCP_LEARNER_THREADS`` overrides the thread count): docs/design/training-speed.md."""
 
 from __future__ import annotations
 
@@ -153,21 +143,11 @@ class SettingsPPO(PPO):
     evaluation, inference and deployment rebuild the episodes and the planner it was trained with; and,
     with ``config.overlap_sampling``, sampling overlapped with learning.
 
-    Overlapped sampling: each ``training_step`` takes the train batch requested in the previous one (the
-    first step, and the first after a restore or an env runner restart, sample synchronously as PPO does,
-    after making sure the runners hold the learner's weights), sends the learner's current weights and the
-    merged connector states to the env runners, requests the next batch asynchronously (per runner the
-    same number of ``sample()`` rounds as PPO's synchronous loop, so the same ``train_batch_size`` env
-    steps), and only then runs the learner update, so the runners sample while the learner learns.
-
-    The price is a one-update policy lag: update n learns on episodes sampled with the weights of update
-    n-2, while it starts from those of n-1. PPO's clip still bounds it: the ratio is taken against the
-    behaviour policy's logp recorded at sampling (the batch's ``action_logp``), so each update stays
-    within the clip of the policy that collected the data (at the start of an update the ratio is not 1,
-    and more samples may be clipped); the value targets (GAE) are computed by the learner with its
-    current value function, as in PPO. Metrics keep PPO's keys and timers (``env_runner_sampling_timer``
-    is the time spent waiting for the batch, ``learner_update_timer`` the update), so callbacks, MLflow,
-    checkpoints and ``--resume`` work unchanged. With the flag off, ``training_step`` is PPO's own.
+    Overlapped sampling: each ``training_step`` takes the batch requested in the previous one (the first
+    step, and the first after a restore or an env runner restart, sample synchronously), sends the
+    learner's weights and connector states to the env runners, requests the next batch asynchronously and
+    only then updates, at the price of a one-update policy lag. Metrics keep PPO's keys and timers. With the
+    flag off, ``training_step`` is PPO's own. How the lag is bounded: docs/design/training-speed.md.
     """
 
     _overlap_pending: bool = False
