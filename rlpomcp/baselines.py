@@ -1,23 +1,15 @@
 """Baselines that need no planner: the lawnmower survey, uniform random moves, one-step greedy.
 
-* ``lawnmower`` is the boustrophedon survey field teams run: parallel legs along the workspace's
-  longer horizontal axis, turning at the mask's edge, as many legs as fit the move budget (a team sets
-  its line spacing from its endurance), each down the middle of an equal strip of the workspace. In
-  3-D the robot undulates in depth while it runs the legs (a yo-yo between the shallowest and deepest
-  layer). The survey is a
-  list of waypoints; the robot goes to each by a shortest path of legal moves (breadth-first search),
-  so a leg broken by the mask is resumed on its far side and unreachable or already-visited waypoints
-  are skipped. When the survey is done, the next pass doubles the line density and flies only the
-  new in-fill lines (visited poses are skipped); once every line is flown it starts afresh.
-* ``random`` draws a uniform legal move from ``episode.rng``.
-* ``greedy`` takes the legal move whose sensed locations score best by the objective under the
-  current belief, with the GP mean in place of the true value (it never reads the truth); ties are
-  broken uniformly from ``episode.rng``.
+* ``lawnmower``: the boustrophedon survey field teams run, parallel legs along the workspace's longer
+  horizontal axis (a yo-yo in depth in 3-D), as many as fit the move budget; each waypoint is reached by a
+  breadth-first shortest path of legal moves, so a leg broken by the mask resumes on its far side. When the
+  survey is done, the next pass doubles the line density and flies only the new in-fill lines.
+* ``random``: a uniform legal move from ``episode.rng``.
+* ``greedy``: the legal move whose sensed locations score best by the objective under the current belief,
+  with the GP mean in place of the true value (it never reads the truth); ties broken from ``episode.rng``.
 
-Layer 10 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
-``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``, ``objectives``, ``base``, ``records``,
-``methods``, ``data``, ``world``, ``belief``, ``scenarios``, ``ipp``, ``plot``); never a layer above.
-"""
+Layer 10 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below; never a layer
+above."""
 
 from __future__ import annotations
 

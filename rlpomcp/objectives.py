@@ -1,19 +1,14 @@
 """The three IPP objectives of the paper, summed over the locations a move senses.
 
-With ``I = mu(x) - max mu(X#)`` (``X#`` the locations sampled so far) and ``Z = I / sigma``:
+With ``I = mu(x) - max mu(X#)`` (``X#`` the locations sampled so far) and ``Z = I / sigma``: entropy
+``0.5 * log(2 pi e sigma^2)``, probability of improvement (``pi``) ``Phi(Z)`` and expected improvement
+(``ei``) ``I Phi(Z) + sigma phi(Z)``. The paper writes ``Z = I / sigma^2`` (``zscore="paper"``); the
+textbook ``I / sigma`` (``zscore="textbook"``) is the default. During planning ``mu(x)`` is the GP mean;
+for the environment reward it is the true value at the sample, while ``sigma`` and ``max mu(X#)`` come
+from the belief before the sample is added.
 
-* entropy: ``0.5 * log(2 pi e sigma^2)``
-* probability of improvement (``pi``): ``Phi(Z)``
-* expected improvement (``ei``): ``I Phi(Z) + sigma phi(Z)``
-
-The paper writes ``Z = I / sigma^2``; it is available as ``zscore="paper"``. The textbook ``I / sigma``
-(``zscore="textbook"``) is the default. During planning ``mu(x)`` is the GP mean; for the environment
-reward it is the true value at the sample (the reward is what the robot really found), while ``sigma``
-and ``max mu(X#)`` come from the belief before the sample is added.
-
-Layer 2 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
-``errors``, ``layers``, ``registry``, ``argtypes``, ``tracking``); never a layer above.
-"""
+Layer 2 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below; never a layer
+above."""
 
 from __future__ import annotations
 

@@ -110,7 +110,7 @@ class EvalEpisode(NamedTuple):
         checkpoint: the checkpoint evaluated ("" for classical methods).
         deployment: the cluster the world belongs to, the unit the evaluation's bootstrap resamples: the
             glider deployment a window was cut from, the raster a camera world was cut from, the room of a
-            light-field world ("" in rows written before it was recorded: each world is then its own).
+            light-field world ("": each world is then its own).
         rmse_moves: move indices at which the map RMSE was measured (every few moves and the last).
         rmse_curve: the map RMSE after those moves, over the free lattice poses. Same length as
             ``rmse_moves``; empty without ground truth.

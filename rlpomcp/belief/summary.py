@@ -1,26 +1,14 @@
 """A binned GP belief for planning only: each cell's samples become one averaged pseudo-observation.
 
-Why: a camera move senses a whole footprint (25 pixels on ``bay-camera:srtm``), so after 50 moves the
-exact belief holds ~1,250 samples and every simulated move is a rank-25 update against it; the planner
-then runs ~1,000 generator calls/s instead of the ~100,000 of the ocean worlds. The pixels of one
-footprint lie within about one kernel lengthscale of each other and are nearly redundant, so the
-planner can reason about cells instead of pixels:
-
-* the samples are binned on a grid of ``cell`` metres per axis centred on the lattice poses (the
-  planner uses a third of the lattice spacing: 9 bins per camera footprint, whose pixels then count
-  9-fold less);
-* a bin of ``c`` samples becomes one pseudo-observation at the samples' centroid ``x_b`` with the
-  samples' mean value and the noise variance ``noise / c + delta_b``, where
-  ``delta_b = Var(mean_i f(x_i) - f(x_b))`` under the prior (:func:`aggregation_variance`): the error
-  of standing the cell's average in for the field at its centroid;
-* the GP over the pseudo-observations (heteroscedastic noise) is what the planner reads; it is rebuilt
-  from the exact belief at every plan (``O(n)`` binning plus a Cholesky of the bin count), never
-  replaces it, and the episode keeps scoring and updating the exact belief.
-
-The same binning summarises the planner's simulated moves (see :mod:`rlpomcp.planner.rows`): a
-simulated camera move is conditioned on its whole footprint's cell (a rank-1 update) and scored at its
-sub-cells, each weighted by its pixel count.
-"""
+A camera move senses a whole footprint of nearly redundant pixels, so an exact fantasy is a rank-25 update
+against a belief of about a thousand samples. :class:`BinnedBelief` bins the samples on a grid of ``cell``
+metres centred on the lattice poses; a bin of ``c`` samples becomes one pseudo-observation at their
+centroid with their mean value and noise ``noise / c + delta_b``, where ``delta_b``
+(:func:`aggregation_variance`) is the prior variance of standing the cell's average in for the field at its
+centroid. It is rebuilt from the exact belief at every plan and never replaces it: the episode scores and
+updates the exact belief. The same binning summarises the planner's simulated moves
+(:mod:`rlpomcp.planner.rows`). When it is chosen and what it costs: docs/design/planner.md ("Planning
+beliefs")."""
 
 from __future__ import annotations
 

@@ -1,31 +1,14 @@
 """Deployment on a real robot: the user gives the area, the number of measurements and the objective.
 
-The robot is reached through a :class:`RobotLink`. The deployment world's field *is* the robot: sensing
-a location asks the robot to go there and measure, so the one episode loop (:mod:`rlpomcp.ipp`) runs
-unchanged, and the reward is computed with the values the robot measured, exactly as in simulation.
-
-The JSON-lines protocol of :class:`JsonLinesLink` (one JSON object a line):
-
-* rlpomcp -> robot: ``{"type": "measure", "locations": [[x, y], ...]}`` -- visit the locations in order
-  (metres in the area's frame; ``[x, y, depth]`` in 3-D) and measure at each;
-* robot -> rlpomcp: ``{"values": [v, ...]}`` -- one value per location, in the same order, each a JSON
-  number (not a bool, not a string), finite, and inside ``--value-range LO,HI`` when one is given (else
-  within :data:`~rlpomcp.deploy.PHYSICAL_BOUND` in magnitude, beyond any sensor's reading in SI units);
-  anything else is a bad reply. With ``--reply-timeout S``, a reply that does not come within ``S``
-  seconds is one too;
-* rlpomcp -> robot, once at the end: ``{"type": "done", ...summary}`` (exit status 0);
-* or instead, if anything goes wrong once the robot has been sent a request (a bad reply, the link
-  closing, an internal error), ``{"type": "abort", "reason": "..."}`` as the last line, so the robot can
-  stop safely; rlpomcp then exits non-zero (2 for a bad reply, 1 for an internal error) with one
-  ``rlpomcp: error: ...`` line on stderr. A robot must treat end-of-stream without ``done`` as an abort.
-
-The first requests are the few random seed samples that the belief starts from (as in simulation);
-then one request per move.
-
-Safety: every requested location lies inside the area, exactly as floats: locations are rounded to
-:data:`DECIMALS` decimals and *then* clipped to ``[x0, x1] x [y0, y1]`` (``[z0, z1]`` in depth) in the
-robot's own frame, so neither lattice arithmetic nor rounding can send the robot out of its area.
-"""
+The robot is reached through a :class:`RobotLink`. The deployment world's field *is* the robot: sensing a
+location asks the robot to go there and measure, so the one episode loop (:mod:`rlpomcp.ipp`) runs
+unchanged and the reward is computed from the values the robot measured. :class:`JsonLinesLink` speaks
+one JSON object a line: ``{"type": "measure", "locations": [...]}`` out, ``{"values": [...]}`` back (one
+finite number per location, inside ``--value-range`` or :data:`~rlpomcp.deploy.PHYSICAL_BOUND`, within
+``--reply-timeout``), then ``{"type": "done", ...}``, or ``{"type": "abort", "reason": ...}`` as the last
+line when anything goes wrong (exit 2 for a bad reply, 1 for an internal error). Every requested location
+is rounded to :data:`DECIMALS` decimals and then clipped to the area, so the robot never leaves it. The
+protocol in full: docs/design/deployment.md."""
 
 from __future__ import annotations
 

@@ -1,25 +1,13 @@
 """Compiled inner loop of the POMCP planner (numba): cached kernel rows, fantasy updates, the tree search.
 
-Why compiled: one plan is up to 300 simulations x 15 generator calls, each a GP update; in Python the
-interpreter alone costs more than the arithmetic (``python -m benchmarks planner`` measures the compiled path
-against the pure-Python reference, :mod:`rlpomcp.planner.reference`). numba keeps the whole simulation
-loop in machine code.
-
-The GP work per generator call is a small update against cached rows, never a factorisation:
-
-* every sensed location ``u`` the planner touches gets a cached row ``v_u = L^-1 k(X, u)`` (``L`` the
-  belief's Cholesky factor). Rows are extended lazily when the belief grows (its old rows never change),
-  so a row costs ``O(n)`` per new sample instead of ``O(n^2)``;
-* from them, ``mu(u) = m + v_u . beta`` and the posterior covariance ``k_D(u, u') = k(u, u') - v_u . v_u'``;
-* inside a simulation the fantasised points ``F`` get their own Cholesky factor ``L_F`` of
-  ``k_D(F, F) + noise I``; a move's ``k`` new points need ``W = L_F^-1 k_D(F, U)`` (``O(k m n)``), their
-  variance ``k_D(U, U) - W^T W``, and ``L_F`` is extended by ``k`` rows. Undo is resetting ``m`` to 0.
-
-The seam with Python is a handful of NamedTuples (:class:`SearchSettings`, :class:`GPArrays`,
-:class:`RowArrays`, :class:`EdgeArrays`, :class:`PixelArrays`, :class:`TreeArrays`, :class:`PathArrays`):
-numba compiles them to plain tuples, so reading a field by name costs nothing, and no caller has to know
-which position holds which array.
-"""
+One plan is up to 300 simulations x 15 generator calls, each a GP update; numba keeps the
+whole simulation loop in machine code (checked against the pure-Python reference,
+:mod:`rlpomcp.planner.reference`; ``python -m benchmarks planner`` measures both). A generator call is a
+small update against cached rows ``v_u = L^-1 k(X, u)``, extended lazily as the belief grows, never a
+factorisation; fantasised points get their own Cholesky factor, extended per move and reset to undo. The
+seam with Python is a handful of NamedTuples (:class:`SearchSettings`, :class:`GPArrays`,
+:class:`RowArrays`, :class:`EdgeArrays`, :class:`PixelArrays`, :class:`TreeArrays`, :class:`PathArrays`)
+that numba compiles to plain tuples. The algebra: docs/design/planner.md ("The compiled generator")."""
 
 from __future__ import annotations
 

@@ -1,28 +1,14 @@
 """A local planning belief for camera worlds whose lengthscale is at most about one footprint.
 
 At such lengthscales (``bay-camera:srtm``) the binned belief (:mod:`rlpomcp.belief.summary`) averages away
-the pixel-scale structure EI and PI look for (``docs/design/planner.md``), so this belief keeps the real data
-exact and makes the fantasies local:
-
-* **cells**: the point sets the edges sense (a camera edge senses the footprint at its destination, so
-  a cell is a pose's footprint); :class:`CellTable` maps each edge to its cell and finds each cell's
-  four neighbours (one spacing away along x and y);
-* **real data**: each cell's posterior mean is the full GP's (``k(X, x) . alpha`` over every sample);
-  its covariance, jointly with the :data:`STRIP_POINTS` points of each neighbour nearest to it, is a GP
-  on the samples within :data:`LOCAL_RADIUS` lengthscales of the cell (samples at one location merged
-  into one observation of ``noise / count``, which is exact). Beyond four lengthscales the prior
-  correlation is 3e-4 and nearer samples screen farther ones: the variances agree with the full GP's
-  (tested to 0.3 %). A cell is recomputed only when a sample lands within :data:`SIG_RADIUS`
-  lengthscales of it (or the kernel is refit), so a plan recomputes a few cells, not ``O(n^2)`` rows;
-* **fantasies**: a simulated move conditions its own cell (``j`` earlier fantasies of it are ``j``
-  noisy looks at all its points, exact for the cell) and reaches the cell's neighbours through their
-  strips; the variance of a cell's points for each (self count, neighbour mask) is computed once per
-  cell version, lazily, in the search (:func:`rlpomcp.planner._kernels.local_variance`). Fantasies of
-  cells farther away are neglected. Rewards are scored at every pixel with the exact incumbent rule.
-
-The local belief serves mean observations only (the default): with drawn observations a fantasy also
-moves the means of the neighbouring cells.
-"""
+the pixel-scale structure EI and PI look for, so :class:`LocalBelief` keeps the real data exact and makes
+the fantasies local. A *cell* is a pose's footprint (:class:`CellTable` maps each edge to its cell and its
+four neighbours); a cell's mean is the full GP's, its covariance a GP on the samples within
+:data:`LOCAL_RADIUS` lengthscales, recomputed only when a sample lands within :data:`SIG_RADIUS`
+lengthscales. A simulated move conditions its own cell exactly and reaches its neighbours through their
+:data:`STRIP_POINTS` nearest points (:func:`rlpomcp.planner._kernels.local_variance`); farther fantasies
+are neglected. Mean observations only. Why this is accurate enough: docs/design/planner.md ("The local
+belief")."""
 
 from __future__ import annotations
 

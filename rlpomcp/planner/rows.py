@@ -79,14 +79,11 @@ _PAD_NOISE = 1e6
 class SummaryTable:
     """An :class:`EdgeTable` whose locations are cells: each edge senses ``q`` cell centroids.
 
-    ``table.loc_xyz`` holds the centroids; an edge whose points fall in fewer than ``q`` cells (only
-    possible for a sensor that is not translation invariant) is padded with one extra location of
-    weight 0 and a noise of ``1e6`` signal variances, which simulates nothing.
-
-    The planner scores a move at the centroids of its sub-cells (each weighted by its point count: a
-    3 x 3 quadrature of a camera footprint) and conditions on its cells (see
-    :func:`rlpomcp.planner._kernels.generate_binned`), so ``table.loc_xyz`` holds the ``U_c`` cell
-    centroids followed by the sub-cell centroids.
+    ``table.loc_xyz`` holds the ``U_c`` cell centroids (a move conditions on its cells, see
+    :func:`rlpomcp.planner._kernels.generate_binned`) followed by the sub-cell centroids it is scored at.
+    An edge whose points fall in fewer than ``q`` cells (a sensor that is not translation invariant) is
+    padded with one location of weight 0 and a
+    noise of ``1e6`` signal variances, which simulates nothing.
 
     Attributes:
         table: the cell-level edge table. ``edge_loc`` ``(P * A, q)``, ``loc_xyz`` ``(U_c + U_s, d)``.
