@@ -82,8 +82,7 @@ class SummaryTable:
     ``table.loc_xyz`` holds the ``U_c`` cell centroids (a move conditions on its cells, see
     :func:`rlpomcp.planner._kernels.generate_binned`) followed by the sub-cell centroids it is scored at.
     An edge whose points fall in fewer than ``q`` cells (a sensor that is not translation invariant) is
-    padded with one location of weight 0 and a
-    noise of ``1e6`` signal variances, which simulates nothing.
+    padded with one location of weight 0 and a noise of ``1e6`` signal variances, which simulates nothing.
 
     Attributes:
         table: the cell-level edge table. ``edge_loc`` ``(P * A, q)``, ``loc_xyz`` ``(U_c + U_s, d)``.
