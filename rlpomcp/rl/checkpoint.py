@@ -1,22 +1,13 @@
 """Checkpoints that are data, not code: a trained RLModule as JSON settings plus ``safetensors`` weights.
 
-An RLlib module checkpoint is two pickles (``class_and_ctor_args.pkl``, ``module_state.pkl``), and
-unpickling a file runs whatever code it names: loading a checkpoint someone shared would hand them the
-account that loads it. rlpomcp therefore reads a policy from three files in one folder, none of which can
-execute anything when read:
-
-* ``rlpomcp_settings.json`` (:mod:`rlpomcp.rl.settings`): the method and the episodes it was trained on;
-* :data:`MODULE_FILE`: the module's ``model_config`` and the sha256 of the weights (:class:`ModuleFile`);
-* :data:`WEIGHTS_FILE`: the module's tensors in the ``safetensors`` format (a JSON header and raw bytes).
-
-The loader (:func:`load_safe_module`) builds the RLModule from those alone: the class from the method
-registry (:data:`rlpomcp.methods.METHODS`, never a class named by the file), the observation and action
-spaces from the method's environment and encoder and the settings (:func:`module_spaces`), then loads the
-weights strictly (every tensor present, no extra one, same shapes). Training writes the three files into
-every algorithm checkpoint (:meth:`rlpomcp.experiments.train.SettingsPPO.save_checkpoint`); the shipped
-policies are in this form. An RLlib pickle checkpoint is read only by :func:`convert_pickle_checkpoint`
-(``rlpomcp policies convert DIR --trust-pickle``), which writes the safe files beside it once.
-"""
+Unpickling runs whatever code the file names, so an RLlib pickle checkpoint someone shared would run as the
+account that loads it. rlpomcp reads a policy from three files that execute nothing when read:
+``rlpomcp_settings.json`` (:mod:`rlpomcp.rl.settings`), :data:`MODULE_FILE` (the ``model_config`` and the
+weights' sha256, :class:`ModuleFile`) and :data:`WEIGHTS_FILE` (``safetensors``). :func:`load_safe_module`
+builds the RLModule from those alone (the class from :data:`rlpomcp.methods.METHODS`, the spaces from
+:func:`module_spaces`) and loads the weights strictly. Training writes the three files into every
+checkpoint (:meth:`rlpomcp.experiments.train.SettingsPPO.save_checkpoint`); a pickle checkpoint is read
+only by :func:`convert_pickle_checkpoint` (``rlpomcp policies convert DIR --trust-pickle``)."""
 
 from __future__ import annotations
 

@@ -2,18 +2,11 @@
 (world, objective, seed), computed once and cached in memory and on disk.
 
 The paired-control reward (:func:`rlpomcp.rl.reward.paired_reward`) scores each RL step against what the
-control earned over the same move indices, so that an episode's return is the learned episode's objective
-gain over the control's -- the evaluation's paired difference -- instead of a figure dominated by which
-window and objective the episode drew. A control episode depends only on its :class:`ControlSpec` and its
-:class:`ControlKey` (same seed, same episode), so it is computed once per key: :class:`ControlCache` keeps
-them in memory and appends each new one to its own process's file in the cache directory, where every
-later run with the same spec (another seed, a resumed trial, another env runner) finds it.
-
-The per-objective **scale** of the reward is the mean of ``control - random`` over (at most
-:data:`SCALE_EPISODES` per objective of) the training pool, so a return of ``+1`` means "one percent of the
-control's own gain over random moves"; the entries of those keys also hold the ``random`` method's return
-on the same key.
-"""
+control earned over the same move indices. A control episode depends only on its :class:`ControlSpec` and
+:class:`ControlKey`, so :class:`ControlCache` computes it once, keeps it in memory and appends it to its
+process's file in the cache folder, where every later run with the same spec finds it. The per-objective
+scale is the mean of ``control - random`` over at most :data:`SCALE_EPISODES` keys per objective of the
+training pool. Why: docs/design/learning.md ("The reward")."""
 
 from __future__ import annotations
 

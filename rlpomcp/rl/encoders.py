@@ -1,26 +1,14 @@
 """Observation encoders: what the learned model sees of an episode, each as a fixed gymnasium space.
 
-Every encoder returns a ``gymnasium.spaces.Dict`` observation with a ``meta`` entry: the paper's metadata
-scaled to order one -- remaining rollouts / 1,000, remaining rollout fraction, remaining IPP iterations / 50,
-remaining iteration fraction, one-hot objective (3) -- seven floats in all.
-
-Samples are rows ``[x, y, z, value]``: the position in lattice cells from the lattice origin divided by
-:data:`POS_SCALE` (``z = 0`` in 2-D worlds) and the sensed value (about [0, 1]).
-
-* ``metadata``: ``meta`` only.
-* ``fixed-length``: ``meta`` and ``recent``: the last 10 samples, newest last, with a validity column
-  (``(10, 5)``; rows before the first sample are zero).
-* ``graph``: ``points`` ``(max_points, 4)``, ``mask`` ``(max_points,)`` (1 for a real sample) and
-  ``meta``. The default :data:`GRAPH_MAX_POINTS` = 1,280 holds every sample of every shipped scenario
-  after 50 moves (Ocean-CTD and Lake 205, Bay-Camera topobathy 455, srtm 1,255, light-field 55;
-  ``python -m benchmarks planner --scenario all`` reports them). The padding costs the model nothing: it cuts
-  the columns no sample of a batch uses before message passing. A belief larger than ``max_points``
-  (a user's own wider footprint) is **thinned evenly over the whole history** (the first and the newest
-  sample always kept), so the graph still covers the whole path; a warning says so once per
-  environment.
-* ``last-sample``: ``meta`` and ``last``: the latest sample ``(4,)`` (for the LSTM, whose state holds
-  the rest).
-"""
+Every encoder returns a ``gymnasium.spaces.Dict`` with ``meta``: the paper's metadata scaled to order one
+(remaining rollouts / 1,000, remaining rollout fraction, remaining IPP iterations / 50, remaining iteration
+fraction, one-hot objective), seven floats. Samples are rows ``[x, y, z, value]``: the position in lattice
+cells divided by :data:`POS_SCALE` (``z = 0`` in 2-D) and the sensed value. ``metadata``: ``meta`` only;
+``fixed-length``: also ``recent``, the last 10 samples with a validity column ``(10, 5)``; ``graph``:
+``points`` ``(max_points, 4)`` and ``mask``, where a belief larger than ``max_points`` is thinned evenly
+over the whole history (first and newest kept, one warning per environment); ``last-sample``: ``last``,
+the latest sample (for the LSTM). :data:`GRAPH_MAX_POINTS` holds every sample of every shipped scenario
+after 50 moves (docs/design/training-speed.md)."""
 
 from __future__ import annotations
 

@@ -1,22 +1,13 @@
 """The episode loop as two gymnasium environments, registered with Ray Tune for remote env runners.
 
-* :class:`ParameterSelectionEnv` (``"ParameterSelection"``): the action is the planner's four parameters
-  (a Box ``[-1, 1]^4``, see :mod:`rlpomcp.rl.actions`); one env step is one POMCP planning call whose
-  committed moves are executed.
-* :class:`EndToEndEnv` (``"EndToEnd"``): the action is the move itself, ``Discrete(6)`` (the 3-D moves;
-  in 2-D worlds moves 4 and 5 are always masked); the observation adds ``action_mask`` (1 for a legal
-  move). An illegal action (a caller that ignores the mask) is replaced by the first legal move (the rule
-  inference and deploy apply too, :func:`rlpomcp.base.legal_or_first`) and reported in
-  ``info["illegal_action"]``.
-
-Per episode the objective is drawn from ``objectives`` and the window from ``world_pool`` training
-windows of ``scenario`` (built once per env and cached): the first ``world_pool`` of the split, or with
-``world_sampling: balanced`` as many taken in turn from each deployment (the split's own order lists one
-deployment's windows after another's). The episode seed is fresh per episode, or with
-``seeds_per_world: k`` one of ``k`` fixed seeds per window, which makes the episodes a finite pool: what the
-paired-control reward needs (``reward.control``, :mod:`rlpomcp.rl.reward`), since each control episode is
-then played once and cached (:mod:`rlpomcp.rl.control`). The episode ends when the move budget is spent.
-"""
+:class:`ParameterSelectionEnv` (``"ParameterSelection"``): the action is the planner's four parameters (a
+Box ``[-1, 1]^4``, :mod:`rlpomcp.rl.actions`); one step is one POMCP planning call whose committed moves are
+executed. :class:`EndToEndEnv` (``"EndToEnd"``): the action is the move, ``Discrete(6)``, with an
+``action_mask``; an illegal action becomes the first legal move (:func:`rlpomcp.base.legal_or_first`) and
+is reported in ``info["illegal_action"]``. Per episode the objective is drawn from ``objectives`` and the
+window from ``world_pool`` training windows (``world_sampling``: ``first`` or ``balanced``,
+:func:`pool_windows`); ``seeds_per_world: k`` makes the episodes a finite pool, which the paired-control
+reward needs (:mod:`rlpomcp.rl.control`). The episode ends when the move budget is spent."""
 
 from __future__ import annotations
 

@@ -1,23 +1,14 @@
 """The RL rewards: the paper's shaped reward with its per-objective statistics, and the paired-control
 reward (:func:`paired_reward`, chosen by :class:`RewardConfig`).
 
-``R = clip((r - mu_obj) / sigma_obj, -3, 3) + b_survival - p_gen * generator_calls`` with
-``b_survival = 1`` and ``p_gen = 1e-5``. ``r`` is the environment reward of one executed move (the
-objective with the true value at the samples). When the t-test commits several moves in one planning
-step, each move's reward is normalised, clipped and given the survival bonus, and the step's reward is
-their sum; the generator-call penalty is charged once per planning call.
-
-``mu_obj, sigma_obj`` are measured on the training windows by ``rlpomcp rl reward-stats`` (per-move
-rewards of uniformly random legal moves, so the figures do not depend on any planner setting) and written
-to the versioned file :data:`DEFAULT_STATS_PATH` with how they were measured.
-
-The paired-control reward (``reward.control: naive-pomcp``) scores the moves a step committed against
-what a fixed-parameter control earned over the same move indices of its own episode on the same (world,
-objective, seed) (:mod:`rlpomcp.rl.control`): ``R = 100 * (sum r[k:k+m] - sum c[k:k+m]) / scale_obj``,
-``scale_obj`` the control's mean gain over random moves on the training pool. The episode's return is then
-the paired difference ``100 * (G - C) / scale_obj`` exactly: what the evaluation measures, with the
-world's and the objective's own variance (which the parameters do not control) taken out.
-"""
+Shaped: ``R = clip((r - mu_obj) / sigma_obj, -3, 3) + b_survival - p_gen * generator_calls`` with
+``b_survival = 1``, ``p_gen = 1e-5`` and ``r`` one executed move's environment reward; several committed
+moves are each normalised, clipped and given the bonus, then summed, and the penalty is charged once per
+planning call. ``mu_obj, sigma_obj`` come from ``rlpomcp rl reward-stats`` (random legal moves on the
+training windows) in :data:`DEFAULT_STATS_PATH`. Paired (``reward.control: naive-pomcp``):
+``R = 100 * (sum r[k:k+m] - sum c[k:k+m]) / scale_obj`` against the control's moves on the same (world,
+objective, seed), so the return is the paired difference ``100 * (G - C) / scale_obj`` exactly. Why:
+docs/design/learning.md ("The reward")."""
 
 from __future__ import annotations
 

@@ -1,24 +1,15 @@
 """One way to run a method: (method, checkpoint, overrides) -> episode settings, move policy, held-out check.
 
-``simulate``, ``evaluate``, ``deploy``, inference and the parameter search all build a
-:class:`MethodRunner` with :meth:`MethodRunner.resolve`; their commands only parse arguments. The rule:
-
-* **checkpoint**: the one given (it must exist), else the shipped policy of a learned method
-  (:func:`~rlpomcp.rl.policies.checkpoint_for`; a learned method with none is refused), else none;
-* **method**: with a checkpoint, the one it was trained as (a method given must agree); else the one
-  given, else the caller's default (``deploy``: :data:`~rlpomcp.methods.REFERENCE_METHOD`); neither is
-  refused;
-* **episode settings**: with a checkpoint, its run settings (:class:`~rlpomcp.rl.settings.RunSettings`):
-  the move budget may be overridden, any other override must equal the trained value
-  (:data:`~rlpomcp.rl.settings.FIXED_EPISODE_FIELDS`); without one, :data:`~rlpomcp.base.EPISODE_DEFAULTS`
-  with the overrides;
-* **policy**: the registry's factory (:func:`~rlpomcp.methods.make_policy`) with the checkpoint, the fixed
-  parameters and the parameter source (``--params-file`` is searched-pomcp's only);
-* **held out**: a world from a deployment the checkpoint was trained on is refused
-  (:meth:`~rlpomcp.rl.settings.RunSettings.check_world`); a method without a checkpoint accepts any world.
-
-Every refusal is a one-line :class:`~rlpomcp.errors.UsageError`.
-"""
+``simulate``, ``evaluate``, ``deploy``, inference and the parameter search all build a :class:`MethodRunner`
+with :meth:`MethodRunner.resolve`; their commands only parse arguments. The **checkpoint** is the one given,
+else a learned method's shipped policy (:func:`~rlpomcp.rl.policies.checkpoint_for`), else none; the
+**method** is the checkpoint's (a method given must agree), else the one given, else the caller's default;
+the **episode settings** are the checkpoint's :class:`~rlpomcp.rl.settings.RunSettings` (only the move
+budget may differ: :data:`~rlpomcp.rl.settings.FIXED_EPISODE_FIELDS`), else
+:data:`~rlpomcp.base.EPISODE_DEFAULTS` with the overrides; the **policy** comes from
+:func:`~rlpomcp.methods.make_policy`; a world from a deployment the checkpoint trained on is refused
+(:meth:`~rlpomcp.rl.settings.RunSettings.check_world`). Every refusal is one
+:class:`~rlpomcp.errors.UsageError` line."""
 
 from __future__ import annotations
 

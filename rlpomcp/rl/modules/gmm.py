@@ -1,25 +1,13 @@
 """A fixed-degree GMMConv: PyG's ``GMMConv(separate_gaussians=False)`` on k-NN graphs, without a scatter.
 
 In a k-NN graph every node has exactly ``k`` incoming edges (fewer only in graphs of at most ``k`` nodes),
-so a node's incoming messages fit a dense ``(n, k, ...)`` tensor and the ``mean`` aggregation is a masked
-sum over its second axis. The layer holds the same parameters as PyG's (``g``, ``mu``, ``sigma``, ``root``,
-``bias``, same shapes and initialisation) and computes the same function:
-
-    out_i = root(x_i) + bias + 1/|N(i)| sum_{j in N(i)} sum_K w_K(e_ij) (x_j g)_K
-
-(0 for the neighbour term of a node without incoming edges, as PyG's scatter-mean gives). The sums are
-reordered: ``sum_j w_K(e_ij) x_j`` is formed first (gathering ``F`` input channels per edge rather than
-``K x M`` transformed ones) and then multiplied by ``g`` once per node (with the root term, one ``addmm``);
-equal up to float rounding.
-
-On the CPU the layer is :class:`GMMConvFunction`: numba kernels for the neighbour sum ``sum_j w_K(e_ij)
-x_j`` (reading ``x_j`` in place, both gradients in one pass over the edges; the gather, the batched
-``(n, K, k) x (n, k, F)`` products of tiny matrices and the scatter they replace were ~42 % of an SGD
-step), written beside ``x_i`` into one matmul input per block of nodes so that the root term and the
-neighbour term are one product, in cache; the ReLU after the layer can be fused into its blocks; the node
-ranges run side by side on the layer threads (:mod:`rlpomcp.rl.modules.parallel`). The Gaussian weights
-are :class:`GaussianWeights`, a vectorised pass. Elsewhere (a GPU) both are the same formulas in torch ops.
-"""
+so the messages fit a dense ``(n, k, ...)`` tensor and the ``mean`` aggregation is a masked sum.
+:class:`DenseGMMConv` holds PyG's parameters (same names, shapes and initialisation) and computes the same
+function, ``out_i = root(x_i) + bias + 1/|N(i)| sum_j sum_K w_K(e_ij) (x_j g)_K``, with the sums reordered
+(``sum_j w_K(e_ij) x_j`` first, then one product with ``g``); equal up to float rounding. On the CPU it is
+:class:`GMMConvFunction` (numba kernels, blocked, on the layer threads of
+:mod:`rlpomcp.rl.modules.parallel`); elsewhere the same formulas in torch ops. The Gaussian weights are
+:class:`GaussianWeights`. Why this shape: docs/design/training-speed.md."""
 
 from __future__ import annotations
 
@@ -308,24 +296,12 @@ class GMMConvFunction(torch.autograd.Function):
     sum_j weight[i, j, c] x[nbr[i, j]]``, computed block by block of :data:`BLOCK_NODES` nodes, the node
     ranges of :func:`~rlpomcp.rl.modules.parallel.run_ranges` side by side on the layer threads.
 
-    Why this shape: the root term shares the neighbour sum's matmul (one ``(b, (K + 1) F) x ((K + 1) F, M)``
-    product per block forward, two backward, instead of two and four products with smaller inner
-    dimensions); in blocks, a block's matmul input and its gradient stay in cache between the kernel that
-    writes it and the matmul that reads it (unblocked, the ``(n, K F)`` intermediates of a 13,000-node
-    minibatch went to memory and the products ran at about half their in-cache rate); the backward
-    recomputes a block's input (cheaper than keeping and re-reading it). The kernels read ``x_j`` in place
-    (no ``(n, k, F)`` gathered copy) and the backward forms both gradients in one pass over the edges (no
-    scatter-add); each range adds its input gradient and its weight gradient to buffers of its own, summed
-    in range order at the end. A narrow input (``(K + 1) F <=`` :data:`NARROW_WIDTH`: the first layer's
-    one channel) is one kernel node by node, forward and backward, whose products
-    ``torch.utils.flop_counter`` does not see (~0.2 % of the paper GNN's matmul work).
-    Accumulating products are written ``torch.addmm(a, b, c, out=a)``, not ``a.addmm_(b, c)``:
-    ``torch.utils.flop_counter`` (the roofline's work count, :mod:`benchmarks.roofline`) does
-    not count ``addmm_``.
-
-    With ``relu`` the layer's ReLU is applied to each block as it is written, and its gradient taken block by
-    block in the backward (one pass over the output and its gradient fewer each way, and on the layer
-    threads).
+    The root term shares the neighbour sum's matmul; a block's matmul input stays in cache between the
+    kernel that writes it and the product that reads it, and the backward recomputes it. A narrow input
+    (``(K + 1) F <=`` :data:`NARROW_WIDTH`) is one kernel node by node. With ``relu`` the ReLU is applied
+    block by block. Accumulating products are written ``torch.addmm(a, b, c, out=a)`` because
+    ``torch.utils.flop_counter`` (:mod:`benchmarks.roofline`) does not count ``addmm_``. Why this shape:
+    docs/design/training-speed.md ("The blocked GMMConv layer").
 
     Shapes: ``x`` ``(n, F)``, ``nbr`` ``(n, k)`` int64, ``weight`` ``(n, k, K)``, ``gmat`` ``(K F, M)``,
     ``root_w`` ``(M, F)``, ``bias`` ``(M,)`` -> ``(n, M)``.

@@ -1,20 +1,13 @@
 """The paper's GNN RLModule (GNN RL-POMCP and GNN RL).
 
 Graph side: each sample is a node (feature: its value) with edges from its ``k = 6`` nearest samples
-(computed with ``torch.cdist`` + ``topk``, no torch-cluster) whose edge features are the local Cartesian
-offsets ``pos_j - pos_i`` in lattice cells; three GMMConv layers (kernel size 3), global add pool,
-dense 192. Metadata side: dense 92. Both concatenated, dense 256, then the policy and value heads.
-
-The GMMConv layers are :class:`~rlpomcp.rl.modules.gmm.DenseGMMConv`: PyG's ``GMMConv`` (same parameters
-and state-dict keys, same function) on the fixed-degree k-NN rows, about 3x faster on CPU than PyG's
-gather/scatter over an edge list, each with its ReLU fused in. A learner runs them on its threads
-(:func:`prepare_gnn_learner`); the per-minibatch compaction of the k-NN rows is one numba pass.
-
-Padding rows (``mask == 0``) are removed before message passing (and padding columns no sample of the
-batch uses are cut first, which saves the k-NN search most of its work), so padding changes nothing; distance
-ties are broken by a tiny order-independent function of the neighbour's position, so the output does not
-depend on the order of the samples either.
-"""
+(``torch.cdist`` + ``topk``) whose features are the offsets ``pos_j - pos_i`` in lattice cells; three
+GMMConv layers (kernel size 3, :class:`~rlpomcp.rl.modules.gmm.DenseGMMConv`, each with its ReLU fused
+in), global add pool, dense 192. Metadata side: dense 92. Both concatenated, dense 256, then the policy
+and value heads. A learner runs the layers on its threads (:func:`prepare_gnn_learner`). Padding rows
+(``mask == 0``) and unused padding columns are removed before message passing, and distance ties are
+broken by an order-independent function of the neighbour's position, so neither padding nor sample
+order changes the output."""
 
 from __future__ import annotations
 
