@@ -1,34 +1,16 @@
 """MLflow set-up, in one place: where the store is, where its artifacts go, and how an experiment opens.
 
-Every command that logs (training, evaluation, the parameter search) calls these; nothing else in the
-package sets a tracking URI or creates an experiment (``tests/test_tracking.py`` checks). What they give:
+Every command that logs calls these; nothing else in the package sets a tracking URI or creates an
+experiment (``tests/test_tracking.py`` checks). :func:`default_tracking_uri` (``$MLFLOW_TRACKING_URI``,
+else ``<root>/mlruns/mlflow.db``), :func:`artifact_root` (``artifacts/`` beside a SQLite store),
+:func:`ensure_experiment` (created once, with a description, a primary metric and a saved runs-table
+view), :func:`open_experiment` (all three), :func:`attach_tune_logger` (Tune's MLflow logger on that
+experiment), :func:`relocate_artifacts` (rewrites a moved store's absolute artifact locations, tag
+:data:`ARTIFACT_DIR_TAG`) and :func:`experiment_url` (the UI page on that view). How the MLflow UI reads
+these tags: docs/design/experiments.md ("MLflow").
 
-* :func:`default_tracking_uri`: ``$MLFLOW_TRACKING_URI``, else a SQLite store ``<root>/mlruns/mlflow.db``.
-* :func:`artifact_root`: a SQLite store's artifacts live in ``artifacts/`` beside its file.
-* :func:`ensure_experiment`: the experiment, created once, with its description (``mlflow.note.content``),
-  a primary metric, and a saved runs-table view whose columns are the ones that answer "who won".
-* :func:`open_experiment`: the three above in one call, what a command that logs opens first.
-* :func:`attach_tune_logger`: Ray Tune's MLflow logger pointed at that experiment (Tune's own set-up
-  would create a missing one by name, without its artifact folder, description or view).
-* :func:`relocate_artifacts`: MLflow records artifact locations as absolute paths (a relative one given to
-  ``create_experiment`` is resolved against the current directory, and ``mlflow-artifacts:`` locations need
-  an HTTP tracking server to write through), so a store that was copied or moved would serve files from its
-  old place. Every experiment records its artifact folder relative to the store (tag
-  :data:`ARTIFACT_DIR_TAG`); when the store is opened somewhere else, the recorded locations of its
-  experiments and runs are rewritten to that folder in the store's new place.
-* :func:`experiment_url`: the UI page that opens on the runs table with those columns.
-
-MLflow 3.18's UI, read from its bundled JavaScript and seen in headless Chromium: it opens in its GenAI
-mode unless the page's ``workflowType`` query parameter (or the sidebar's "GenAI | Model training" switch,
-remembered by the browser) says ``machine_learning``; the ``mlflow.experimentKind`` tag, which earlier 3.x
-releases read, is no longer consulted but is still set. A saved view is an experiment tag
-``mlflow.sharedViewState.<key>`` holding the view's JSON (``selectedColumns`` as ``metrics.`name``` ...),
-opened by ``?viewStateShareKey=<key>``. The assistant panel opens once by itself on a server reached as
-``localhost``/``127.0.0.1``; closing it is remembered by the browser. No server flag turns either off.
-
-Layer 1 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below (``rlpomcp``,
-``errors``, ``layers``, ``roots``, ``progress``); never a layer above.
-"""
+Layer 1 of :data:`rlpomcp.layers.LAYERS`: may import its own package and the layers below; never a layer
+above."""
 
 from __future__ import annotations
 

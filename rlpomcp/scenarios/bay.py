@@ -1,42 +1,14 @@
 """Bay-Camera: a fixed-height drone with a camera over a raster of a water body, non-water masked.
 
-The paper flew a drone over hyper-spectral orthomosaics of a bay; those images were not released. Two
-real rasters stand in for them (see :mod:`rlpomcp.world.raster` for the field, lattice and camera):
-
-``topobathy``
-    matplotlib's ``topobathy.npz`` (91 x 120 pixels, 48-50 N, 234-238 E: the Salish Sea, i.e. the
-    straits of Georgia and Juan de Fuca, and the Pacific shelf off them). Water is where the value
-    is at or below 0 m; land (value > 0) is masked. The whole image is one world with poses every 3
-    pixels (40 x 31 poses) and a 3 x 3 pixel camera footprint.
-
-``srtm``
-    the shipped SRTM terrain tile ``N17E073`` (360 x 360 grey levels, the Konkan coast of India). It
-    is land, so water is made the way a reservoir makes it: a 150 x 150 pixel window is flooded to
-    its median grey level, i.e. the lowest-lying half of the window is water and fills its valleys
-    and basins (the rest is masked). The tile's floor grey level is the Arabian Sea, flat in SRTM
-    (no bathymetry) and so without signal: the candidate windows keep clear of it (west edge at
-    column 100 or further east). Poses every 5 pixels (30 x 30 poses), 5 x 5 pixel footprint.
-
-The belief's kernel (``World.kernel``) has a lengthscale of 1 pose spacing (``srtm``, whose valleys
-are a few pixels wide) or 4 (``topobathy``) and a noise variance equal to the field's variance within
-one footprint (the pixel-scale roughness the lattice cannot resolve; at least 1e-4). With the
-default 4 spacings and 1e-4 the GP over 25 rough pixels per pose overfits on ``srtm`` (map RMSE above 1).
-
-In both the field is the **water depth** below the water level (flood level or 0 m), rescaled to
-[0, 1] by the deepest water pixel of the raster (or window) and 0 on land, so a footprint that
-overhangs the shore sees 0. Only the largest 4-connected water component is kept, so every free
-pose is reachable; the workspace is the shape of the water body, not a rectangle.
-
-Units: the rasters' own pixels span hundreds of metres (SRTM) to kilometres (topobathy) on the
-ground; the workspace uses a nominal ground sample distance of 1 m per pixel, that of a drone survey
-over a small bay, so the lattice is 5 m (``srtm``) or 3 m (``topobathy``) apart.
-
-Seeds and splits: the seed picks the start pose (a uniformly drawn free pose) and, for ``srtm``, the
-window. ``srtm`` training windows lie in the southern half of the tile and held-out (``test``) windows
-in the northern half, so the two splits never share a pixel. ``topobathy`` is a single image, used
-by the paper's protocol for evaluation only; both splits use it and differ only in the seed stream.
-With ``variant=None`` the seed draws the variant.
-"""
+The paper's hyper-spectral orthomosaics of a bay were not released; two real rasters stand in for them
+(the field, lattice and camera: :mod:`rlpomcp.world.raster`). ``topobathy``: matplotlib's
+``topobathy.npz`` (the Salish Sea), water where the value is at or below 0 m, one world with poses every 3
+pixels and a 3 x 3 footprint. ``srtm``: the shipped SRTM tile ``N17E073`` (the Konkan coast of India), a
+150 x 150 window flooded to its median grey level, poses every 5 pixels, a 5 x 5 footprint; training
+windows in the tile's southern half, held-out ones in the northern. The field is the water depth rescaled
+to [0, 1] (0 on land), on the largest 4-connected water component; a nominal 1 m per pixel. The seed picks
+the start pose (and the ``srtm`` window; with ``variant=None`` the variant). The rasters, the kernel and
+the choices: docs/design/scenarios.md ("Bay-Camera")."""
 
 from __future__ import annotations
 

@@ -1,39 +1,14 @@
 """What the glider scenarios share: the train/held-out split, the window pools and window -> World.
 
-**The split** is :mod:`rlpomcp.data.split`'s: whole deployments, decided once per deployment (a pin,
-else a hash of its id) for every variable, recorded in the store's manifest. A variable's training
-windows come from the training deployments that carry it, its held-out windows from the held-out ones;
-no deployment is on both sides, and adding a dataset moves nobody. :func:`describe_split` prints it.
-
-**Windows of a split** are enumerable (:func:`list_windows`): per variable, deployments in corpus order
-(:func:`~rlpomcp.data.corpus.corpus_order`: the first shipped corpus and every added dataset by id, then
-the deployments shipped later, by generation and id), each deployment's windows in along-track order,
-cut with a fixed phase (split seed 0). Each has a stable id ``<dataset>/<variable>/<index>`` (``index``
-counts that deployment's windows of that variable). When the variable is drawn, the pool is the
-variables' lists interleaved round-robin (one of each in turn), so that consecutive seeds visit every
-sensor, one generation after another: a later generation's windows come after every earlier one's, so
-shipping more deployments never renumbers an existing window. **Seeds pick windows without
-replacement**: seed ``k`` builds window ``k mod n`` of the pool of ``n`` windows, so seeds
-``0 .. n-1`` give ``n`` distinct worlds, and seed ``k >= n`` wraps around (``info["pass"] = k // n``
-says how many times). A dataset and window can also be named
-(``make_world(spec, seed, split, dataset=..., window=...)``).
-
-**A world from a window** (:func:`world_from_window`):
-
-* lattice: ``spacing`` metres horizontally; ``nx = min(max_shape[0], floor(Lx / spacing) + 1)`` poses
-  along the box's long side, ``ny`` likewise across it but at least 3 (a narrow track gets lateral room),
-  both centred on the box; ``nz <= max_shape[2]`` depth levels covering the window's sample depths
-  (centred on them), with vertical spacing ``max(min_dz, depth range / (max_shape[2] - 1))`` rounded
-  up to 0.5 m;
-* mask: a pose may be entered when some sample lies within ``reach`` horizontal spacings of it
-  horizontally, and its depth lies within the depth range of those nearby samples widened by one vertical
-  spacing (so poses below the deepest nearby sample, e.g. the sea floor or the glider's turn depth, and
-  poses far from every profile are masked); then only the largest 6-connected set of free poses is kept,
-  so every free pose can be reached;
-* start: the free pose nearest to the window's first sample (where the glider entered the window);
-* field: :class:`~rlpomcp.world.scattered.ScatteredField` with axis scale ``spacing * (4, 4, 1)`` in
-  the horizontal and the vertical spacing in depth.
-"""
+The split is :mod:`rlpomcp.data.split`'s (whole deployments, every variable); :func:`describe_split`
+prints it. :func:`list_windows` enumerates a split's windows: deployments in corpus order
+(:func:`~rlpomcp.data.corpus.corpus_order`), each one's windows in along-track order, each with a stable id
+``<dataset>/<variable>/<index>``; when the variable is drawn the variables' lists are interleaved, so
+shipping more deployments never renumbers an existing window. Seed ``k`` builds window ``k mod n`` of the
+pool of ``n`` (``info["pass"] = k // n``); ``make_world(..., dataset=..., window=...)`` names one.
+:func:`world_from_window` builds the lattice, mask, start pose and
+:class:`~rlpomcp.world.scattered.ScatteredField` of a window. The rules in full:
+docs/design/scenarios.md ("Glider worlds")."""
 
 from __future__ import annotations
 

@@ -1,22 +1,12 @@
 """Light-Field: the paper's field trial (a ground robot with a light sensor) as a simulation.
 
-The trial: a 15 x 15 grid of poses 0.5 m apart, two 1440-lumen lights (one omnidirectional, one
-directed), light reflected by the walls and the light already in the room, 50 steps. Here:
-
-* the room is the grid's own 7 m x 7 m square, walls on its four edges, wall reflectance 0.5;
-* both lights stand 1.0 m above the floor; the directed one is a 30 degree half-angle cone tilted
-  20 to 45 degrees from straight down (so the whole beam falls on the floor or the walls);
-* ambient light 30 lux; the sensor reads the illuminance at floor level under the robot (Point
-  sensing, one reading per pose reached); 4 moves, no obstacles.
-
-The physics and units are in :mod:`rlpomcp.world.light`. The field is the illuminance rescaled to
-[0, 1]; ``world.field.lux`` gives lux and ``info`` records the rescaling range.
-
-Seeds: the seed draws the two lights' positions (uniform over the room at least 1 m from the walls,
-at least 2.5 m apart), the directed light's azimuth (uniform) and tilt, and the start pose (a uniform
-pose). ``train`` and ``test`` draw from disjoint seed streams of the same generator; the field trial
-itself is held out (``test``).
-"""
+The trial: a 15 x 15 grid of poses 0.5 m apart, two 1440-lumen lights (one omnidirectional, one directed),
+light reflected by the walls and the light already in the room, 50 steps. Here the room is the grid's own
+7 m x 7 m square (wall reflectance 0.5), both lights stand 1.0 m above the floor, the directed one a 30
+degree cone tilted 20 to 45 degrees from straight down, ambient light 30 lux; point sensing at floor level,
+4 moves. The physics is :mod:`rlpomcp.world.light`; the field is the illuminance rescaled to [0, 1]
+(``world.field.lux`` gives lux). The seed draws the lights' positions, the directed light's aim and the
+start pose; ``train`` and ``test`` draw from disjoint seed streams, and the field trial itself is held out."""
 
 from __future__ import annotations
 

@@ -1,27 +1,13 @@
 """A bay-camera world from the user's own raster: ``--world PATH --mask 'land:>0'``.
 
-Readers, by content: ``.npy`` (NumPy), netCDF grids (the first 2-D numeric variable, via xarray), and
-GeoTIFF (via rasterio, when it is installed). The raster is taken north-up (row 0 the north edge).
-
-**Mask rules** (``--mask``): ``land:<op><number>`` masks the pixels where the comparison holds (``land:>0``:
-values above 0 are land); ``water:<op><number>`` keeps only pixels where it holds. ``op`` is one of
-``>, >=, <, <=, ==``. NaN pixels are always masked. Only the largest 4-connected free component is
-kept, so every free pose is reachable.
-
-The field is the raster value rescaled to [0, 1] over the free pixels (``info["value_range"]`` gives the
-original range). Poses every ``stride`` pixels (default: about :data:`TARGET_POSES` poses along the long
-side), a ``stride`` x ``stride`` camera footprint read as at most :data:`CAMERA_POINTS` x
-:data:`CAMERA_POINTS` points (one per pixel while the stride is at most that, else a grid ``stride /
-CAMERA_POINTS`` pixels apart), the camera belief kernel of :mod:`.bay` (a lengthscale of 2 pose
-spacings), and the start a free pose drawn from the seed. ``info["source"]`` names the file.
-
-Why the camera is capped: the footprint covers ``stride^2`` pixels and the stride grows with the
-raster, so one point per pixel made a move of a 360 x 360 raster sense 144 points (a 3,600-pixel one
-would sense 14,400). Every move's points enter the episode's exact GP (7,205 samples after 50 moves at
-144 per move, against 1,255 on ``bay-camera:srtm``) and every planning belief's per-move work, so the
-planner and the episode slowed with the square of the raster's size. Capped, every user raster senses
-at most 25 points per move, as the shipped ``srtm`` camera does, and plans at its speed.
-"""
+Readers, by content: ``.npy``, netCDF grids (the first 2-D numeric variable, via xarray) and GeoTIFF (via
+rasterio, when installed); the raster is taken north-up. ``--mask``: ``land:<op><number>`` masks the pixels
+where the comparison holds, ``water:<op><number>`` keeps only those (``op``: ``>, >=, <, <=, ==``); NaN
+pixels are always masked, and only the largest 4-connected free component is kept. The field is the value
+rescaled to [0, 1] over the free pixels (``info["value_range"]``). Poses every ``stride`` pixels (about
+:data:`TARGET_POSES` along the long side), a ``stride`` x ``stride`` footprint read as at most
+:data:`CAMERA_POINTS` x :data:`CAMERA_POINTS` points, the camera kernel of :mod:`.bay`, and a start pose
+drawn from the seed. Why the camera is capped: docs/design/scenarios.md ("User rasters")."""
 
 from __future__ import annotations
 

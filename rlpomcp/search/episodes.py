@@ -1,25 +1,13 @@
 """The fixed set of training episodes a parameter search scores every trial on, and the trial's score.
 
-Pairing: every trial runs the same episodes -- the same ``windows`` (world seeds on the ``train`` side of
-the scenario's split: the window, sensor and start pose) times the same ``seeds`` (episode seeds: the
-belief's seed samples and the planner's random numbers) -- so two trials differ only in their parameters.
-The planner of a trial is ``naive-pomcp``'s (plain POMCP with t-test commitment) with the trial's fixed
-parameters; the episode's rollout budget bounds the rollouts as in any episode.
-
-Scores (higher is better):
-
-* one objective: the mean cumulative reward over the episodes (``reward/<objective>``);
-* ``all`` (pooled over entropy, EI and PI): the mean over objectives of the *gain over greedy*,
-  ``gain_o = mean_e [R(e) - G(e)] / mean_e |G(e) - U(e)|`` where ``G`` and ``U`` are ``greedy``'s and
-  ``random``'s cumulative rewards on the same episode ``e``. Differences on the same episode cancel any
-  additive constant of an objective (entropy's is arbitrary), and dividing by greedy's mean advantage over
-  random makes the objectives' scales comparable: greedy scores 0, random about -1, and a positive score
-  beats greedy. The denominator is averaged over episodes (not taken per episode) so that an episode where
-  greedy and random tie cannot blow the score up; it is floored at ``1e-12`` times the mean ``|G|``.
-
-``gain_vs_greedy`` is reported for single-objective searches too, so every search says whether its
-parameters beat greedy on its training episodes.
-"""
+Every trial runs the same ``windows`` (world seeds on the ``train`` side) times the same ``seeds`` (episode
+seeds), so two trials differ only in their parameters; a trial's planner is ``naive-pomcp``'s with the
+trial's fixed parameters. Scores (higher is better): for one objective the mean cumulative reward
+(``reward/<objective>``); for ``all`` the mean over objectives of the gain over greedy,
+``gain_o = mean_e [R(e) - G(e)] / mean_e |G(e) - U(e)|`` (``G``, ``U``: ``greedy``'s and ``random``'s
+cumulative rewards on episode ``e``; the denominator floored at ``1e-12`` times the mean ``|G|``).
+``gain_vs_greedy`` is reported for single-objective searches too. Why this score:
+docs/design/learning.md ("The parameter search's score")."""
 
 from __future__ import annotations
 

@@ -1,24 +1,13 @@
 """Is there headroom to learn? A held-out oracle over a fixed grid of planner parameter settings.
 
-For every held-out world and objective, each setting of :data:`GRID` (``naive-pomcp``'s, ``tuned-pomcp``,
-``searched-pomcp``'s and ten others spread over the four ranges) plays two seeds. The **oracle** picks, per
-(world, objective), the setting that did best on one seed and is scored on the other seed (cross-fitted:
-both directions, averaged), so its gain over ``naive-pomcp`` is what a policy that knew each world's best
-fixed setting could gain -- without selecting on the noise of the seed it is scored on. Beside it:
-
-* the **in-sample oracle** (best setting scored on the seed it was picked on): how much selection on noise
-  alone inflates the bound;
-* the **best single setting** per objective, picked on one seed over all worlds and scored on the other;
-* every setting's own paired difference against ``naive-pomcp``.
-
-``change %`` is the report's (:mod:`rlpomcp.evaluation.stats`): ``100 x mean(A - naive) / mean(best -
-random)`` over the same episodes, ``best`` the highest cumulative reward any setting reached there; its
-95 % CI resamples the worlds. If even the oracle is within noise of ``naive-pomcp`` on a world family,
-parameter choice does not matter there, and no learned parameter policy can beat fixed parameters on it.
-
-``rlpomcp oracle run --out DIR`` runs the episodes (resumable: ``DIR/episodes.jsonl``);
-``rlpomcp oracle report DIR`` prints (and writes ``DIR/oracle.md``) the table.
-"""
+Each setting of :data:`GRID` plays two seeds of every held-out world and objective. The **oracle** picks
+per (world, objective) the setting that did best on one seed and is scored on the other (both ways,
+averaged): what a policy that knew each world's best fixed setting could gain over ``naive-pomcp``, without
+selecting on the noise it is scored on. Beside it stand the in-sample oracle, the best single setting per
+objective (cross-fitted the same way) and every setting's paired difference; ``change %`` and its CI are
+:mod:`rlpomcp.evaluation.stats`'s. ``rlpomcp oracle run --out DIR`` runs the episodes (resumable,
+``DIR/episodes.jsonl``); ``rlpomcp oracle report DIR`` prints the table and writes ``DIR/oracle.md``.
+What it shows: docs/design/learning.md ("Is there headroom to learn?")."""
 
 from __future__ import annotations
 

@@ -1,19 +1,12 @@
 """A Ray Tune search over the four planner parameters, logged to MLflow, best written to a params file.
 
-Search space: the paper's ranges (:data:`~rlpomcp.planner.params.PARAM_RANGES`), log-uniform where they
-span decades (rollouts, t-test p), uniform for gamma, uniform integers for the depth. Algorithms:
-
-* ``optuna``: Optuna's TPE sampler through ``ray.tune.search.optuna.OptunaSearch`` (the default);
-* ``hyperopt``: HyperOpt's TPE through ``ray.tune.search.hyperopt.HyperOptSearch`` (optional package);
-* ``grid``: Tune's grid (``BasicVariantGenerator``): ``L`` levels per parameter, ``L`` the largest with
-  ``L**4 <= budget``, at the range's quantiles ``(i + 0.5) / L`` (log scale for the log parameters).
-
-The module imports Ray: import it only to search. Each trial is one CPU (the GP and the planner are
-single-threaded), so Ray runs as many trials at once as it has CPUs. The greedy and random references
-of the score (:mod:`rlpomcp.search.episodes`) run first, as Ray tasks, on the same episodes. MLflow:
-one parent run for the search (its record, the best parameters and the file as an artifact), one nested
-run per trial (its parameters and scores).
-"""
+The search space is the paper's ranges (:data:`~rlpomcp.planner.params.PARAM_RANGES`): log-uniform for
+rollouts and the t-test p, uniform for gamma, uniform integers for the depth. Algorithms: ``optuna``
+(Optuna's TPE through ``OptunaSearch``, the default), ``hyperopt`` (``HyperOptSearch``, optional package)
+and ``grid`` (``L`` levels per parameter, the largest with ``L**4 <= budget``, at the quantiles
+``(i + 0.5) / L``). The module imports Ray: import it only to search. Each trial is one CPU; the greedy and
+random references of the score (:mod:`rlpomcp.search.episodes`) run first, as Ray tasks. MLflow: one
+parent run for the search (the best parameters and the file as an artifact), one nested run per trial."""
 
 from __future__ import annotations
 

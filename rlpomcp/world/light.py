@@ -1,29 +1,13 @@
 """Illuminance on the floor of a room lit by point luminaires, from first principles (units: lux).
 
-Quantities and units:
-
-* luminous flux ``Phi`` in lumen (lm); luminous intensity ``I`` in candela (cd = lm / sr);
-  illuminance ``E`` in lux (lx = lm / m^2); distances in metres; heights above the floor.
-* **Omnidirectional** luminaire: the flux spreads over the full sphere, ``I = Phi / (4 pi)``.
-* **Directed** luminaire: the flux fills a cone of half-angle ``theta`` about its aim, uniformly in
-  solid angle. The cone's solid angle is ``2 pi (1 - cos theta)`` sr, so ``I = Phi / (2 pi (1 - cos
-  theta))`` inside the cone and 0 outside (a hard beam edge; a real spot's penumbra of a few degrees
-  is ignored).
-* A floor point ``q`` receives from a source at ``p`` (height ``h``) the **inverse-square law with
-  Lambert's cosine**: ``E = I(u) cos(i) / r^2`` with ``r = |q - p|``, ``u = (q - p) / r`` and the
-  angle of incidence ``cos(i) = h / r`` (the floor's normal points up).
-* **Walls** reflect once: the room is the rectangle ``[0, Lx] x [0, Ly]`` and each of the four walls
-  acts as a mirror of reflectance ``rho``; the first reflection in a wall is the light of an image
-  source mirrored in that wall (position and aim mirrored), of intensity ``rho I``. Because the source
-  and the floor point are both inside the room, the reflected ray always meets the wall within its
-  length, and below its top since the source is lower than the walls. Real matte walls scatter
-  diffusely, which spreads the same reflected flux more evenly; the image model keeps it closed-form.
-  Second and later bounces, the ceiling and the robot's shadow are ignored.
-* A constant **ambient** illuminance stands for the light already in the room.
-
-:class:`LightField` is a :class:`~rlpomcp.world.base.Field`: ``lux(points)`` gives lux and calling it
-gives lux rescaled to [0, 1] by the minimum and maximum over a fine grid of the room.
-"""
+Omnidirectional luminaires have ``I = Phi / (4 pi)``; directed ones fill a cone of half-angle ``theta``
+uniformly, ``I = Phi / (2 pi (1 - cos theta))`` inside and 0 outside. A floor point receives
+``E = I(u) cos(i) / r^2`` (the inverse-square law with Lambert's cosine). Each of the four walls reflects
+once as a mirror of reflectance ``rho`` (an image source); later bounces, the ceiling and the robot's
+shadow are ignored; a constant ambient illuminance stands for the light already in the room.
+:class:`LightField` is a :class:`~rlpomcp.world.base.Field`: ``lux(points)`` gives lux, and calling it
+gives lux rescaled to [0, 1] by the extremes over a fine grid of the room. Units and the reasons for each
+simplification: docs/design/scenarios.md ("Light-Field physics")."""
 
 from __future__ import annotations
 

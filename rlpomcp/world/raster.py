@@ -1,22 +1,13 @@
 """2-D raster worlds: a gridded image as a continuous field, a pose lattice over its free pixels.
 
-The paper's Bay-Camera scenario flies a fixed-height, fixed-yaw drone over an orthomosaic of a bay and
-masks out everything that is not water. Here any 2-D raster plays that role:
-
-* the **field** is the bilinear interpolation of the raster (scipy ``RegularGridInterpolator``), so it
-  is defined everywhere in the workspace; points outside the raster are clamped to its edge, which a
-  camera footprint at the shore can reach;
-* the **lattice** puts one pose every ``stride`` pixels; a pose is free when the pixel under it is
-  water, and only the largest 4-connected free component is kept (:func:`largest_component`), so every
-  free pose is reachable with the 4 moves;
-* the **sensor** is a :class:`~rlpomcp.world.sensors.CameraFootprint` over ``stride x stride`` pixels, so
-  the footprints of neighbouring poses abut without gaps or overlap: one point per pixel, or, with
-  ``camera_points = c``, a ``c x c`` grid of points ``stride / c`` pixels apart across the same square
-  (a camera of fewer pixels than the raster has under it).
-
-Raster axes are ``(row, col)`` with row 0 at the north edge; metric axes are ``(x, y)`` = (east, north)
-in units of ``pixel_size`` metres, with ``(0, 0)`` at the centre of the south-west pixel.
-"""
+Any 2-D raster plays the paper's bay orthomosaic. The **field** is the raster's bilinear interpolation
+(scipy ``RegularGridInterpolator``), clamped to the edge outside it; the **lattice** puts a pose every
+``stride`` pixels, free when the pixel under it is water, keeping only the largest 4-connected free
+component (:func:`largest_component`); the **sensor** is a
+:class:`~rlpomcp.world.sensors.CameraFootprint` over ``stride x stride`` pixels, so neighbouring
+footprints abut: one point per pixel, or with ``camera_points = c`` a ``c x c`` grid ``stride / c``
+pixels apart. Raster axes are ``(row, col)`` with row 0 at the north edge; metric axes are ``(x, y)`` =
+(east, north) in ``pixel_size`` metres, ``(0, 0)`` at the centre of the south-west pixel."""
 
 from __future__ import annotations
 

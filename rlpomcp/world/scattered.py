@@ -1,22 +1,13 @@
 """A ground-truth field from scattered samples: a polyharmonic (linear-kernel) RBF of a window's data.
 
-Glider samples are dense along each profile (every 0.5 to 5 m in depth) and sparse across profiles
-(tens of metres to a kilometre apart). Interpolating them directly gives an ill-conditioned system
-dominated by near-duplicate points, and a nearest-neighbour RBF whose neighbours all lie on one profile
-(collinear points). So the field is built in three steps:
-
-1. **scale** the axes by ``scale`` (metres per unit along each axis), so that distances along every
-   axis are comparable. The scenarios pass the lattice spacing times ``(4, 4, 1)``: one vertical lattice
-   step counts as much as four horizontal ones, because the ocean is stratified (horizontal correlation
-   lengths far exceed vertical ones);
-2. **thin** the samples by averaging them in voxels of ``voxel`` scaled units, enlarging the voxel until
-   at most ``max_centres`` centres remain;
-3. **interpolate** the voxel means with one global ``scipy.interpolate.RBFInterpolator`` (kernel
-   ``-r``, constant term, a small ``smoothing``): continuous, defined everywhere, no overshoot between
-   distant profiles. Values are clipped to [0, 1].
-
-Why this kernel and scaling: ``docs/design/data.md`` (held-out slabs of real profiles).
-"""
+Glider samples are dense along each profile and sparse across profiles, so direct interpolation is
+ill-conditioned and a nearest-neighbour RBF sees collinear neighbours. :class:`ScatteredField` therefore
+**scales** the axes by ``scale`` (the scenarios pass the lattice spacing times ``(4, 4, 1)``: the ocean is
+stratified), **thins** the samples by averaging them in voxels of ``voxel`` scaled units (enlarged until at
+most ``max_centres`` remain) and **interpolates** the voxel means with one global
+``scipy.interpolate.RBFInterpolator`` (kernel ``-r``, constant term, a small ``smoothing``); values are
+clipped to [0, 1]. Why this kernel and scaling: docs/design/data.md ("Ground-truth fields from glider
+samples")."""
 
 from __future__ import annotations
 
