@@ -1,30 +1,16 @@
 """``python -m benchmarks approx``: does an approximate planning belief change decisions? Paired episodes
 against exact ones.
 
-For every scenario, objective and seed, the same ``naive-pomcp`` episode (same held-out world, start,
-seed samples and episode RNG) runs twice: planning on the exact belief and on the approximation
-(``--approx``: ``auto``, the planner's default, i.e. ``local``/``binned`` per plan on the camera
-worlds; or ``binned``/``local`` throughout; see :mod:`rlpomcp.planner.pomcp`). The episodes diverge
-only through the planner's decisions. Per objective (scenarios pooled) and per scenario x objective,
-the paired difference ``approx - exact`` of the cumulative reward (stored as ``binned_*`` fields, with
-the approximation's name in ``approx``) is summarised by the evaluation's statistics
-(:mod:`rlpomcp.evaluation.stats`): its mean, a 95 % t-interval, a 95 % percentile bootstrap interval
-(fixed seed) and a two-sided Wilcoxon signed-rank p (ties ranked; 1.0 when every pair is tied). The
-per-episode CPU time of both planners is recorded beside it.
-
-The yardstick (``--noise``): a third episode with the exact planner on the same world with another
-episode seed (``seed + 10000``: other seed samples and rollouts), so ``exact' - exact`` is the
-run-to-run spread of the method itself; the summary gives its standard deviation beside that of
-``approx - exact``.
-
-A user's raster is compared like a shipped scenario (``--world FILE --mask RULE``): its scenario label
-is ``raster:<path>@<mask rule>`` (:func:`raster_label`), and the seed picks its start pose and the
-episode's seed samples.
-
-The exact planner is deterministic for a seed and its camera episodes are slow (srtm: 10-50 s), so
-``--exact-cache FILE`` keeps them (JSON lines of :class:`EpisodeRun`) and reuses them on the next run.
-``--out FILE`` writes the pairs as JSON lines as they finish; the summary is printed (``--json``).
-"""
+For every scenario, objective and seed, the same ``naive-pomcp`` episode (same held-out world, start, seed
+samples and episode RNG) runs planning on the exact belief and on the approximation (``--approx``:
+``auto``, ``binned`` or ``local``), so the episodes diverge only through the planner's decisions. The
+paired difference ``approx - exact`` of the cumulative reward (stored as ``binned_*`` fields, the
+approximation named in ``approx``) is summarised per objective and per scenario x objective with
+:mod:`rlpomcp.evaluation.stats` (mean, t-interval, percentile bootstrap, Wilcoxon p), beside both planners'
+CPU time. ``--noise`` adds a reseeded exact run (``seed + 10000``) as the run-to-run yardstick;
+``--world FILE --mask RULE`` compares a user's raster (label :func:`raster_label`); ``--exact-cache FILE``
+reuses exact episodes (:class:`EpisodeRun`); ``--out FILE`` writes the pairs as JSON lines. What it
+shows: docs/design/planner.md ("Planning beliefs")."""
 
 from __future__ import annotations
 

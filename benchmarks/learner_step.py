@@ -1,22 +1,14 @@
 """The learner's SGD step on one thread, measured in ways that hold on a shared machine.
 
 ``python -m benchmarks.learner_step --method gnn-rl-pomcp`` builds the method's RLModule at the paper's
-architecture (the experiment ``paper``'s model settings, the environment's default observation space)
-and prints, as JSON, :func:`benchmarks.roofline.module_step`'s counted work and its one-thread
-CPU time, the one-thread matmul rate (:func:`~benchmarks.roofline.matmul_gflops`) and their
-ratio ``roofline_fraction_1thread_cpu``, and the whole PPO learner update's
-(:func:`~benchmarks.roofline.learner_update`, ``learner_roofline_fraction_1thread_cpu``):
-``python -m benchmarks train``'s figures of the same names, without Ray, env runners or training first.
-
-``--instructions`` counts instead the instructions of ``--steps`` SGD steps (after one warm-up step), the
-process being run under ``valgrind --tool=callgrind --instr-atstart=no``: the script switches callgrind's
-instrumentation on around the measured steps only (``callgrind_control``), so the count is the steps' own
-and independent of the machine's load. ``instructions_per_sample_epoch`` is that count over the steps'
-samples, ``flop_per_instruction`` the counted work per instruction.
-
-Run it from the tree to measure (its ``rlpomcp`` is the one imported: put the tree first on
-``PYTHONPATH`` to measure another checkout with this script).
-"""
+architecture and prints, as JSON, :func:`benchmarks.roofline.module_step`'s counted work and one-thread CPU
+time, the one-thread matmul rate (:func:`~benchmarks.roofline.matmul_gflops`), their ratio
+``roofline_fraction_1thread_cpu``, and the same for the whole PPO learner update
+(:func:`~benchmarks.roofline.learner_update`): ``python -m benchmarks train``'s figures of the same names,
+without Ray, env runners or training. ``--instructions`` counts the instructions of ``--steps`` SGD steps
+instead, under ``valgrind --tool=callgrind --instr-atstart=no`` (instrumentation switched on around the
+measured steps only), a count independent of the machine's load. It measures the ``rlpomcp`` it imports:
+put another checkout first on ``PYTHONPATH`` to measure that one."""
 
 from __future__ import annotations
 

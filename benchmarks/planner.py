@@ -1,36 +1,13 @@
 """``python -m benchmarks planner``: how fast the planner plans, against the reference path, in one run.
 
-On an ``ocean-ctd`` world (along-path sensing) with a fixed-hyperparameter belief of 200 samples:
-
-Times are the thread's CPU time (one core; the machine is shared, so wall time overstates), with the
-wall-clock medians beside them (``*_wall``).
-
-* ``plan_s_p50`` -- median time of one plan of 300 rollouts at depth 15 (plans in sequence, the
-  first committed move executed between them, as in an episode; the first, cold plan is excluded and
-  reported as ``plan_s_cold``);
-* ``gen_calls_per_s`` -- generator calls per second of those plans (median), on one core;
-* ``speedup`` -- per generator call, the reference path (a fresh GP per call, :mod:`.planner.reference`)
-  replaying the first ``reference_sims`` simulations of the same plans, over the fast path; the replay
-  must give the same rewards to 1e-8 (``max_abs_reward_diff``);
-* ``episode_s`` -- a 50-step ``naive-pomcp`` episode (its belief ends with ``episode_belief_n``
-  samples); ``peak_rss_mb`` -- the process's peak RSS.
-
-``--belief`` picks the planning belief (``auto``, the planner's default, resolves per world: ``binned``
-on the camera worlds, see :mod:`rlpomcp.planner.pomcp`); the reference comparison applies to the
-exact path only (``speedup`` and ``max_abs_reward_diff`` are null on a binned run).
-
-``--scenario all`` runs every scenario of :data:`ALL_SCENARIOS` with the belief size it reaches after
-50 moves (``seed_samples + 50 x points per move``) and prints one table: per scenario the default
-belief's figures and, where that is not the exact path, a short exact run beside it (``exact_*``: its
-speed and its ``max_abs_reward_diff`` against the reference).
-
-``--world FILE --mask RULE`` adds a user's raster (:mod:`rlpomcp.scenarios.user_raster`) as one more row
-of that table, after the scenarios of ``--scenario`` (none unless it is given), so that
-``--scenario bay-camera:srtm --world FILE --mask RULE`` measures the raster beside the shipped camera
-world in one run.
-
-Imports nothing heavy until the command runs.
-"""
+On an ``ocean-ctd`` world with a fixed-hyperparameter belief it times plans of 300 rollouts at depth 15
+(thread CPU time, wall-clock medians beside), replays the first simulations on the reference path
+(:mod:`rlpomcp.planner.reference`; the same rewards to 1e-8) for the ``speedup``, and plays one 50-step
+``naive-pomcp`` episode. ``--belief`` picks the planning belief (the reference comparison applies to the
+exact path only); ``--scenario all`` runs every scenario of :data:`ALL_SCENARIOS` at the belief size it
+reaches after 50 moves, one table row each (with a short exact run beside an approximate default);
+``--world FILE --mask RULE`` adds a user's raster as one more row. Imports nothing heavy until the command
+runs. The figures it prints: docs/design/planner.md ("Benchmark figures")."""
 
 from __future__ import annotations
 

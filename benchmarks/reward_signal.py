@@ -1,20 +1,13 @@
 """What does the paired-control reward buy? The training signal of fixed parameter settings on training
 episodes, with the paper's shaped reward and with the paired-control reward.
 
-``python -m benchmarks.reward_signal --windows 20`` plays a few fixed settings (naive-pomcp's and others of
-the held-out oracle's grid, :data:`rlpomcp.search.oracle.GRID`) on the same training episodes (a balanced
-pool of windows x the three objectives, one seed) and prints, per reward:
-
-* ``spread``: the standard deviation of the episode return over the episodes, per setting (the noise a PPO
-  batch of different episodes carries);
-* ``corr``: the correlation, over every (setting, episode), of the training return with the paired
-  difference ``100 x (G - C) / scale`` against the control on the same episode (what the evaluation measures);
-* ``episodes needed``: for each pair of settings, how many episodes per setting an unpaired comparison of mean
-  returns (what a batch of different episodes gives the policy gradient) needs before the difference is two
-  standard errors: ``4 (var_A + var_B) / (mean_A - mean_B)^2``; the median over pairs.
-
-The control episodes come from (and go to) the training run's control cache when ``--cache`` points at it.
-"""
+``python -m benchmarks.reward_signal --windows 20`` plays a few fixed settings of
+:data:`rlpomcp.search.oracle.GRID` on the same training episodes (a balanced pool of windows x the three
+objectives, one seed) and prints, per reward, ``spread`` (the SD of the episode return per setting),
+``corr`` (the correlation of the training return with the paired difference ``100 x (G - C) / scale``) and
+``episodes needed`` (the median over pairs of settings of ``4 (var_A + var_B) / (mean_A - mean_B)^2``, the
+episodes per setting an unpaired comparison needs to reach two standard errors). ``--cache`` points at a
+training run's control cache. What it shows: docs/design/learning.md ("The reward")."""
 
 from __future__ import annotations
 

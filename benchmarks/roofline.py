@@ -1,26 +1,14 @@
 """The learner against the machine: dense float32 matmul rate (the roofline) and the module's own rate.
 
-Why: ``python -m benchmarks train`` says how long the learner takes; this says how far that is from what the
-cores can do. Two measurements on the learner's threads:
-
-* :func:`matmul_gflops` -- ``torch.mm`` of two ``size x size`` float32 matrices, the best dense rate
-  torch reaches here (MKL/oneDNN sgemm); and :func:`skinny_gflops`, the product the GNN's layers are made
-  of (``(nodes, K F) x (K F, M)``, 16,384 x 192 x 64) with its first operand just written and the cache
-  flushed, as in the learner, where every layer's input was written by the layer before: the roof this
-  architecture's arithmetic could reach (a little below the square product's);
-* :func:`module_step` -- one SGD step (forward, a loss on the policy and value outputs, backward,
-  Adam) of the RLModule on a synthetic minibatch shaped like training's (graph observations hold
-  ``seed_samples + points_per_move * t`` samples, ``t`` uniform over the episode's moves; a stateful
-  module gets whole training sequences), with its floating-point operations counted by
-  ``torch.utils.flop_counter.FlopCounterMode`` (matmuls, forward and backward; the elementwise work is not
-  counted, so the rate is a matmul-equivalent one). A GNN's minibatch carries its k-NN column, as the
-  learner's connector adds it once per train batch.
-
-Each is timed both in CPU time of the calling thread on one thread (``*_1thread_cpu``: robust when the
-machine is shared) and in wall time on ``threads`` threads (the learner's setting; noisy under load):
-torch's intra-op threads, or for a GNN its GMMConv layers' threads with torch on one, as its learner runs
-(:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner`). Medians of ``repeats`` runs.
-"""
+``python -m benchmarks train`` says how long the learner takes; this says how far that is from what the
+cores can do. :func:`matmul_gflops` times square ``torch.mm`` (the best dense rate torch reaches) and
+:func:`skinny_gflops` the GNN layers' own ``(nodes, K F) x (K F, M)`` product out of cache;
+:func:`module_step` times one SGD step of the RLModule on a synthetic minibatch shaped like training's,
+its matmul work counted by ``torch.utils.flop_counter.FlopCounterMode``; :func:`learner_update` times
+RLlib's PPO learner update. Each is timed in one thread's CPU time (``*_1thread_cpu``, robust on a shared
+machine) and in wall time on ``threads`` threads (the learner's setting,
+:func:`rlpomcp.rl.modules.gnn.prepare_gnn_learner` for a GNN); medians of ``repeats`` runs. What each
+figure means: docs/design/training-speed.md ("Benchmark figures")."""
 
 from __future__ import annotations
 

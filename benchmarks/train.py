@@ -1,70 +1,15 @@
 """``python -m benchmarks train``: PPO training throughput with 2 env runners, and the paper run projected
 from it.
 
-One warm-up update, then ``iterations`` measured updates of the experiment's settings with exactly 2 env
-runners. Figures:
-
-* ``env_steps_per_s``: env (planning) steps per second of wall time at the measured settings, sampling
-  and learning included;
-* ``wall_s_per_update``: wall time of one measured update (``algo.train()``), whatever overlaps in it;
-* ``projected_paper_h_here``: the paper's 400,000 planning steps at this wall time per update, i.e.
-  ``PAPER_STEPS / env steps per update x wall_s_per_update``; the one figure that is right in both modes
-  (with ``overlap_sampling`` sampling runs during learning, so the two timers no longer add up to the
-  update), and at the paper's settings (``--config paper``: 1,600 steps per update, 30 epochs) the
-  projection of the paper's run on this machine with 2 env runners;
-* ``overlap_sampling``: whether the runners sampled the next batch while the learner learned
-  (:class:`rlpomcp.experiments.train.SettingsPPO`; ``--overlap`` / ``--no-overlap``, default the
-  experiment's own ``scale.overlap_sampling``);
-* ``sample_wait_s_per_update``: RLlib's ``env_runner_sampling_timer`` per update: the sampling in the
-  synchronous mode, only the wait for the batch in the overlapped one;
-* ``learn_ms_per_sample_epoch``: learner time per sample per SGD epoch (``learner_update_timer``);
-* ``learner_threads``: torch intra-op threads the learner ran with (see :mod:`rlpomcp.experiments.train`);
-* synchronous mode only (null when overlapped, where the sampling time is not measured):
-  ``sample_steps_per_s_per_runner`` env steps per second of one runner while sampling,
-  ``projected_paper_sample_h_here`` the paper's steps sampled by the 2 runners here,
-  ``projected_paper_h_sample_plus_learn`` that plus ``projected_paper_learn_h`` (the learning of
-  ``tune_configs/paper.yaml``, its epochs over every sample, on this machine's learner; the timer-based
-  figure this bench called ``projected_paper_h_here`` before the wall-based one), and
-  ``projected_paper_h_32_workers`` the same with 32 runners sampling in parallel (one core each) and the
-  same single CPU learner (synchronous PPO: sampling and learning alternate);
-* the roofline (:mod:`benchmarks.roofline`, on the learner's threads): ``matmul_gflops_*`` the
-  machine's dense float32 matmul rate, ``mflop_per_sample_epoch`` the module's counted matmul work per
-  sample and epoch, ``learner_gflops`` that work over the measured ``learn_ms_per_sample_epoch``,
-  ``roofline_fraction`` their ratio (``learner_gflops / matmul_gflops_<threads>threads_wall``), and
-  ``projected_paper_learn_h_at_roofline`` the paper's learning at the full matmul rate (the floor of
-  this architecture on this machine). The standalone SGD step's figures (``step_*``) are beside them;
-  ``*_1thread_cpu`` are one thread's CPU time, robust on a shared machine. ``skinny_gflops_*`` is the
-  rate of the GNN's own kind of product with its operands out of cache (the roof this architecture can
-  reach), ``skinny_fraction_*`` the SGD step's rate against it.
-
-* CPU-time figures, robust when the machine is shared (wall time is then whatever the other jobs leave):
-  ``driver_cpu_s_per_update`` the trial process's CPU time per update (the learner on all its threads and
-  RLlib's loop around it; the process only waits while the runners sample), ``learn_cpu_ms_per_sample_epoch``
-  that per sample and epoch, ``learner_gflops_per_cpu_s`` the counted work per CPU second and
-  ``roofline_fraction_cpu`` its ratio to one thread's matmul rate (``matmul_gflops_1thread_cpu``): the
-  learner's efficiency per core, which is ``roofline_fraction`` when its threads never wait;
-* the learner alone on one thread (:func:`benchmarks.roofline.learner_update`: RLlib's PPO
-  learner update, its connector and minibatch loop included, at the paper's epochs and minibatch on
-  synthetic episodes of two minibatches; stateless modules):
-  ``learner_update_ms_per_sample_epoch_1thread_cpu`` and ``learner_roofline_fraction_1thread_cpu``,
-  the counted work at that time over one thread's matmul rate: the learner's fraction of the roofline
-  in one process, without the env runners or the Ray loop around it (robust on a shared machine);
-* ``step_cost`` (:mod:`benchmarks.step_cost`): an env step's CPU milliseconds broken down into
-  planning, the GP's update and refit, the rest of executing the moves, encoding, the environment's own
-  bookkeeping, the module's forward pass and RLlib's loop, with ``planning_share`` and
-  ``non_planning_share``; and ``projected_paper_h_cpu_bound``, the paper run's CPU seconds here (its
-  steps at ``step_cost``'s CPU per step, its learning at ``learner_update_ms_per_sample_epoch_1thread_cpu``,
-  or ``learn_cpu_ms_per_sample_epoch`` for a stateful module) over the machine's cores: its wall time if
-  no core ever waited, beside ``matmul_gflops_1thread_cpu`` to scale it to another machine.
-
-Sampling and learning time are each update's own: RLlib's timers are moving averages seeded by the
-warm-up update (whose sampling includes numba's compilation), so they are dropped before every measured
-update. (Before this was done the bench reported ~5x the real sampling time: 3.8 h instead of ~0.7 h for
-the paper's sampling here.)
-
-Every trainable method can be measured (``--method``: the GNN, LSTM, metadata and fixed-length encoders
-with their modules); the roofline's synthetic minibatch takes each module's own observation shape.
-"""
+One warm-up update, then ``iterations`` measured updates of the experiment's settings (``--config``,
+``--method``) with exactly 2 env runners, sampling overlapped or not (``--overlap`` / ``--no-overlap``,
+default the experiment's ``scale.overlap_sampling``). It prints throughput (``env_steps_per_s``,
+``wall_s_per_update``), the paper's 400,000 planning steps projected from it (``projected_paper_h_here``),
+the learner's time per sample and epoch, the roofline (:mod:`benchmarks.roofline`), CPU-time figures that
+hold on a shared machine, and an env step's cost broken down (:mod:`benchmarks.step_cost`). RLlib's timers
+are moving averages seeded by the warm-up update (whose sampling includes numba's compilation), so they are
+dropped before every measured update. Every figure's definition: docs/design/training-speed.md ("Benchmark
+figures")."""
 
 from __future__ import annotations
 
