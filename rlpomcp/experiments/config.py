@@ -58,17 +58,15 @@ class ScaleConfig:
         num_epochs: SGD passes over each batch (RLlib's default 30).
         max_concurrent_trials: trials run at once (0: as many as the CPUs allow).
         num_learners: remote learner workers (0: learn in the trial's own process).
-        num_gpus_per_learner: GPUs per learner (the GNN's SGD is the bottleneck on CPUs; see
-            ``python -m benchmarks train``).
-            With ``num_learners: 0`` the GPU is requested for the trial's own process (its learner).
+        num_gpus_per_learner: GPUs per learner; with ``num_learners: 0`` the GPU is requested for the
+            trial's own process (its learner).
         custom_resources_for_main_process: Ray custom resources the trial's process requests (e.g.
             ``{worker_node: 0.01}`` to keep trials off a head that lacks it).
         custom_resources_per_env_runner: Ray custom resources each env runner requests.
         overlap_sampling: the env runners sample the next train batch while the learner updates on the
-            current one (:class:`rlpomcp.experiments.train.SettingsPPO`): sampling time is hidden behind
-            learning at the price of a one-update policy lag (each update learns on episodes sampled with
-            the weights from before the previous update; PPO's ratio uses the logp recorded at sampling, so
-            its clip still bounds the step). Needs ``num_env_runners >= 1``.
+            current one, at the price of a one-update policy lag
+            (:class:`rlpomcp.experiments.train.SettingsPPO`, docs/design/training-speed.md). Needs
+            ``num_env_runners >= 1``.
     """
 
     num_env_runners: int = setting(2, minimum=0)
@@ -93,19 +91,16 @@ class RunConfigSpec:
 
     Attributes:
         iterations: PPO updates per trial (the paper's 250).
-        time_budget_s: also stop a trial when its training time (Tune's ``time_total_s``, which a resumed
-            trial carries on from) reaches this many seconds; 0: no time limit. A guard for a fixed machine
-            window: the iteration count is the experiment, the budget only cuts it short (the trial's
-            ``training_iteration`` says where).
+        time_budget_s: also stop a trial when its training time (Tune's ``time_total_s``, carried on by a
+            resume) reaches this many seconds; 0: no limit. A guard only: ``training_iteration`` says where
+            it stopped.
         checkpoint_every: checkpoint every N updates (0: only at the end).
         max_failures: Tune retries of a failed trial (FailureConfig).
         restart_failed_env_runners: RLlib restarts env runners that crash.
         max_num_env_runner_restarts: restarts allowed per runner.
         sample_timeout_s: seconds an update waits for the env runners' samples (RLlib's
-            ``sample_timeout_s``, > 0). On a busy machine a runner that needs longer returns nothing for
-            that update; an update that sampled no env step at all, or finds no healthy env runner left
-            after RLlib's restarts, fails the trial with that reason (never a finished run that learned
-            nothing): raise it on a loaded or slow machine.
+            ``sample_timeout_s``, > 0; raise it on a loaded machine). An update that sampled no env step, or
+            finds no healthy env runner left, fails the trial with that reason.
         storage: Tune's ``storage_path``: a folder (relative: under the project root) or a ``pyarrow.fs`` URI
             (``s3://``, ``gs://``, ``file://``); empty: ``runs/``. ``RLPOMCP_STORAGE`` and ``--storage``
             override it (see :mod:`rlpomcp.experiments.storage`).
