@@ -4,8 +4,8 @@ size.
 What the graph cap costs: one forward + backward pass of :class:`~rlpomcp.rl.modules.gnn.GNNModule` on a
 minibatch of graph observations padded to ``max_points`` with ``samples`` real points each, in CPU seconds
 (``time.process_time``, so another job on the machine inflates it less than wall time) on one torch thread,
-per sample. Cases: the old cap 256 and the new 1,280 on an Ocean-CTD-sized belief (205 samples: padding is
-cut, so the cap should cost nothing), and a Bay-Camera srtm belief (1,255 samples) cut to 256 vs whole.
+per sample. Cases: caps 256 and 1,280 on an Ocean-CTD-sized belief (205 samples: padding is cut, so the
+cap should cost nothing), and a Bay-Camera srtm belief (1,255 samples) cut to 256 vs whole.
 """
 
 from __future__ import annotations

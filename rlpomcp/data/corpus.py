@@ -45,7 +45,7 @@ ASSETS = Path(__file__).resolve().parent.parent / "assets" / "glider"
 #: Folder of the embedded corpus (parquet + index.json + PROVENANCE per deployment).
 CORPUS_ASSETS = ASSETS / "corpus"
 EMBEDDED_SERVER = "embedded"
-#: Kept for the CLI's ``split_seed`` column: the split no longer depends on a seed.
+#: The CLI's ``split_seed`` column; the split itself does not depend on a seed.
 DEFAULT_SPLIT_SEED = 0
 #: Deployments the shipped corpus pins (id -> held out, why).
 PINNED: dict[str, dict[str, Any]] = {

@@ -87,7 +87,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
         return 0
     # Tune warns whenever a callback takes over 0.5 s; the MLflow logger's per-iteration SQLite writes take
-    # ~1-2 s against iterations of ~20 s, so warn only past 5 s (read when ray.tune is first imported).
+    # a second or two, a small share of an iteration, so warn only past 5 s (read when ray.tune is first
+    # imported).
     os.environ.setdefault("TUNE_WARN_THRESHOLD_S", "5")
     # Tune's own start banner names a TensorBoard folder in Ray's temporary session; this command prints
     # the experiment's own folder instead (Tune's legacy reporter at verbose=0 prints nothing).

@@ -136,7 +136,7 @@ def _scatter3(
     zero: Any,
 ) -> None:
     """:func:`_scatter` for ``K = 3``: the three dot products and the input gradient's update in one pass
-    over each edge's channels (~1.6x the general loop's speed)."""
+    over each edge's channels, faster than the general loop."""
     k, F = nbr.shape[1], x.shape[1]
     for i in range(nbr.shape[0]):
         gr, g0, g1, g2 = g[i, 0], g[i, 1], g[i, 2], g[i, 3]
@@ -487,10 +487,10 @@ class GaussianWeights(torch.autograd.Function):
     """Each edge's Gaussian kernel weights times its slot's mean factor, with gradients for ``mu`` and
     ``inv`` only (the edges' offsets and the factors are data); 3-D offsets.
 
-    Why kernels: as torch ops the exponent was an ``(m, K, D)`` elementwise chain (or, expanded, float64
-    products whose backward were ``(3, m) x (m, 3)`` reductions of ~5 ms each in a profile of the real
-    learner). Here the exponent, with the factor as its log (an empty slot's ``-inf`` gives exactly 0), is
-    one vectorised pass in the data's dtype, the exponential torch's; the gradients one float64 pass.
+    Why kernels: as torch ops the exponent is an ``(m, K, D)`` elementwise chain (or, expanded, float64
+    products whose backward are slow ``(3, m) x (m, 3)`` reductions). Here the exponent, with the factor
+    as its log (an empty slot's ``-inf`` gives exactly 0), is one vectorised pass in the data's dtype, the
+    exponential torch's; the gradients one float64 pass.
 
     Shapes: ``e`` ``(m, 3)``, ``mu``, ``inv`` ``(K, 3)``, ``scale`` ``(m,)`` -> ``(m, K)`` of ``e``'s dtype.
     """

@@ -55,9 +55,9 @@ class GNNConfig(PolicyHeadConfig):
         graph_dense: dense layer after the pool.
         meta_dense: dense layer of the metadata side.
         dense: dense layer after the concatenation (the embedding the heads read).
-        log_std_max: upper bound of the parameter policy's log-std (None: unbounded). With an unbounded
-            log-std the ``local`` run's std grew from 1 to ~3.5 in 140 updates: nearly every sampled action
-            lies outside ``[-1, 1]`` and is clipped to a range end, so exploration is bang-bang.
+        log_std_max: upper bound of the parameter policy's log-std (None: unbounded). An unbounded std can
+            grow until nearly every sampled action lies outside ``[-1, 1]`` and is clipped to a range end,
+            so exploration is bang-bang (docs/design/learning.md).
     """
 
     k: int = 6
@@ -148,7 +148,7 @@ def _compact_cpu(
     pos: torch.Tensor, mask: torch.Tensor, local: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """:func:`_compact_torch` on the CPU in one numba pass (:func:`_compact`; the torch ops' boolean
-    indexing, gathers and cumsum took ~5 ms of a 128-observation minibatch). Shapes: as
+    indexing, gathers and cumsum cost more than the rest of the compaction). Shapes: as
     :func:`knn_neighbours`."""
     B, N, D = pos.shape
     kk = local.shape[-1]
