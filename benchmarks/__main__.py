@@ -2,18 +2,16 @@
 
 Each module of :data:`COMMAND_MODULES` adds its command through ``register(subparsers)``; errors are one
 ``rlpomcp: error:`` line and exit 2, and every command takes ``--root``
-(:func:`rlpomcp.cli.run`, :func:`rlpomcp.cli.add_root`).
+(:func:`rlpomcp.cli.run`, :func:`rlpomcp.cli.assemble`).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Sequence
 
-from rlpomcp import cliflags
-from rlpomcp.cli import CommandParser, add_root, run
+from rlpomcp.cli import CommandParser, assemble, run
 
 PROG = "python -m benchmarks"
 #: Modules that add a command, in the order ``--help`` lists them.
@@ -29,12 +27,7 @@ class BenchParser(CommandParser):
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every benchmark command."""
     parser = BenchParser(prog=PROG, description="Benchmark figures of rlpomcp (planner, training), as JSON.")
-    cliflags.verbose(parser)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=BenchParser)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
-    add_root(parser)
-    return parser
+    return assemble(parser, COMMAND_MODULES)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -63,9 +63,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="rlpomcp", description="Learned parameter selection for POMCP informative path planning."
     )
     parser.add_argument("--version", action="version", version=f"rlpomcp {__version__}")
+    return assemble(parser, COMMAND_MODULES)
+
+
+def assemble(parser: argparse.ArgumentParser, modules: Sequence[str]) -> argparse.ArgumentParser:
+    """Give ``parser`` ``-v``, the subcommands each of ``modules`` registers (its ``register(sub)``) and
+    ``--root`` on every runnable command: how the product's and the benchmarks' parsers are built."""
     cliflags.verbose(parser)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
-    for name in COMMAND_MODULES:
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=type(parser))
+    for name in modules:
         importlib.import_module(name).register(sub)
     add_root(parser)
     return parser
