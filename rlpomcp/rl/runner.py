@@ -19,7 +19,7 @@ from typing import Any
 
 from rlpomcp.base import EpisodeConfig, MethodOptions, MovePolicy, PlannerParams
 from rlpomcp.errors import UsageError
-from rlpomcp.methods import make_policy, split_method
+from rlpomcp.methods import METHODS, make_policy, sourced_methods, split_method
 from rlpomcp.rl.policies import checkpoint_for
 from rlpomcp.rl.settings import FIXED_EPISODE_FIELDS, RunSettings, read_settings
 
@@ -90,8 +90,8 @@ class MethodRunner:
         source = None if params_file is None else str(params_file)
         runner = cls(name, path, overrides, params, source, settings)
         runner.episode_config()
-        if params_file is not None and split_method(name)[0] != "searched-pomcp":
-            raise UsageError(f"--params-file applies to searched-pomcp, not {name!r}")
+        if params_file is not None and METHODS.get(split_method(name)[0]).source_check is None:
+            raise UsageError(f"--params-file applies to {' and '.join(sourced_methods())}, not {name!r}")
         return runner
 
     def episode_config(self, objective: str | None = None) -> EpisodeConfig:
