@@ -37,7 +37,6 @@ BAD_INPUTS: list[str] = [
     "simulate --scenario ocean-ctd --method naive-pomcp --params max_depth=1e9",
     "simulate --scenario ocean-ctd --method naive-pomcp --params foo=1",
     "simulate --scenario ocean-ctd --method random --params rollouts=50",
-    "simulate --scenario ocean-ctd --method lstm-rl-pomcp",  # learned, no shipped policy: needs --checkpoint
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}/nonexistent",
     "simulate --scenario ocean-ctd --method gnn-rl-pomcp --checkpoint {tmp}",
     "simulate --scenario ocean-ctd --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
@@ -75,7 +74,6 @@ BAD_INPUTS: list[str] = [
     "deploy --area 0,0,5,5 --spacing 1 --depth 0,5,1e12",
     "deploy --area 0,0,5,5 --spacing 1 --value-range 1,0",
     "deploy --area 0,0,5,5 --spacing 1 --value-range 0,inf",
-    "deploy --area 0,0,5,5 --spacing 1 --method lstm-rl-pomcp",  # learned, no shipped policy
     "deploy --area 0,0,5,5 --spacing 1 --method metadata-rl-pomcp --checkpoint {tmp}/truncated",
     "deploy --area 0,0,5,5 --spacing 1 --checkpoint {tmp}/planted",
     "deploy --area 0,0,5,5 --spacing 1 --reply-timeout 0",
@@ -198,8 +196,32 @@ def bad_files(tmp_path_factory) -> Path:
     return tmp
 
 
+#: A learned method named without --checkpoint where no policy of it ships (run with an empty shipped folder:
+#: every Table I method ships one).
+NO_POLICY_INPUTS: list[str] = [
+    "simulate --scenario ocean-ctd --method lstm-rl-pomcp",
+    "deploy --area 0,0,5,5 --spacing 1 --method lstm-rl-pomcp",
+]
+
+
 @pytest.mark.parametrize("line", BAD_INPUTS)
 def test_bad_input_is_one_error_line_and_exit_2(line, bad_files, capsys):
+    _assert_one_error_line(line, bad_files, capsys)
+
+
+@pytest.mark.parametrize("line", NO_POLICY_INPUTS)
+def test_a_learned_method_with_no_shipped_policy_is_one_error_line(
+    line, bad_files, capsys, monkeypatch, tmp_path
+):
+    from rlpomcp.rl import policies
+
+    monkeypatch.setattr(policies, "SHIPPED_DIR", tmp_path)
+    said = _assert_one_error_line(line, bad_files, capsys)
+    assert "no policy of it ships" in said and "--checkpoint" in said, said
+
+
+def _assert_one_error_line(line: str, bad_files: Path, capsys: pytest.CaptureFixture[str]) -> str:
+    """Run ``line``; assert exit 2 with one error line and nothing written outside; return that line."""
     argv = line.format(tmp=bad_files).split()
     rc = main(argv)
     out, err = capsys.readouterr()
@@ -209,6 +231,7 @@ def test_bad_input_is_one_error_line_and_exit_2(line, bad_files, capsys):
     assert len(lines) == 1 and lines[0].startswith("rlpomcp: error: "), (line, err)
     assert "Traceback" not in out + err
     assert not (bad_files / "pwned").exists()
+    return lines[0]
 
 
 def _is_note(line: str) -> bool:
@@ -216,7 +239,7 @@ def _is_note(line: str) -> bool:
 
 
 def test_there_are_about_fifty_bad_inputs():
-    assert len(BAD_INPUTS) >= 50
+    assert len(BAD_INPUTS) + len(NO_POLICY_INPUTS) >= 50
 
 
 def test_negative_area_values_need_no_equals_sign():

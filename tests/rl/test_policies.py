@@ -11,6 +11,7 @@ import sys
 import pytest
 
 from rlpomcp.errors import UsageError
+from rlpomcp.methods import trainable_methods
 from rlpomcp.rl import policies
 from rlpomcp.rl.policies import (
     MODULE_DIRNAME,
@@ -27,15 +28,16 @@ from rlpomcp.rl.settings import SETTINGS_FILE, read_settings
 SHIPPED = "gnn-rl-pomcp"
 
 
-def test_gnn_rl_pomcp_ships_with_settings_record_and_report():
-    assert SHIPPED in shipped_methods()
-    folder = SHIPPED_DIR / SHIPPED
+@pytest.mark.parametrize("method", trainable_methods())
+def test_every_trainable_method_ships_with_settings_record_and_report(method):
+    assert method in shipped_methods()
+    folder = SHIPPED_DIR / method
     assert (folder / MODULE_DIRNAME / SETTINGS_FILE).is_file()
     record = json.loads((folder / "record.json").read_text())
-    assert record["method"] == SHIPPED and record["training"]["updates"] >= 1
+    assert record["method"] == method and record["training"]["updates"] >= 1
     assert record["evaluation"]["paired"], "the record carries the paired evaluation rows"
     assert (folder / "evaluation" / "report.md").is_file()
-    assert read_settings(folder / MODULE_DIRNAME).method == SHIPPED
+    assert read_settings(folder / MODULE_DIRNAME).method == method
 
 
 @pytest.mark.parametrize("method", shipped_methods() or [SHIPPED])
@@ -54,8 +56,9 @@ def test_every_figure_a_shipped_report_links_ships_with_it(method):
     assert all(f"evaluation/{f}" in listed for f in linked_figures(folder / "report.md"))
 
 
-def test_shipped_policy_is_small_enough_for_the_repository():
-    size = sum(p.stat().st_size for p in (SHIPPED_DIR / SHIPPED).rglob("*") if p.is_file())
+@pytest.mark.parametrize("method", shipped_methods() or [SHIPPED])
+def test_shipped_policy_is_small_enough_for_the_repository(method):
+    size = sum(p.stat().st_size for p in (SHIPPED_DIR / method).rglob("*") if p.is_file())
     assert size < 5 * 2**20
 
 
@@ -119,3 +122,12 @@ def test_evaluation_runs_the_shipped_policy_for_a_learned_method_named_without_c
     shutil.copytree(SHIPPED_DIR / SHIPPED / MODULE_DIRNAME, mine)
     entries = method_entries(("naive-pomcp", SHIPPED), [mine])
     assert [e.checkpoint for e in entries if e.method == SHIPPED] == [mine]
+
+
+@pytest.mark.parametrize("method", trainable_methods())
+def test_each_shipped_policy_plans_a_held_out_episode_the_same_way_for_the_same_seed(method):
+    from rlpomcp.simulate import simulate
+
+    runs = [simulate("ocean-ctd", method, "ei", steps=4, seed=7, split="test")[0].to_dict() for _ in range(2)]
+    assert runs[0]["method"] == method and len(runs[0]["rewards"]) == 4
+    assert runs[0] == runs[1]
