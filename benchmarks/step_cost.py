@@ -7,8 +7,8 @@ with the trained module's current weights) samples ``steps`` env steps after a s
 on that runner's own objects, the planner's ``plan``, each episode's ``execute`` and its belief's ``add``
 and ``maybe_refit`` (the GP update and refit, part of ``execute``), the encoder's ``encode``, the
 environment's ``step`` and ``reset``, and the module's forward passes; RLlib's part is what is left of
-``sample()``. All in process CPU time (every thread of the process, as BLAS may use several; robust when
-the machine is shared), on one torch thread and one GMMConv layer thread, as an env runner has. A belief
+``sample()``. All in process CPU time (every thread of the process; robust when the machine is shared), on
+one torch thread, one GMMConv layer thread and one BLAS thread, as an env runner has. A belief
 that factorises lazily counts that work where it is triggered (planning or scoring), not under
 ``gp_update``.
 """
@@ -70,10 +70,14 @@ def env_step_cost(algo: Any, steps: int = 100, warmup: int = 5) -> dict[str, Any
     non-planning shares of it, from ``steps`` steps sampled by an in-process env runner of ``algo``'s config.
     """
     from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+    from threadpoolctl import threadpool_limits
 
     from rlpomcp.rl.modules.parallel import using_layer_threads
 
-    with using_layer_threads(1):  # an env runner's threads (a local GNN learner set the driver's to its own)
+    # An env runner's threads: one GMMConv layer thread (a local GNN learner set the driver's to its own) and
+    # one BLAS thread (Ray starts each worker with OMP_NUM_THREADS=1; the driver's BLAS has a thread per core,
+    # which would count the GP's spinning second thread as its cost).
+    with using_layer_threads(1), threadpool_limits(1):
         return _sample_cost(SingleAgentEnvRunner(config=algo.config), algo, steps, warmup)
 
 
