@@ -141,7 +141,12 @@ def seeds(p: Parser, *, default: int | None = None, help: str = "seeds per world
     p.add_argument("--seeds", type=int, default=default, help=text)
 
 
-def worlds(p: Parser, *, default: int | None = None, help: str = "held-out worlds per environment") -> None:
+def worlds(
+    p: Parser,
+    *,
+    default: int | None = None,
+    help: str = "held-out worlds per environment (a glider family's spread over its windows)",
+) -> None:
     """``--worlds``: how many held-out worlds."""
     text = f"{help} (default: the size's)" if default is None else help
     p.add_argument("--worlds", type=int, default=default, help=text)

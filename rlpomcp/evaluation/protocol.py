@@ -42,6 +42,7 @@ class EnvironmentSize(NamedTuple):
         dataset: an ingested deployment whose windows are the worlds ("" for the held-out split's).
         raster: a user raster file the worlds are built over ("" for none).
         mask: the raster's mask rule (``land:>0``).
+        pool: the glider windows the worlds are spread over (0: the worlds are ``0 .. worlds - 1``).
     """
 
     spec: str
@@ -50,6 +51,15 @@ class EnvironmentSize(NamedTuple):
     dataset: str = ""
     raster: str = ""
     mask: str = ""
+    pool: int = 0
+
+    def world_indices(self) -> list[int]:
+        """The world indices run: ``worlds`` of them spread evenly over the ``pool`` windows (a split's
+        windows come grouped by deployment and in time order, so the first few would all be one
+        deployment's, one stretch of it), else ``0 .. worlds - 1``."""
+        if self.pool <= self.worlds:
+            return list(range(self.worlds))
+        return [int((i + 0.5) * self.pool / self.worlds) for i in range(self.worlds)]
 
     @property
     def label(self) -> str:
@@ -240,15 +250,19 @@ class EvalConfig:
             for spec, n in found.items():
                 e = sized[spec]
                 want = self.worlds or (e.worlds if e.worlds != ALL_WORLDS else n)
-                out.append(EnvironmentSize(spec, min(want, n), self.seeds or e.seeds, dataset=self.dataset))
+                size = EnvironmentSize(
+                    spec, min(want, n), self.seeds or e.seeds, dataset=self.dataset, pool=n
+                )
+                out.append(size)
             return tuple(out)
         chosen = [e for e in sized.values() if not self.environments or e.spec in self.environments]
         out = []
         for e in chosen:
             worlds = self.worlds or e.worlds
+            pool = held_out_windows(e.spec) if e.spec in GLIDER_FAMILIES else 0
             if worlds == ALL_WORLDS:
-                worlds = held_out_windows(e.spec)
-            out.append(EnvironmentSize(e.spec, worlds, self.seeds or e.seeds))
+                worlds = pool
+            out.append(EnvironmentSize(e.spec, worlds, self.seeds or e.seeds, pool=pool))
         return tuple(out)
 
     def sources(self) -> dict[str, EnvironmentSize]:
@@ -290,7 +304,7 @@ def episode_keys(cfg: EvalConfig, sizes: tuple[EnvironmentSize, ...] | None = No
     return [
         EpisodeKey(e.label, w, objective, episode_seed(w, s))
         for e in (cfg.environment_sizes() if sizes is None else sizes)
-        for w in range(e.worlds)
+        for w in e.world_indices()
         for objective in cfg.objectives
         for s in range(e.seeds)
     ]

@@ -48,7 +48,21 @@ def test_paper_size_is_the_papers_design():
     assert len(keys) == len(set(keys)) == 3 * (30 + 15 + 6 + 6 + 3)
     # the episode seed is separate from the world: three seeds on each lake world
     lake = {(k.world, k.seed) for k in keys if k.env == "lake-chlorophyll"}
-    assert lake == {(w, 1000 * w + s) for w in range(5) for s in range(3)}
+    worlds = {e.spec: e.world_indices() for e in cfg.environment_sizes()}
+    assert lake == {(w, 1000 * w + s) for w in worlds["lake-chlorophyll"] for s in range(3)}
+    assert worlds["bay-camera:srtm"] == [0, 1] and worlds["light-field"] == [0]
+
+
+def test_a_sized_evaluation_spreads_its_glider_worlds_over_every_held_out_deployment():
+    windows = list_windows("ocean-ctd", "test")
+    deployments = {w.dataset for w in windows}
+    assert len(deployments) >= 2, "the held-out split has several deployments"
+    ocean = next(e for e in EvalConfig(size="paper").environment_sizes() if e.spec == "ocean-ctd")
+    picked = ocean.world_indices()
+    assert len(picked) == len(set(picked)) == 30 and all(0 <= w < len(windows) for w in picked)
+    assert {windows[w].dataset for w in picked} == deployments
+    assert picked == sorted(picked), "in the split's order"
+    assert EnvironmentSize("ocean-ctd", 3, 1).world_indices() == [0, 1, 2], "no pool: the first worlds"
 
 
 def test_full_size_runs_every_held_out_glider_window_counted_from_the_split():
@@ -126,10 +140,11 @@ def test_rows_written_before_the_deployment_was_recorded_are_still_read(tmp_path
 
 
 def test_each_environment_has_one_example_episode_with_ei():
-    keys = episode_keys(EvalConfig(size="paper", environments=("lake-chlorophyll", "light-field")))
-    examples = example_keys(keys)
+    cfg = EvalConfig(size="paper", environments=("lake-chlorophyll", "light-field"))
+    first_lake = cfg.environment_sizes()[0].world_indices()[0]
+    examples = example_keys(episode_keys(cfg))
     assert examples == {
-        "lake-chlorophyll": EpisodeKey("lake-chlorophyll", 0, "ei", 0),
+        "lake-chlorophyll": EpisodeKey("lake-chlorophyll", first_lake, "ei", 1000 * first_lake),
         "light-field": EpisodeKey("light-field", 0, "ei", 0),
     }
 
