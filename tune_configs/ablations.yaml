@@ -1,5 +1,9 @@
 # ablations: a Tune grid over the six trainable methods of Table I x 3 seeds (18 trials) at the paper's scale.
 # Each trial is a paper-scale run; run it on a cluster. Set scale.max_concurrent_trials to what it holds.
+# On one 2-core machine the shipped policies of these six methods were trained by ablations-local.yaml and
+# ablations-local-seed1.yaml (100,000 env steps per trial) and local.yaml (GNN RL-POMCP: 152,000, its chosen
+# checkpoint at 32,000); `make report NAME=ablations` evaluates them (no trained trial here: the shipped
+# policies) and writes the paper's Table I.
 name: ablations
 description: Table I methods x seeds
 methods: [gnn-rl-pomcp, lstm-rl-pomcp, metadata-rl-pomcp, fixed-length-rl-pomcp, gnn-rl, lstm-rl]
