@@ -259,7 +259,7 @@ class EvalConfig:
         out = []
         for e in chosen:
             worlds = self.worlds or e.worlds
-            pool = held_out_windows(e.spec) if e.spec in GLIDER_FAMILIES else 0
+            pool = held_out_windows(e.spec) if e.spec in GLIDER_FAMILIES or worlds == ALL_WORLDS else 0
             if worlds == ALL_WORLDS:
                 worlds = pool
             out.append(EnvironmentSize(e.spec, worlds, self.seeds or e.seeds, pool=pool))
