@@ -54,12 +54,12 @@ class EnvironmentSize(NamedTuple):
     pool: int = 0
 
     def world_indices(self) -> list[int]:
-        """The world indices run: ``worlds`` of them spread evenly over the ``pool`` windows (a split's
-        windows come grouped by deployment and in time order, so the first few would all be one
+        """The world indices run: ``worlds`` of them spread evenly over the ``pool`` windows from window 0
+        (a split's windows come grouped by deployment and in time order, so the first few would all be one
         deployment's, one stretch of it), else ``0 .. worlds - 1``."""
         if self.pool <= self.worlds:
             return list(range(self.worlds))
-        return [int((i + 0.5) * self.pool / self.worlds) for i in range(self.worlds)]
+        return [i * self.pool // self.worlds for i in range(self.worlds)]
 
     @property
     def label(self) -> str:
